@@ -1,0 +1,1128 @@
+//! Discrete elements: rigid discs (2D, of the scene's thickness) and spheres (3D) with linear
+//! normal and tangential springs, a normal dashpot, Coulomb friction, and cohesive bonds that
+//! break for good. In the step this module finds neighbour pairs (a Verlet list, `grid`),
+//! computes pair forces in parallel (one slot per bond or pair) and gathers them per particle in
+//! a fixed order, integrates translation and rotation by central differences, and keeps its part
+//! of the energy account. Stiffnesses come from the material's E, ν through the lattice
+//! relations (`lattice`); packings are generated inside a mesh (`packing`).
+
+pub mod grid;
+pub mod lattice;
+pub mod packing;
+
+use crate::par::{self, Gather};
+use grid::min_image;
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+/// How the normal dashpot behaves at the end of a contact (VERIFICATION.md §2.1).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Dashpot {
+    /// The total normal force is clipped at zero: no attraction (force-free end).
+    #[default]
+    NoTension,
+    /// The dashpot may pull until the overlap returns to zero (overlap-end convention).
+    OverlapEnd,
+}
+
+/// Contact properties of a particle material.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ContactMaterial {
+    /// Coulomb friction coefficient μ.
+    pub friction: f64,
+    /// Normal damping ratio ζ = c_n / (2√(m_eff k_n)).
+    pub damping_ratio: f64,
+}
+
+/// A cohesive bond between two particles; once broken it acts as a compression-only contact
+/// with friction between the same two particles.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Bond {
+    /// First particle.
+    pub i: u32,
+    /// Second particle.
+    pub j: u32,
+    /// Normal stiffness k_n (N/m).
+    pub kn: f64,
+    /// Tangential stiffness k_T (N/m).
+    pub ks: f64,
+    /// Normal damping coefficient c_n (N·s/m).
+    pub cn: f64,
+    /// Friction coefficient once broken.
+    pub mu: f64,
+    /// Tensile strength R_n (N).
+    pub rn: f64,
+    /// Shear strength R_T (N).
+    pub rt: f64,
+    /// Rest length (m).
+    pub l0: f64,
+    /// Tangential spring force on particle i (N), incremental.
+    pub ft: Vector3<f64>,
+    /// Normal elongation (bonds) or overlap (broken) at the last evaluation (m).
+    pub gap: f64,
+    /// Normal damping force of the last evaluation (N).
+    pub fd: f64,
+    /// Broken for good.
+    pub broken: bool,
+    /// Weight in a bridge zone (1 − α of the FEM side); 1 elsewhere.
+    pub weight: f64,
+}
+
+/// A contact candidate from the neighbour list (not bonded), with its tangential history.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Pair {
+    /// First particle (i < j).
+    pub i: u32,
+    /// Second particle.
+    pub j: u32,
+    /// Tangential spring force on particle i (N).
+    pub ft: Vector3<f64>,
+    /// Overlap at the last evaluation (m), 0 when apart.
+    pub gap: f64,
+    /// Normal damping force of the last evaluation (N).
+    pub fd: f64,
+}
+
+/// A rigid plane wall: particles on the side of `normal` are pushed out of it.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Wall {
+    /// A point of the plane (m).
+    pub point: Vector3<f64>,
+    /// Unit normal, pointing into the particle side.
+    pub normal: Vector3<f64>,
+    /// Friction coefficient.
+    pub friction: f64,
+    /// Normal damping ratio.
+    pub damping_ratio: f64,
+    /// Tangential history per particle (N).
+    pub ft: Vec<Vector3<f64>>,
+    /// Overlap per particle at the last evaluation (m).
+    pub gap: Vec<f64>,
+    /// Damping force per particle at the last evaluation (N).
+    pub fd: Vec<f64>,
+}
+
+/// Result of one pair's force evaluation, gathered per particle afterwards.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PairOut {
+    /// Force on particle i (N); particle j gets −f.
+    pub f: Vector3<f64>,
+    /// Torque on i (N·m).
+    pub ti: Vector3<f64>,
+    /// Torque on j (N·m).
+    pub tj: Vector3<f64>,
+    /// Stored spring energy (J).
+    pub stored: f64,
+    /// Energy dissipated by the dashpot since the last evaluation (J).
+    pub dissipated: f64,
+    /// Energy dissipated by friction since the last evaluation (J).
+    pub friction: f64,
+    /// 0: intact; 1: breaks in tension; 2: breaks in shear.
+    pub breaks: u8,
+}
+
+/// What one force evaluation returns besides the forces.
+#[derive(Clone, Debug, Default)]
+pub struct ForceResult {
+    /// Stored spring energy of bonds, contacts and walls (J).
+    pub stored: f64,
+    /// Dashpot work since the last evaluation (J).
+    pub damping: f64,
+    /// Friction work since the last evaluation (J).
+    pub friction: f64,
+    /// Bonds that reached their strength: (bond index, 1 tension / 2 shear), applied at the end
+    /// of the subcycle.
+    pub breaks: Vec<(usize, u8)>,
+}
+
+/// Counters of bond failures.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct BondStats {
+    /// Bonds at build time.
+    pub initial: usize,
+    /// Broken in tension.
+    pub tension: usize,
+    /// Broken in shear.
+    pub shear: usize,
+}
+
+/// The discrete element part of a world.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Dem {
+    /// 2 or 3.
+    pub dim: usize,
+    /// Positions (m), f64.
+    pub x: Vec<Vector3<f64>>,
+    /// Reference positions (m), for displacements.
+    pub x_ref: Vec<Vector3<f64>>,
+    /// Velocities v^{n−½} (m/s).
+    pub v: Vec<Vector3<f64>>,
+    /// Angular velocities ω^{n−½} (rad/s); only z in 2D.
+    pub w: Vec<Vector3<f64>>,
+    /// External forces (N).
+    pub f_ext: Vec<Vector3<f64>>,
+    /// Contact + bond forces of the last evaluation (N).
+    pub f: Vec<Vector3<f64>>,
+    /// Torques of the last evaluation (N·m).
+    pub t: Vec<Vector3<f64>>,
+    /// Radii (m).
+    pub radius: Vec<f64>,
+    /// Masses (kg).
+    pub mass: Vec<f64>,
+    /// Moments of inertia (kg·m²): ½mR² (disc), ⅖mR² (sphere).
+    pub inertia: Vec<f64>,
+    /// Contact normal stiffness of each particle (N/m), combined in series for a pair.
+    pub kn: Vec<f64>,
+    /// Contact tangential stiffness of each particle (N/m).
+    pub ks: Vec<f64>,
+    /// Contact material index.
+    pub material: Vec<u32>,
+    /// Body index.
+    pub body: Vec<u32>,
+    /// Held in place (translation and rotation).
+    pub fixed: Vec<bool>,
+    /// Rotation locked.
+    pub rot_fixed: Vec<bool>,
+    /// Stepped (false for dormant particles of an adaptive body).
+    pub active: Vec<bool>,
+    /// Contact materials.
+    pub materials: Vec<ContactMaterial>,
+    /// Bonds.
+    pub bonds: Vec<Bond>,
+    /// Bond failure counters.
+    pub bond_stats: BondStats,
+    /// Neighbour pairs (contact candidates).
+    pub pairs: Vec<Pair>,
+    /// Rigid walls.
+    pub walls: Vec<Wall>,
+    /// Verlet skin (m).
+    pub skin: f64,
+    /// Periodic box lengths (0 = not periodic along that axis) (m).
+    pub period: Vector3<f64>,
+    /// Origin of the periodic box (m).
+    pub origin: Vector3<f64>,
+    /// Dashpot convention.
+    pub dashpot: Dashpot,
+    /// Positions at the last neighbour rebuild.
+    pub x_build: Vec<Vector3<f64>>,
+    /// Whether rotation is integrated (some tangential stiffness or friction exists).
+    pub rotation: bool,
+    /// Stable step of the current pair set (s), from the Gershgorin bound.
+    pub dt_stable: f64,
+    /// Particle → slot gather: slot = 2·k + side, k over bonds then pairs.
+    #[serde(skip)]
+    pub gather: Gather,
+    /// Pair results of the last evaluation (bonds first, then pairs).
+    #[serde(skip)]
+    pub out: Vec<PairOut>,
+    /// Number of neighbour-list rebuilds.
+    pub rebuilds: u64,
+}
+
+/// Normal and tangential contact law shared by bonds and contacts.
+pub struct Law {
+    /// k_n (N/m).
+    pub kn: f64,
+    /// k_T (N/m).
+    pub ks: f64,
+    /// c_n (N·s/m).
+    pub cn: f64,
+    /// Friction μ (Coulomb limit μF_n), or None for a bond (no limit).
+    pub mu: Option<f64>,
+    /// Tension allowed (intact bond).
+    pub tension: bool,
+}
+
+/// One pair evaluation. `d` is the branch vector x_j − x_i, `vel` = [v_i, ω_i, v_j, ω_j] the
+/// half-step velocities, `overlap` the normal spring compression δ (contacts: r_i + r_j − L;
+/// bonds: L0 − L, negative in tension), `dt_prev` the step that brought the pair here. Updates the
+/// tangential history and the stored gap/damping force; returns the result slot.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub fn pair_force(
+    law: &Law,
+    d: Vector3<f64>,
+    ri: f64,
+    rj: f64,
+    vel: [Vector3<f64>; 4],
+    overlap: f64,
+    dt_prev: f64,
+    dashpot: Dashpot,
+    ft: &mut Vector3<f64>,
+    gap_prev: &mut f64,
+    fd_prev: &mut f64,
+) -> PairOut {
+    let [vi, wi, vj, wj] = vel;
+    let len = d.norm();
+    let n = d / len;
+    // Lever arms summing to the distance, so angular momentum is conserved exactly.
+    let ai = len * ri / (ri + rj);
+    let aj = len - ai;
+    let vrel = (vj + wj.cross(&(-aj * n))) - (vi + wi.cross(&(ai * n)));
+    let vn = vrel.dot(&n);
+    let vt = vrel - vn * n;
+    // Normal: positive f_n repels (contact) — overlap δ > 0; for bonds δ = −elongation.
+    let delta = overlap;
+    let f_el = if law.tension {
+        law.kn * delta
+    } else {
+        law.kn * delta.max(0.0)
+    };
+    let mut fn_ = f_el - law.cn * vn;
+    if !law.tension {
+        if dashpot == Dashpot::NoTension {
+            fn_ = fn_.max(0.0);
+        }
+        if delta <= 0.0 {
+            fn_ = 0.0;
+        }
+    }
+    let fd = fn_ - f_el;
+    // Dashpot work since the last evaluation (trapezoidal): ½(fdⁿ + fdⁿ⁺¹)·Δδ.
+    let dissipated = 0.5 * (*fd_prev + fd) * (delta - *gap_prev);
+    let mut friction = 0.0;
+    *gap_prev = delta;
+    *fd_prev = fd;
+    // Tangential: rotate the history into the current tangent plane, add the increment.
+    let mut stored = if law.tension || delta > 0.0 {
+        0.5 * law.kn * delta * delta
+    } else {
+        0.0
+    };
+    let mut fts = Vector3::zeros();
+    if law.ks > 0.0 && (law.tension || delta > 0.0) {
+        let mag = ft.norm();
+        let mut f = *ft - ft.dot(&n) * n;
+        let m2 = f.norm();
+        if m2 > 0.0 {
+            f *= mag / m2;
+        }
+        f += law.ks * vt * dt_prev;
+        if let Some(mu) = law.mu {
+            let lim = mu * fn_.max(0.0);
+            let fm = f.norm();
+            if fm > lim {
+                let slip = (fm - lim) / law.ks;
+                friction += lim * slip;
+                f *= if fm > 0.0 { lim / fm } else { 0.0 };
+            }
+        }
+        *ft = f;
+        fts = f;
+        stored += 0.5 * f.norm_squared() / law.ks;
+    } else {
+        *ft = Vector3::zeros();
+    }
+    let fi = -fn_ * n + fts;
+    PairOut {
+        f: fi,
+        ti: (ai * n).cross(&fts),
+        tj: (aj * n).cross(&fts),
+        stored,
+        dissipated,
+        friction,
+        breaks: 0,
+    }
+}
+
+impl Dem {
+    /// An empty DEM of dimension `dim`.
+    pub fn new(dim: usize) -> Self {
+        Dem {
+            dim,
+            x: vec![],
+            x_ref: vec![],
+            v: vec![],
+            w: vec![],
+            f_ext: vec![],
+            f: vec![],
+            t: vec![],
+            radius: vec![],
+            mass: vec![],
+            inertia: vec![],
+            kn: vec![],
+            ks: vec![],
+            material: vec![],
+            body: vec![],
+            fixed: vec![],
+            rot_fixed: vec![],
+            active: vec![],
+            materials: vec![],
+            bonds: vec![],
+            bond_stats: BondStats::default(),
+            pairs: vec![],
+            walls: vec![],
+            skin: 0.0,
+            period: Vector3::zeros(),
+            origin: Vector3::zeros(),
+            dashpot: Dashpot::NoTension,
+            x_build: vec![],
+            rotation: false,
+            dt_stable: f64::INFINITY,
+            gather: Gather::default(),
+            out: vec![],
+            rebuilds: 0,
+        }
+    }
+
+    /// Adds a particle; returns its index.
+    #[allow(clippy::too_many_arguments)]
+    pub fn add_particle(
+        &mut self,
+        x: Vector3<f64>,
+        radius: f64,
+        mass: f64,
+        kn: f64,
+        ks: f64,
+        material: u32,
+        body: u32,
+    ) -> usize {
+        let inertia = if self.dim == 2 { 0.5 } else { 0.4 } * mass * radius * radius;
+        self.x.push(x);
+        self.x_ref.push(x);
+        self.v.push(Vector3::zeros());
+        self.w.push(Vector3::zeros());
+        self.f_ext.push(Vector3::zeros());
+        self.f.push(Vector3::zeros());
+        self.t.push(Vector3::zeros());
+        self.radius.push(radius);
+        self.mass.push(mass);
+        self.inertia.push(inertia);
+        self.kn.push(kn);
+        self.ks.push(ks);
+        self.material.push(material);
+        self.body.push(body);
+        self.fixed.push(false);
+        self.rot_fixed.push(false);
+        self.active.push(true);
+        self.x.len() - 1
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    /// True when there are no particles.
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// Number of active particles.
+    pub fn active_count(&self) -> usize {
+        self.active.iter().filter(|&&a| a).count()
+    }
+
+    /// Branch vector x_j − x_i (minimum image on periodic axes).
+    #[inline]
+    pub fn branch(&self, i: usize, j: usize) -> Vector3<f64> {
+        min_image(self.x[j] - self.x[i], &self.period)
+    }
+
+    /// Contact law of two particles (series springs, mean friction and damping ratio).
+    pub fn contact_law(&self, i: usize, j: usize) -> Law {
+        let kn = series(self.kn[i], self.kn[j]);
+        let ks = series(self.ks[i], self.ks[j]);
+        let (mi, mj) = (&self.materials[self.material[i] as usize], &self.materials[self.material[j] as usize]);
+        let zeta = 0.5 * (mi.damping_ratio + mj.damping_ratio);
+        let meff = self.mass[i] * self.mass[j] / (self.mass[i] + self.mass[j]);
+        Law {
+            kn,
+            ks,
+            cn: 2.0 * zeta * (meff * kn).sqrt(),
+            mu: Some(0.5 * (mi.friction + mj.friction)),
+            tension: false,
+        }
+    }
+
+    /// Decides whether rotation must be integrated: some tangential spring or friction acts.
+    pub fn update_rotation_flag(&mut self) {
+        let tangential = self.ks.iter().any(|&k| k > 0.0)
+            || self.bonds.iter().any(|b| b.ks > 0.0);
+        self.rotation = tangential;
+    }
+
+    /// Rebuilds the neighbour list if the largest displacement since the last build exceeds
+    /// half the skin (or `force`), carrying the tangential history of surviving pairs, and
+    /// refreshes the gather and the stable step. Returns whether it rebuilt.
+    pub fn maybe_rebuild(&mut self, force: bool) -> bool {
+        if !force && self.x_build.len() == self.x.len() {
+            let lim = 0.25 * self.skin * self.skin;
+            let moved = self
+                .x
+                .iter()
+                .zip(&self.x_build)
+                .zip(&self.active)
+                .any(|((a, b), &act)| act && (a - b).norm_squared() > lim);
+            if !moved {
+                return false;
+            }
+        }
+        self.rebuild();
+        true
+    }
+
+    /// Unconditional neighbour-list rebuild.
+    pub fn rebuild(&mut self) {
+        // Bonded pairs are handled by the bond list (intact or broken).
+        let n = self.x.len();
+        let mut adj: Vec<Vec<u32>> = vec![Vec::new(); n];
+        for b in &self.bonds {
+            adj[b.i as usize].push(b.j);
+        }
+        for a in adj.iter_mut() {
+            a.sort_unstable();
+        }
+        let found = grid::find_pairs(
+            &self.x,
+            &self.radius,
+            &self.active,
+            self.skin,
+            self.dim,
+            &self.period,
+            &self.origin,
+            |i, j| {
+                let (a, b) = if i < j { (i, j) } else { (j, i) };
+                adj[a].binary_search(&(b as u32)).is_ok()
+            },
+        );
+        // Merge with the old list (both sorted by (i, j)) to keep the tangential history.
+        let old = std::mem::take(&mut self.pairs);
+        let mut k = 0;
+        let mut pairs = Vec::with_capacity(found.len());
+        for (i, j) in found {
+            while k < old.len() && (old[k].i, old[k].j) < (i, j) {
+                k += 1;
+            }
+            if k < old.len() && (old[k].i, old[k].j) == (i, j) {
+                pairs.push(old[k].clone());
+            } else {
+                pairs.push(Pair {
+                    i,
+                    j,
+                    ft: Vector3::zeros(),
+                    gap: 0.0,
+                    fd: 0.0,
+                });
+            }
+        }
+        self.pairs = pairs;
+        self.x_build = self.x.clone();
+        self.rebuilds += 1;
+        self.rebuild_gather();
+        self.dt_stable = self.gershgorin_dt();
+    }
+
+    /// Rebuilds the particle → slot gather for the current bonds and pairs.
+    pub fn rebuild_gather(&mut self) {
+        let nb = self.bonds.len();
+        let bonds = &self.bonds;
+        let pairs = &self.pairs;
+        let it = bonds
+            .iter()
+            .map(|b| (b.i, b.j))
+            .chain(pairs.iter().map(|p| (p.i, p.j)))
+            .enumerate()
+            .flat_map(|(k, (i, j))| [(i as usize, 2 * k), (j as usize, 2 * k + 1)]);
+        self.gather = Gather::build(self.x.len(), it);
+        self.out = vec![PairOut::default(); nb + pairs.len()];
+    }
+
+    /// Computes all contact, bond and wall forces at the current positions. `dt_prev` is the
+    /// step that led here (for the tangential increments).
+    pub fn forces(&mut self, dt_prev: f64, parallel: bool) -> ForceResult {
+        if self.out.len() != self.bonds.len() + self.pairs.len() {
+            self.rebuild_gather();
+        }
+        let nb = self.bonds.len();
+        let mut out = std::mem::take(&mut self.out);
+        let mut bonds = std::mem::take(&mut self.bonds);
+        let mut pairs = std::mem::take(&mut self.pairs);
+        {
+            let s: &Dem = self;
+            let (out_b, out_p) = out.split_at_mut(nb);
+            let mut bo: Vec<(&mut Bond, &mut PairOut)> =
+                bonds.iter_mut().zip(out_b.iter_mut()).collect();
+            par::for_each_mut(parallel, &mut bo, |_, (b, o)| {
+                **o = s.bond_force(b, dt_prev);
+            });
+            let mut po: Vec<(&mut Pair, &mut PairOut)> =
+                pairs.iter_mut().zip(out_p.iter_mut()).collect();
+            par::for_each_mut(parallel, &mut po, |_, (p, o)| {
+                **o = s.contact_force(p, dt_prev);
+            });
+        }
+        self.bonds = bonds;
+        self.pairs = pairs;
+        // Gather per particle in slot order.
+        {
+            let gather = &self.gather;
+            let outr = &out;
+            let mut ft: Vec<(Vector3<f64>, Vector3<f64>)> =
+                vec![(Vector3::zeros(), Vector3::zeros()); self.x.len()];
+            par::for_each_mut(parallel, &mut ft, |p, acc| {
+                let mut f = Vector3::zeros();
+                let mut t = Vector3::zeros();
+                for &slot in gather.row(p) {
+                    let o = &outr[slot as usize / 2];
+                    if slot % 2 == 0 {
+                        f += o.f;
+                        t += o.ti;
+                    } else {
+                        f -= o.f;
+                        t += o.tj;
+                    }
+                }
+                *acc = (f, t);
+            });
+            for (p, (f, t)) in ft.into_iter().enumerate() {
+                self.f[p] = f;
+                self.t[p] = t;
+            }
+        }
+        let mut r = ForceResult::default();
+        for (k, o) in out.iter().enumerate() {
+            r.stored += o.stored;
+            r.damping += o.dissipated;
+            r.friction += o.friction;
+            if k < nb && o.breaks > 0 {
+                r.breaks.push((k, o.breaks));
+            }
+        }
+        self.out = out;
+        self.wall_forces(dt_prev, &mut r);
+        r
+    }
+
+    /// Force of one bond (intact: tension allowed, no Coulomb limit; broken: contact law).
+    fn bond_force(&self, b: &mut Bond, dt_prev: f64) -> PairOut {
+        let (i, j) = (b.i as usize, b.j as usize);
+        if !(self.active[i] && self.active[j]) {
+            return PairOut::default();
+        }
+        let d = self.branch(i, j);
+        let len = d.norm();
+        let law = Law {
+            kn: b.kn * b.weight,
+            ks: b.ks * b.weight,
+            cn: b.cn * b.weight,
+            mu: if b.broken { Some(b.mu) } else { None },
+            tension: !b.broken,
+        };
+        let (ri, rj) = (self.radius[i], self.radius[j]);
+        let overlap = if b.broken { ri + rj - len } else { b.l0 - len };
+        let mut res = pair_force(
+            &law,
+            d,
+            ri,
+            rj,
+            [self.v[i], self.w[i], self.v[j], self.w[j]],
+            overlap,
+            dt_prev,
+            self.dashpot,
+            &mut b.ft,
+            &mut b.gap,
+            &mut b.fd,
+        );
+        if b.broken && overlap <= 0.0 {
+            b.gap = 0.0;
+        }
+        if !b.broken {
+            if -b.kn * overlap >= b.rn {
+                res.breaks = 1;
+            } else if b.ft.norm() >= b.rt * b.weight {
+                res.breaks = 2;
+            }
+        }
+        res
+    }
+
+    /// Force of one neighbour pair (compression-only contact with friction).
+    fn contact_force(&self, p: &mut Pair, dt_prev: f64) -> PairOut {
+        let (i, j) = (p.i as usize, p.j as usize);
+        if !(self.active[i] && self.active[j]) {
+            return PairOut::default();
+        }
+        let d = self.branch(i, j);
+        let (ri, rj) = (self.radius[i], self.radius[j]);
+        let overlap = ri + rj - d.norm();
+        if overlap <= 0.0 && p.gap <= 0.0 {
+            p.ft = Vector3::zeros();
+            p.fd = 0.0;
+            p.gap = 0.0;
+            return PairOut::default();
+        }
+        let law = self.contact_law(i, j);
+        let res = pair_force(
+            &law,
+            d,
+            ri,
+            rj,
+            [self.v[i], self.w[i], self.v[j], self.w[j]],
+            overlap,
+            dt_prev,
+            self.dashpot,
+            &mut p.ft,
+            &mut p.gap,
+            &mut p.fd,
+        );
+        if overlap <= 0.0 {
+            p.gap = 0.0;
+        }
+        res
+    }
+
+    /// Particle–wall forces, added to `f` and `t` and to the energy terms of `r`.
+    fn wall_forces(&mut self, dt_prev: f64, res: &mut ForceResult) {
+        let n = self.x.len();
+        let mut walls = std::mem::take(&mut self.walls);
+        for wl in walls.iter_mut() {
+            if wl.ft.len() != n {
+                wl.ft.resize(n, Vector3::zeros());
+                wl.gap.resize(n, 0.0);
+                wl.fd.resize(n, 0.0);
+            }
+            for i in 0..n {
+                if !self.active[i] {
+                    continue;
+                }
+                let r = self.radius[i];
+                let h = (self.x[i] - wl.point).dot(&wl.normal);
+                let overlap = r - h;
+                if overlap <= 0.0 && wl.gap[i] <= 0.0 {
+                    wl.ft[i] = Vector3::zeros();
+                    wl.fd[i] = 0.0;
+                    continue;
+                }
+                let kn = self.kn[i];
+                let ks = self.ks[i];
+                let law = Law {
+                    kn,
+                    ks,
+                    cn: 2.0 * wl.damping_ratio * (self.mass[i] * kn).sqrt(),
+                    mu: Some(wl.friction),
+                    tension: false,
+                };
+                let mut o = wall_pair(
+                    &law,
+                    wl.normal,
+                    r,
+                    (self.v[i], self.w[i]),
+                    overlap,
+                    dt_prev,
+                    self.dashpot,
+                    (&mut wl.ft[i], &mut wl.gap[i], &mut wl.fd[i]),
+                );
+                if overlap <= 0.0 {
+                    wl.gap[i] = 0.0;
+                    o.f = Vector3::zeros();
+                }
+                self.f[i] += o.f;
+                self.t[i] += o.ti;
+                res.stored += o.stored;
+                res.damping += o.dissipated;
+                res.friction += o.friction;
+            }
+        }
+        self.walls = walls;
+    }
+
+    /// Central-difference update of translation and rotation (variable-step form). Returns
+    /// (½Σ Δd·f_ext, kinetic energy at tⁿ with vⁿ = v^{n−½} + ½Δt_{n−½}aⁿ, translational +
+    /// rotational).
+    pub fn update(&mut self, dt_prev: f64, dt: f64) -> (f64, f64) {
+        let half = 0.5 * (dt_prev + dt);
+        let mut work_left = 0.0;
+        let mut kin = 0.0;
+        let dim2 = self.dim == 2;
+        for i in 0..self.x.len() {
+            if !self.active[i] {
+                continue;
+            }
+            let m = self.mass[i];
+            if self.fixed[i] {
+                self.v[i] = Vector3::zeros();
+                self.w[i] = Vector3::zeros();
+                continue;
+            }
+            let a = (self.f[i] + self.f_ext[i]) / m;
+            let v_old = self.v[i];
+            let v_new = v_old + a * half;
+            let mut du = v_new * dt;
+            if dim2 {
+                du.z = 0.0;
+            }
+            self.v[i] = v_new;
+            self.x[i] += du;
+            work_left += 0.5 * du.dot(&self.f_ext[i]);
+            let vm = v_old + a * (0.5 * dt_prev);
+            kin += 0.5 * m * vm.norm_squared();
+            if self.rotation && !self.rot_fixed[i] {
+                let ii = self.inertia[i];
+                let w_old = self.w[i];
+                let alpha = self.t[i] / ii;
+                let mut w_new = w_old + alpha * half;
+                if dim2 {
+                    w_new.x = 0.0;
+                    w_new.y = 0.0;
+                }
+                self.w[i] = w_new;
+                let mut wm = w_old + alpha * (0.5 * dt_prev);
+                if dim2 {
+                    wm.x = 0.0;
+                    wm.y = 0.0;
+                }
+                kin += 0.5 * ii * wm.norm_squared();
+            }
+        }
+        (work_left, kin)
+    }
+
+    /// ½Σ Δd·f_ext with Δd = Δt_prev v^{n+½} (right-hand trapezoid term), J.
+    pub fn work_right(&self, dt_prev: f64) -> f64 {
+        let mut w = 0.0;
+        for i in 0..self.x.len() {
+            if self.active[i] && !self.fixed[i] {
+                w += 0.5 * dt_prev * self.v[i].dot(&self.f_ext[i]);
+            }
+        }
+        w
+    }
+
+    /// Applies the queued bond failures; returns the stored energy released (J).
+    pub fn apply_breaks(&mut self, breaks: &[(usize, u8)]) -> f64 {
+        let mut released = 0.0;
+        for &(k, mode) in breaks {
+            let b = &mut self.bonds[k];
+            if b.broken {
+                continue;
+            }
+            let el = b.kn * b.weight * b.gap * b.gap * 0.5
+                + if b.ks > 0.0 {
+                    0.5 * b.ft.norm_squared() / (b.ks * b.weight)
+                } else {
+                    0.0
+                };
+            released += el;
+            b.broken = true;
+            b.ft = Vector3::zeros();
+            b.fd = 0.0;
+            b.gap = 0.0;
+            if mode == 1 {
+                self.bond_stats.tension += 1;
+            } else {
+                self.bond_stats.shear += 1;
+            }
+        }
+        released
+    }
+
+    /// Linear momentum Σ m v (kg·m/s) of active particles.
+    pub fn momentum(&self) -> Vector3<f64> {
+        (0..self.x.len())
+            .filter(|&i| self.active[i])
+            .map(|i| self.mass[i] * self.v[i])
+            .sum()
+    }
+
+    /// Angular momentum about the origin Σ (x × m v + I ω) of active particles.
+    pub fn angular_momentum(&self) -> Vector3<f64> {
+        (0..self.x.len())
+            .filter(|&i| self.active[i])
+            .map(|i| self.x[i].cross(&(self.mass[i] * self.v[i])) + self.inertia[i] * self.w[i])
+            .sum()
+    }
+
+    /// First non-finite particle, if any.
+    pub fn non_finite(&self) -> Option<(usize, &'static str)> {
+        for i in 0..self.x.len() {
+            if !self.x[i].iter().all(|c| c.is_finite()) {
+                return Some((i, "position"));
+            }
+            if !self.v[i].iter().all(|c| c.is_finite()) {
+                return Some((i, "velocity"));
+            }
+            if !self.w[i].iter().all(|c| c.is_finite()) {
+                return Some((i, "angular velocity"));
+            }
+        }
+        None
+    }
+
+    /// Rigorous upper bound of ω_max by block Gershgorin on M^{-½}KM^{-½} over bonds, neighbour
+    /// pairs (touching or within the skin) and walls, with rotation; returns 2/ω_max reduced
+    /// for damping, (√(1+ζ²) − ζ)·2/ω (s).
+    pub fn gershgorin_dt(&self) -> f64 {
+        let n = self.x.len();
+        let mut row_t = vec![0.0f64; n];
+        let mut row_r = vec![0.0f64; n];
+        let rot = self.rotation;
+        let mut add = |i: usize, j: usize, kn: f64, ks: f64| {
+            let (mi, mj) = (self.mass[i], self.mass[j]);
+            let (ii, ij) = (self.inertia[i], self.inertia[j]);
+            let (ri, rj) = (self.radius[i], self.radius[j]);
+            let k = kn.max(ks);
+            for (a, b, ma, mb, ia, ib, ra, rb) in [
+                (i, j, mi, mj, ii, ij, ri, rj),
+                (j, i, mj, mi, ij, ii, rj, ri),
+            ] {
+                let _ = b;
+                row_t[a] += k / ma + k / (ma * mb).sqrt();
+                if rot && ks > 0.0 {
+                    row_t[a] += ks * ra / (ma * ia).sqrt() + ks * rb / (ma * ib).sqrt();
+                    row_r[a] += ks * ra * ra / ia
+                        + ks * ra * rb / (ia * ib).sqrt()
+                        + ks * ra / (ia * ma).sqrt()
+                        + ks * ra / (ia * mb).sqrt();
+                }
+            }
+        };
+        for b in &self.bonds {
+            let (i, j) = (b.i as usize, b.j as usize);
+            if self.active[i] && self.active[j] {
+                add(i, j, b.kn * b.weight, b.ks * b.weight);
+            }
+        }
+        for p in &self.pairs {
+            let (i, j) = (p.i as usize, p.j as usize);
+            if self.active[i] && self.active[j] {
+                add(i, j, series(self.kn[i], self.kn[j]), series(self.ks[i], self.ks[j]));
+            }
+        }
+        let mut zeta_max: f64 = 0.0;
+        for m in &self.materials {
+            zeta_max = zeta_max.max(m.damping_ratio);
+        }
+        for wl in &self.walls {
+            zeta_max = zeta_max.max(wl.damping_ratio);
+            for i in 0..n {
+                if !self.active[i] {
+                    continue;
+                }
+                let h = (self.x[i] - wl.point).dot(&wl.normal);
+                if h < self.radius[i] + self.skin {
+                    let (m, ii, r) = (self.mass[i], self.inertia[i], self.radius[i]);
+                    let (kn, ks) = (self.kn[i], self.ks[i]);
+                    row_t[i] += kn.max(ks) / m;
+                    if rot && ks > 0.0 {
+                        row_t[i] += ks * r / (m * ii).sqrt();
+                        row_r[i] += ks * r * r / ii + ks * r / (ii * m).sqrt();
+                    }
+                }
+            }
+        }
+        let lam = row_t
+            .iter()
+            .zip(&row_r)
+            .zip(&self.active)
+            .filter(|(_, &a)| a)
+            .map(|((t, r), _)| t.max(*r))
+            .fold(0.0, f64::max);
+        if lam <= 0.0 {
+            return f64::INFINITY;
+        }
+        (2.0 / lam.sqrt()) * ((1.0 + zeta_max * zeta_max).sqrt() - zeta_max)
+    }
+
+    /// Applies the linearised stiffness of intact bonds and touching contacts to a
+    /// perturbation (du, dθ), returning (forces, torques) K·q. No geometric stiffness.
+    pub fn apply_stiffness(
+        &self,
+        du: &[Vector3<f64>],
+        dth: &[Vector3<f64>],
+    ) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
+        let n = self.x.len();
+        let mut f = vec![Vector3::zeros(); n];
+        let mut t = vec![Vector3::zeros(); n];
+        let mut act = |i: usize, j: usize, kn: f64, ks: f64| {
+            let d = self.branch(i, j);
+            let len = d.norm();
+            let nn = d / len;
+            let (ri, rj) = (self.radius[i], self.radius[j]);
+            let ai = len * ri / (ri + rj);
+            let aj = len - ai;
+            let rel = (du[j] + dth[j].cross(&(-aj * nn))) - (du[i] + dth[i].cross(&(ai * nn)));
+            let rn = rel.dot(&nn);
+            let rt = rel - rn * nn;
+            let fi = kn * rn * nn + ks * rt;
+            f[i] += fi;
+            f[j] -= fi;
+            t[i] += (ai * nn).cross(&(ks * rt));
+            t[j] += (aj * nn).cross(&(ks * rt));
+        };
+        for b in &self.bonds {
+            let (i, j) = (b.i as usize, b.j as usize);
+            if !b.broken && self.active[i] && self.active[j] {
+                act(i, j, b.kn * b.weight, b.ks * b.weight);
+            }
+        }
+        for p in &self.pairs {
+            let (i, j) = (p.i as usize, p.j as usize);
+            if self.active[i] && self.active[j] {
+                let d = self.branch(i, j);
+                if d.norm() < self.radius[i] + self.radius[j] {
+                    act(i, j, series(self.kn[i], self.kn[j]), series(self.ks[i], self.ks[j]));
+                }
+            }
+        }
+        // K q gives the restoring force with a minus sign; return K q itself.
+        for v in f.iter_mut() {
+            *v = -*v;
+        }
+        for v in t.iter_mut() {
+            *v = -*v;
+        }
+        (f, t)
+    }
+
+    /// Largest circular frequency ω_max (rad/s) of the linearised, mass-normalised operator by
+    /// `iters` power iterations from a deterministic pseudo-random start (Rayleigh quotient).
+    /// Converges from below.
+    pub fn omega_max_power(&self, iters: usize) -> f64 {
+        let n = self.x.len();
+        let mut seed = 0x9E37_79B9_7F4A_7C15u64;
+        let mut rnd = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let free = |i: usize| self.active[i] && !self.fixed[i];
+        let dims = self.dim;
+        let mut yu: Vec<Vector3<f64>> = (0..n)
+            .map(|i| {
+                let mut v = Vector3::new(rnd(), rnd(), rnd());
+                if dims == 2 {
+                    v.z = 0.0;
+                }
+                if free(i) { v } else { Vector3::zeros() }
+            })
+            .collect();
+        let use_rot = self.rotation;
+        let mut yt: Vec<Vector3<f64>> = (0..n)
+            .map(|i| {
+                let mut v = Vector3::new(rnd(), rnd(), rnd());
+                if dims == 2 {
+                    v.x = 0.0;
+                    v.y = 0.0;
+                }
+                if free(i) && use_rot && !self.rot_fixed[i] { v } else { Vector3::zeros() }
+            })
+            .collect();
+        let mut lam = 0.0;
+        for _ in 0..iters {
+            let norm: f64 = (yu.iter().map(|v| v.norm_squared()).sum::<f64>()
+                + yt.iter().map(|v| v.norm_squared()).sum::<f64>())
+            .sqrt();
+            if norm == 0.0 {
+                return 0.0;
+            }
+            // q = M^{-½} y
+            let qu: Vec<Vector3<f64>> = (0..n).map(|i| yu[i] / norm / self.mass[i].sqrt()).collect();
+            let qt: Vec<Vector3<f64>> = (0..n)
+                .map(|i| yt[i] / norm / self.inertia[i].sqrt())
+                .collect();
+            let (fu, ftq) = self.apply_stiffness(&qu, &qt);
+            let mut dot = 0.0;
+            for i in 0..n {
+                let mut a = if free(i) { fu[i] / self.mass[i].sqrt() } else { Vector3::zeros() };
+                let mut b = if free(i) && use_rot && !self.rot_fixed[i] {
+                    ftq[i] / self.inertia[i].sqrt()
+                } else {
+                    Vector3::zeros()
+                };
+                if dims == 2 {
+                    a.z = 0.0;
+                    b.x = 0.0;
+                    b.y = 0.0;
+                }
+                dot += a.dot(&(yu[i] / norm)) + b.dot(&(yt[i] / norm));
+                yu[i] = a;
+                yt[i] = b;
+            }
+            lam = dot;
+        }
+        lam.max(0.0).sqrt()
+    }
+}
+
+/// Series combination of two particle stiffnesses: 2 k_i k_j/(k_i + k_j) (= k for equal ones).
+#[inline]
+pub fn series(a: f64, b: f64) -> f64 {
+    if a + b > 0.0 {
+        2.0 * a * b / (a + b)
+    } else {
+        0.0
+    }
+}
+
+/// Particle–wall contact: `n` is the wall normal (from the wall into the particle side), the
+/// contact point sits at −r n from the centre. Returns the force and torque on the particle.
+#[allow(clippy::too_many_arguments)]
+fn wall_pair(
+    law: &Law,
+    n: Vector3<f64>,
+    r: f64,
+    (v, w): (Vector3<f64>, Vector3<f64>),
+    overlap: f64,
+    dt_prev: f64,
+    dashpot: Dashpot,
+    (ft, gap, fd): (&mut Vector3<f64>, &mut f64, &mut f64),
+) -> PairOut {
+    let vrel = v + w.cross(&(-r * n));
+    let vn = vrel.dot(&n);
+    let vt = vrel - vn * n;
+    let f_el = law.kn * overlap.max(0.0);
+    // δ̇ = −v_n: the dashpot resists approach and separation.
+    let mut fn_ = f_el - law.cn * vn;
+    if dashpot == Dashpot::NoTension {
+        fn_ = fn_.max(0.0);
+    }
+    if overlap <= 0.0 {
+        fn_ = 0.0;
+    }
+    let fdn = fn_ - f_el;
+    let dissipated = 0.5 * (*fd + fdn) * (overlap - *gap);
+    let mut friction = 0.0;
+    *gap = overlap;
+    *fd = fdn;
+    let mut stored = if overlap > 0.0 {
+        0.5 * law.kn * overlap * overlap
+    } else {
+        0.0
+    };
+    let mut fts = Vector3::zeros();
+    if law.ks > 0.0 && overlap > 0.0 {
+        let mag = ft.norm();
+        let mut f = *ft - ft.dot(&n) * n;
+        let m2 = f.norm();
+        if m2 > 0.0 {
+            f *= mag / m2;
+        }
+        // The force on the particle opposes its tangential motion.
+        f -= law.ks * vt * dt_prev;
+        if let Some(mu) = law.mu {
+            let lim = mu * fn_.max(0.0);
+            let fm = f.norm();
+            if fm > lim {
+                friction += lim * (fm - lim) / law.ks;
+                f *= if fm > 0.0 { lim / fm } else { 0.0 };
+            }
+        }
+        *ft = f;
+        fts = f;
+        stored += 0.5 * f.norm_squared() / law.ks;
+    } else {
+        *ft = Vector3::zeros();
+    }
+    PairOut {
+        f: fn_ * n + fts,
+        ti: (-r * n).cross(&fts),
+        tj: Vector3::zeros(),
+        stored,
+        dissipated,
+        friction,
+        breaks: 0,
+    }
+}

@@ -1,0 +1,252 @@
+//! Packings: particles generated inside a mesh's domain on a regular lattice (hexagonal in 2D,
+//! face-centred cubic in 3D, all of one radius, so r_max/r_min = 1 within a body), each
+//! particle remembering the cell that holds its centre; and bonds between touching neighbours.
+
+use super::Dem;
+use crate::mesh::Mesh;
+use nalgebra::Vector3;
+
+/// A generated particle centre and the mesh cell holding it.
+#[derive(Clone, Debug)]
+pub struct Site {
+    /// Centre (m).
+    pub x: Vector3<f64>,
+    /// Owning cell.
+    pub cell: usize,
+}
+
+/// Volume per particle of the lattice with spacing `d` (m³; 2D: area × `thickness`).
+pub fn cell_volume(dim: usize, d: f64, thickness: f64) -> f64 {
+    if dim == 2 {
+        3f64.sqrt() / 2.0 * d * d * thickness
+    } else {
+        d * d * d / 2f64.sqrt()
+    }
+}
+
+/// Lattice points of spacing `d` = 2r covering the box [lo, hi] (first point at lo + r).
+pub fn lattice_points(dim: usize, r: f64, lo: Vector3<f64>, hi: Vector3<f64>) -> Vec<Vector3<f64>> {
+    let d = 2.0 * r;
+    let mut pts = Vec::new();
+    if dim == 2 {
+        let dy = d * 3f64.sqrt() / 2.0;
+        let ny = ((hi.y - lo.y - 2.0 * r) / dy).floor().max(0.0) as usize + 1;
+        for j in 0..ny {
+            let off = if j % 2 == 1 { r } else { 0.0 };
+            let y = lo.y + r + j as f64 * dy;
+            let nx = ((hi.x - lo.x - 2.0 * r - off) / d).floor().max(-1.0) as i64 + 1;
+            for i in 0..nx.max(0) {
+                pts.push(Vector3::new(lo.x + r + off + i as f64 * d, y, 0.0));
+            }
+        }
+    } else {
+        let a = d * 2f64.sqrt();
+        let basis = [
+            Vector3::new(0.0, 0.0, 0.0),
+            Vector3::new(0.5, 0.5, 0.0),
+            Vector3::new(0.5, 0.0, 0.5),
+            Vector3::new(0.0, 0.5, 0.5),
+        ];
+        let n: Vec<usize> = (0..3)
+            .map(|k| ((hi[k] - lo[k]) / a).ceil().max(1.0) as usize + 1)
+            .collect();
+        for k in 0..n[2] {
+            for j in 0..n[1] {
+                for i in 0..n[0] {
+                    for b in &basis {
+                        let p = lo + Vector3::repeat(r) + (Vector3::new(i as f64, j as f64, k as f64) + b) * a;
+                        if (0..3).all(|c| p[c] <= hi[c] - r + 1e-9 * a) {
+                            pts.push(p);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    pts
+}
+
+/// Barycentric test: the cell of `mesh` containing `p`, if any (on an edge: the first found).
+pub struct Locator<'a> {
+    mesh: &'a Mesh,
+    lo: Vector3<f64>,
+    h: f64,
+    dims: [usize; 3],
+    start: Vec<usize>,
+    items: Vec<usize>,
+}
+
+impl<'a> Locator<'a> {
+    /// Bins the cells' bounding boxes on a uniform grid.
+    pub fn new(mesh: &'a Mesh) -> Self {
+        let (lo, hi) = mesh.bounds();
+        let nc = mesh.cells.len().max(1);
+        let span = hi - lo;
+        let vol: f64 = (0..mesh.dim).map(|k| span[k].max(1e-12)).product();
+        let h = (vol / nc as f64).powf(1.0 / mesh.dim as f64).max(1e-12) * 1.5;
+        let mut dims = [1usize; 3];
+        for k in 0..mesh.dim {
+            dims[k] = ((span[k] / h).floor() as usize + 1).min(4096);
+        }
+        let lin = |c: [usize; 3]| c[0] + dims[0] * (c[1] + dims[1] * c[2]);
+        let cell_of = |p: &Vector3<f64>| {
+            let mut c = [0usize; 3];
+            for k in 0..mesh.dim {
+                c[k] = (((p[k] - lo[k]) / h).floor().max(0.0) as usize).min(dims[k] - 1);
+            }
+            c
+        };
+        let mut lists: Vec<Vec<usize>> = vec![Vec::new(); dims[0] * dims[1] * dims[2]];
+        for c in 0..mesh.cells.len() {
+            let mut a = Vector3::repeat(f64::INFINITY);
+            let mut b = Vector3::repeat(f64::NEG_INFINITY);
+            for &n in mesh.cell_nodes(c) {
+                a = a.inf(&mesh.nodes[n]);
+                b = b.sup(&mesh.nodes[n]);
+            }
+            let (ca, cb) = (cell_of(&a), cell_of(&b));
+            for z in ca[2]..=cb[2] {
+                for y in ca[1]..=cb[1] {
+                    for x in ca[0]..=cb[0] {
+                        lists[lin([x, y, z])].push(c);
+                    }
+                }
+            }
+        }
+        let mut start = vec![0];
+        let mut items = Vec::new();
+        for l in lists {
+            items.extend(l);
+            start.push(items.len());
+        }
+        Locator {
+            mesh,
+            lo,
+            h,
+            dims,
+            start,
+            items,
+        }
+    }
+
+    /// The cell containing `p` (tolerance `tol` in barycentric coordinates).
+    pub fn locate(&self, p: &Vector3<f64>, tol: f64) -> Option<usize> {
+        let mut c = [0usize; 3];
+        for k in 0..self.mesh.dim {
+            let f = ((p[k] - self.lo[k]) / self.h).floor();
+            if f < -1.0 || f > self.dims[k] as f64 {
+                return None;
+            }
+            c[k] = (f.max(0.0) as usize).min(self.dims[k] - 1);
+        }
+        let l = c[0] + self.dims[0] * (c[1] + self.dims[1] * c[2]);
+        self.items[self.start[l]..self.start[l + 1]]
+            .iter()
+            .copied()
+            .find(|&cell| barycentric(self.mesh, cell, p).iter().all(|&b| b >= -tol))
+    }
+}
+
+/// Barycentric coordinates of `p` in cell `c` (3 or 4 values; the unused 4th is 0 in 2D).
+pub fn barycentric(mesh: &Mesh, c: usize, p: &Vector3<f64>) -> [f64; 4] {
+    let n = mesh.cell_nodes(c);
+    let x0 = mesh.nodes[n[0]];
+    if mesh.dim == 2 {
+        let (a, b) = (mesh.nodes[n[1]] - x0, mesh.nodes[n[2]] - x0);
+        let q = p - x0;
+        let det = a.x * b.y - a.y * b.x;
+        let l1 = (q.x * b.y - q.y * b.x) / det;
+        let l2 = (a.x * q.y - a.y * q.x) / det;
+        [1.0 - l1 - l2, l1, l2, 0.0]
+    } else {
+        let m = nalgebra::Matrix3::from_columns(&[
+            mesh.nodes[n[1]] - x0,
+            mesh.nodes[n[2]] - x0,
+            mesh.nodes[n[3]] - x0,
+        ]);
+        let l = m.try_inverse().map(|mi| mi * (p - x0)).unwrap_or_default();
+        [1.0 - l.x - l.y - l.z, l.x, l.y, l.z]
+    }
+}
+
+/// Lattice sites of radius `r` whose centres lie inside `mesh`.
+pub fn pack_mesh(mesh: &Mesh, r: f64) -> Vec<Site> {
+    let (lo, hi) = mesh.bounds();
+    let loc = Locator::new(mesh);
+    lattice_points(mesh.dim, r, lo, hi)
+        .into_iter()
+        .filter_map(|x| loc.locate(&x, 1e-9).map(|cell| Site { x, cell }))
+        .collect()
+}
+
+/// Parameters of the bonds of one body.
+#[derive(Clone, Copy, Debug)]
+pub struct BondSpec {
+    /// Normal stiffness (N/m).
+    pub kn: f64,
+    /// Tangential stiffness (N/m).
+    pub ks: f64,
+    /// Damping ratio of the bond's normal dashpot.
+    pub damping_ratio: f64,
+    /// Friction once broken.
+    pub friction: f64,
+    /// Tensile strength (N).
+    pub rn: f64,
+    /// Shear strength (N).
+    pub rt: f64,
+}
+
+impl Dem {
+    /// Bonds every pair of active particles of body `body` whose gap is below `tol`·(r_i + r_j),
+    /// at their current distance (zero initial force). Returns the number of bonds made.
+    pub fn bond_body(&mut self, body: u32, tol: f64, spec: BondSpec) -> usize {
+        let sel: Vec<bool> = (0..self.len())
+            .map(|i| self.active[i] && self.body[i] == body)
+            .collect();
+        let r_min = (0..self.len())
+            .filter(|&i| sel[i])
+            .map(|i| self.radius[i])
+            .fold(f64::INFINITY, f64::min);
+        if !r_min.is_finite() {
+            return 0;
+        }
+        let pairs = super::grid::find_pairs(
+            &self.x,
+            &self.radius,
+            &sel,
+            2.0 * tol * r_min,
+            self.dim,
+            &self.period,
+            &self.origin,
+            |_, _| false,
+        );
+        let mut made = 0;
+        for (i, j) in pairs {
+            let (iu, ju) = (i as usize, j as usize);
+            let l = self.branch(iu, ju).norm();
+            if l > (1.0 + tol) * (self.radius[iu] + self.radius[ju]) {
+                continue;
+            }
+            let meff = self.mass[iu] * self.mass[ju] / (self.mass[iu] + self.mass[ju]);
+            self.bonds.push(super::Bond {
+                i,
+                j,
+                kn: spec.kn,
+                ks: spec.ks,
+                cn: 2.0 * spec.damping_ratio * (meff * spec.kn).sqrt(),
+                mu: spec.friction,
+                rn: spec.rn,
+                rt: spec.rt,
+                l0: l,
+                ft: Vector3::zeros(),
+                gap: 0.0,
+                fd: 0.0,
+                broken: false,
+                weight: 1.0,
+            });
+            made += 1;
+        }
+        self.bond_stats.initial += made;
+        made
+    }
+}

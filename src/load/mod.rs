@@ -1,0 +1,290 @@
+//! Loads: pressure histories and the load zones they act on. A zone's pressure comes either
+//! from its standalone history (CLI runs) or from a held input value (the FMU's
+//! `load.<zone>.pressure`). Each subcycle applies the step average of the pressure over
+//! [t − Δt₋/2, t + Δt₊/2], so the impulse delivered by central differences is exact
+//! (VERIFICATION.md §4.5).
+
+use serde::{Deserialize, Serialize};
+
+/// A pressure history p(t) in Pa, t in s from the start of the run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum History {
+    /// Friedlander pulse p(t) = p_s (1 − τ/t_d) exp(−b τ/t_d), τ = t − t_a ∈ [0, t_d].
+    Friedlander {
+        /// Peak pressure p_s (Pa).
+        peak: f64,
+        /// Positive-phase duration t_d (s).
+        duration: f64,
+        /// Decay coefficient b (dimensionless, ≥ 0; 0 gives a triangle).
+        decay: f64,
+        /// Arrival time t_a (s).
+        #[serde(default)]
+        arrival: f64,
+    },
+    /// Triangle: jump to `peak` at `arrival`, linear decay to zero over `duration`.
+    Triangle {
+        /// Peak pressure (Pa).
+        peak: f64,
+        /// Decay duration (s).
+        duration: f64,
+        /// Arrival time (s).
+        #[serde(default)]
+        arrival: f64,
+        /// Rise time (s) from 0 to the peak before the decay; 0 for a sharp front.
+        #[serde(default)]
+        rise: f64,
+    },
+    /// Constant pressure from `arrival` on (a step load).
+    Step {
+        /// Pressure (Pa).
+        value: f64,
+        /// Start time (s).
+        #[serde(default)]
+        arrival: f64,
+    },
+    /// Smooth cos-bell pulse p = value·½(1 − cos(2πτ/width)), τ ∈ [0, width].
+    CosBell {
+        /// Peak pressure (Pa).
+        peak: f64,
+        /// Pulse width (s).
+        width: f64,
+        /// Start time (s).
+        #[serde(default)]
+        arrival: f64,
+    },
+    /// Piecewise-linear table of `[t, p]` points, zero before the first and after the last.
+    Table {
+        /// Points `[time (s), pressure (Pa)]`, time strictly increasing.
+        points: Vec<[f64; 2]>,
+    },
+}
+
+/// Impulse factor of the Friedlander pulse: I/(p_s t_d) = (b − 1 + e^{−b})/b².
+pub fn friedlander_impulse_factor(b: f64) -> f64 {
+    if b.abs() < 1e-4 {
+        // Series of (b − 1 + e^{−b})/b² = 1/2 − b/6 + b²/24 − …, exact to f64 here.
+        0.5 - b / 6.0 + b * b / 24.0 - b * b * b / 120.0
+    } else {
+        (b - 1.0 + (-b).exp()) / (b * b)
+    }
+}
+
+impl History {
+    /// Pressure at time `t` (Pa).
+    pub fn pressure(&self, t: f64) -> f64 {
+        match *self {
+            History::Friedlander {
+                peak,
+                duration,
+                decay,
+                arrival,
+            } => {
+                let tau = t - arrival;
+                if tau < 0.0 || tau > duration {
+                    0.0
+                } else {
+                    let s = tau / duration;
+                    peak * (1.0 - s) * (-decay * s).exp()
+                }
+            }
+            History::Triangle {
+                peak,
+                duration,
+                arrival,
+                rise,
+            } => {
+                let tau = t - arrival;
+                if tau < 0.0 {
+                    0.0
+                } else if tau < rise {
+                    peak * tau / rise
+                } else if tau <= rise + duration {
+                    peak * (1.0 - (tau - rise) / duration)
+                } else {
+                    0.0
+                }
+            }
+            History::Step { value, arrival } => {
+                if t >= arrival {
+                    value
+                } else {
+                    0.0
+                }
+            }
+            History::CosBell {
+                peak,
+                width,
+                arrival,
+            } => {
+                let tau = t - arrival;
+                if tau < 0.0 || tau > width {
+                    0.0
+                } else {
+                    peak * 0.5 * (1.0 - (2.0 * std::f64::consts::PI * tau / width).cos())
+                }
+            }
+            History::Table { ref points } => table_value(points, t),
+        }
+    }
+
+    /// Impulse ∫₀ᵗ p dt (Pa·s), in closed form.
+    pub fn impulse(&self, t: f64) -> f64 {
+        match *self {
+            History::Friedlander {
+                peak,
+                duration,
+                decay,
+                arrival,
+            } => {
+                let tau = (t - arrival).clamp(0.0, duration);
+                if tau <= 0.0 {
+                    return 0.0;
+                }
+                let s = tau / duration;
+                let b = decay;
+                // ∫₀ˢ (1 − σ) e^{−bσ} dσ = [e^{−bσ}(σ b − b + 1)/b²]₀ˢ ... written stably.
+                let f = if b.abs() < 1e-8 {
+                    s - 0.5 * s * s
+                } else {
+                    ((-b * s).exp() * (b * s - b + 1.0) - (1.0 - b)) / (b * b)
+                };
+                peak * duration * f
+            }
+            History::Triangle {
+                peak,
+                duration,
+                arrival,
+                rise,
+            } => {
+                let tau = t - arrival;
+                if tau <= 0.0 {
+                    0.0
+                } else if tau < rise {
+                    0.5 * peak * tau * tau / rise
+                } else {
+                    let r = (tau - rise).min(duration);
+                    0.5 * peak * rise + peak * (r - 0.5 * r * r / duration)
+                }
+            }
+            History::Step { value, arrival } => value * (t - arrival).max(0.0),
+            History::CosBell {
+                peak,
+                width,
+                arrival,
+            } => {
+                let tau = (t - arrival).clamp(0.0, width);
+                let w = 2.0 * std::f64::consts::PI / width;
+                peak * 0.5 * (tau - (w * tau).sin() / w)
+            }
+            History::Table { ref points } => table_impulse(points, t),
+        }
+    }
+
+    /// Step average (1/(b − a)) ∫ₐᵇ p dt; the point value when b = a.
+    pub fn average(&self, a: f64, b: f64) -> f64 {
+        if b - a <= 0.0 {
+            self.pressure(a)
+        } else {
+            (self.impulse(b) - self.impulse(a)) / (b - a)
+        }
+    }
+
+    /// Checks the parameters; returns what is wrong.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        let finite_nonneg = |name: &str, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(format!("{name} must be a finite number ≥ 0, got {v}"))
+            }
+        };
+        match *self {
+            History::Friedlander {
+                peak,
+                duration,
+                decay,
+                arrival,
+            } => {
+                finite_nonneg("peak", peak)?;
+                finite_nonneg("decay", decay)?;
+                finite_nonneg("arrival", arrival)?;
+                if !(duration > 0.0 && duration.is_finite()) {
+                    return Err(format!("duration must be > 0, got {duration}"));
+                }
+            }
+            History::Triangle {
+                peak,
+                duration,
+                arrival,
+                rise,
+            } => {
+                finite_nonneg("peak", peak)?;
+                finite_nonneg("arrival", arrival)?;
+                finite_nonneg("rise", rise)?;
+                if !(duration > 0.0 && duration.is_finite()) {
+                    return Err(format!("duration must be > 0, got {duration}"));
+                }
+            }
+            History::Step { value, arrival } => {
+                finite_nonneg("value", value)?;
+                finite_nonneg("arrival", arrival)?;
+            }
+            History::CosBell {
+                peak,
+                width,
+                arrival,
+            } => {
+                finite_nonneg("peak", peak)?;
+                finite_nonneg("arrival", arrival)?;
+                if !(width > 0.0 && width.is_finite()) {
+                    return Err(format!("width must be > 0, got {width}"));
+                }
+            }
+            History::Table { ref points } => {
+                if points.is_empty() {
+                    return Err("points must hold at least one [time, pressure] pair".into());
+                }
+                for (i, p) in points.iter().enumerate() {
+                    if !p[0].is_finite() || !p[1].is_finite() || p[1] < 0.0 {
+                        return Err(format!(
+                            "points[{i}] = [{}, {}]: time must be finite and pressure finite and ≥ 0",
+                            p[0], p[1]
+                        ));
+                    }
+                    if i > 0 && p[0] <= points[i - 1][0] {
+                        return Err(format!("points[{i}]: times must increase strictly"));
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+fn table_value(points: &[[f64; 2]], t: f64) -> f64 {
+    let (first, last) = (points[0], points[points.len() - 1]);
+    if t < first[0] || t > last[0] {
+        return 0.0;
+    }
+    if points.len() == 1 {
+        return first[1];
+    }
+    let k = points.partition_point(|p| p[0] <= t).clamp(1, points.len() - 1);
+    let (a, b) = (points[k - 1], points[k]);
+    a[1] + (b[1] - a[1]) * (t - a[0]) / (b[0] - a[0])
+}
+
+fn table_impulse(points: &[[f64; 2]], t: f64) -> f64 {
+    let mut sum = 0.0;
+    for w in points.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        if t <= a[0] {
+            break;
+        }
+        let tb = t.min(b[0]);
+        let pb = a[1] + (b[1] - a[1]) * (tb - a[0]) / (b[0] - a[0]);
+        sum += 0.5 * (a[1] + pb) * (tb - a[0]);
+    }
+    sum
+}

@@ -1,0 +1,348 @@
+//! The world: all simulation state in one value. `fem` and `dem` exist only where the scene
+//! has elements or particles; loads, monitors, the energy account and the solver settings sit
+//! beside them. The stepper advances it; the FMI layer and the CLI read it through its public
+//! API only.
+
+use crate::dem::Dem;
+use crate::fem::Fem;
+use crate::load::History;
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+/// Solver settings a world runs with.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Settings {
+    /// Fraction of the stable step actually taken.
+    pub dt_safety: f64,
+    /// A fixed step (s) that replaces the estimate (verification runs); None = automatic.
+    pub dt_fixed: Option<f64>,
+    /// Parallel force loops (results identical to serial).
+    pub parallel: bool,
+    /// Bound on |energy.balanceError| beyond which the run stops (checked once the energies
+    /// exceed `energy_floor`).
+    pub energy_guard: f64,
+    /// Energies below this (J) are too small for the balance check.
+    pub energy_floor: f64,
+    /// Conversion trigger: fraction of the Tresca strength.
+    pub switch_ratio: f64,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            dt_safety: 0.9,
+            dt_fixed: None,
+            parallel: true,
+            energy_guard: 0.05,
+            energy_floor: 0.0,
+            switch_ratio: 0.9,
+        }
+    }
+}
+
+/// Where a zone's pressure comes from.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub enum Source {
+    /// A held value (Pa), set from outside (FMU input).
+    Held(f64),
+    /// A history of time (CLI runs).
+    History(History),
+}
+
+/// A load zone: faces of the mesh and/or surface particles, each with an area vector A·n
+/// (outward normal), pressed by −p A n.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Zone {
+    /// Name (FMU input `load.<name>.pressure`).
+    pub name: String,
+    /// Mesh faces: node indices (2 or 3 used; unused = u32::MAX) and area vector (m²).
+    pub faces: Vec<([u32; 3], Vector3<f64>)>,
+    /// Surface particles and their area vectors (m²).
+    pub particles: Vec<(u32, Vector3<f64>)>,
+    /// Pressure source.
+    pub source: Source,
+    /// Pressure applied in the last subcycle (step average, Pa).
+    pub applied: f64,
+}
+
+impl Zone {
+    /// Total loaded area (m²).
+    pub fn area(&self) -> f64 {
+        self.faces.iter().map(|f| f.1.norm()).sum::<f64>()
+            + self.particles.iter().map(|p| p.1.norm()).sum::<f64>()
+    }
+}
+
+/// What a monitor point follows.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub enum Target {
+    /// A mesh node.
+    Node(usize),
+    /// A particle.
+    Particle(usize),
+}
+
+/// A monitor point (FMU output `monitor.<name>.displacement`).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Monitor {
+    /// Name.
+    pub name: String,
+    /// Followed entity.
+    pub target: Target,
+}
+
+/// The energy account (J), VERIFICATION.md §1.6.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct Energy {
+    /// Kinetic energy at the last force evaluation.
+    pub kinetic: f64,
+    /// Stored energy: element strain, bond and contact springs.
+    pub strain: f64,
+    /// External work (trapezoidal).
+    pub external: f64,
+    /// Dissipated by damping and bulk viscosity.
+    pub damping: f64,
+    /// Dissipated by friction.
+    pub friction: f64,
+    /// Released by broken bonds.
+    pub bonds: f64,
+    /// Kinetic-energy jumps at conversions (issue of adaptivity).
+    pub conversion: f64,
+    /// Energy of the initial state (initial velocities), counted as input.
+    pub initial: f64,
+    /// Left half of the trapezoid of the step under way (J).
+    pub pending: f64,
+}
+
+impl Energy {
+    /// Total dissipated energy.
+    pub fn dissipated(&self) -> f64 {
+        self.damping + self.friction + self.bonds + self.conversion
+    }
+
+    /// (W_kin + W_int + W_diss − W_ext − E0) / max(W_ext + E0, W_int, W_kin); 0 when all vanish.
+    pub fn balance_error(&self) -> f64 {
+        let input = self.external + self.initial;
+        let scale = input.abs().max(self.strain.abs()).max(self.kinetic);
+        if scale <= 0.0 {
+            return 0.0;
+        }
+        (self.kinetic + self.strain + self.dissipated() - input) / scale
+    }
+}
+
+/// The simulation state.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct World {
+    /// 2 or 3.
+    pub dim: usize,
+    /// Out-of-plane thickness (2D), m.
+    pub thickness: f64,
+    /// Time tⁿ (s).
+    pub time: f64,
+    /// Subcycles taken since the start.
+    pub steps: u64,
+    /// Subcycles in the last `advance`.
+    pub last_substeps: u64,
+    /// The step that led to tⁿ (s); 0 before the first step.
+    pub dt_prev: f64,
+    /// The step the next subcycle would take (s).
+    pub dt_next: f64,
+    /// Finite elements, if the scene has any.
+    pub fem: Option<Fem>,
+    /// Particles, if the scene has any.
+    pub dem: Option<Dem>,
+    /// Load zones.
+    pub zones: Vec<Zone>,
+    /// Monitor points.
+    pub monitors: Vec<Monitor>,
+    /// Gravity (m/s²).
+    pub gravity: Vector3<f64>,
+    /// Settings.
+    pub settings: Settings,
+    /// Energy account.
+    pub energy: Energy,
+    /// Tresca strengths per FEM material (Pa), for `damage.maxTrescaRatio`.
+    pub tresca_strength: Vec<f64>,
+}
+
+/// One row of outputs: names as in DESIGN.md's public contract, values in SI units.
+pub type Outputs = Vec<(String, f64)>;
+
+impl World {
+    /// A world with no content.
+    pub fn empty(dim: usize, thickness: f64) -> Self {
+        World {
+            dim,
+            thickness,
+            time: 0.0,
+            steps: 0,
+            last_substeps: 0,
+            dt_prev: 0.0,
+            dt_next: 0.0,
+            fem: None,
+            dem: None,
+            zones: vec![],
+            monitors: vec![],
+            gravity: Vector3::zeros(),
+            settings: Settings::default(),
+            energy: Energy::default(),
+            tresca_strength: vec![],
+        }
+    }
+
+    /// Number of active particles.
+    pub fn particles(&self) -> usize {
+        self.dem.as_ref().map_or(0, |d| d.active_count())
+    }
+
+    /// Number of active elements.
+    pub fn elements(&self) -> usize {
+        self.fem.as_ref().map_or(0, |f| f.active_elements())
+    }
+
+    /// Stable step of the current state before the safety factor (s).
+    pub fn stable_dt_raw(&self) -> f64 {
+        let mut dt = f64::INFINITY;
+        if let Some(f) = &self.fem {
+            dt = dt.min(f.stable_dt());
+        }
+        if let Some(d) = &self.dem {
+            dt = dt.min(d.dt_stable);
+        }
+        dt
+    }
+
+    /// The step the solver takes: the fixed one, or the safety factor times the stable step.
+    pub fn step_size(&self) -> f64 {
+        match self.settings.dt_fixed {
+            Some(dt) => dt,
+            None => self.settings.dt_safety * self.stable_dt_raw(),
+        }
+    }
+
+    /// Sets the held pressure of zone `name`; refuses unknown zones and negative or non-finite
+    /// values.
+    pub fn set_pressure(&mut self, name: &str, p: f64) -> crate::Result<()> {
+        if !(p.is_finite() && p >= 0.0) {
+            return Err(crate::Error::Input {
+                name: format!("load.{name}.pressure"),
+                message: format!("pressure must be finite and ≥ 0 Pa, got {p}"),
+            });
+        }
+        match self.zones.iter_mut().find(|z| z.name == name) {
+            Some(z) => {
+                z.source = Source::Held(p);
+                Ok(())
+            }
+            None => Err(crate::Error::Input {
+                name: format!("load.{name}.pressure"),
+                message: "no such load zone in this scene".into(),
+            }),
+        }
+    }
+
+    /// External forces at tⁿ: gravity and zone pressures averaged over
+    /// [tⁿ − Δt₋/2, tⁿ + Δt₊/2].
+    pub fn external_forces(&mut self, dt_next: f64) {
+        let (a, b) = (self.time - 0.5 * self.dt_prev, self.time + 0.5 * dt_next);
+        let g = self.gravity;
+        if let Some(f) = &mut self.fem {
+            for (fe, m) in f.f_ext.iter_mut().zip(&f.mass) {
+                *fe = g * *m;
+            }
+        }
+        if let Some(d) = &mut self.dem {
+            for i in 0..d.len() {
+                d.f_ext[i] = if d.active[i] { g * d.mass[i] } else { Vector3::zeros() };
+            }
+        }
+        for z in &mut self.zones {
+            let p = match &z.source {
+                Source::Held(p) => *p,
+                Source::History(h) => h.average(a.max(0.0), b),
+            };
+            z.applied = p;
+            if p == 0.0 {
+                continue;
+            }
+            if let Some(f) = &mut self.fem {
+                for (nodes, area) in &z.faces {
+                    let k = nodes.iter().filter(|&&n| n != u32::MAX).count();
+                    let share = -p * area / k as f64;
+                    for &n in nodes.iter().filter(|&&n| n != u32::MAX) {
+                        f.f_ext[n as usize] += share;
+                    }
+                }
+            }
+            if let Some(d) = &mut self.dem {
+                for (i, area) in &z.particles {
+                    if d.active[*i as usize] {
+                        d.f_ext[*i as usize] -= p * area;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Displacement of a monitor (m).
+    pub fn monitor_displacement(&self, m: &Monitor) -> Vector3<f64> {
+        match m.target {
+            Target::Node(i) => self.fem.as_ref().map_or(Vector3::zeros(), |f| f.u[i]),
+            Target::Particle(i) => self
+                .dem
+                .as_ref()
+                .map_or(Vector3::zeros(), |d| d.x[i] - d.x_ref[i]),
+        }
+    }
+
+    /// Largest σ_Tresca/strength over the active elements.
+    pub fn max_tresca_ratio(&self) -> f64 {
+        let Some(f) = &self.fem else { return 0.0 };
+        f.elems
+            .iter()
+            .zip(&f.state)
+            .filter(|(e, _)| e.active)
+            .map(|(e, s)| {
+                let st = self.tresca_strength.get(e.material as usize).copied().unwrap_or(f64::INFINITY);
+                crate::fem::tresca(&s.stress) / st
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// Fraction of the initial bonds now broken.
+    pub fn broken_bond_fraction(&self) -> f64 {
+        let Some(d) = &self.dem else { return 0.0 };
+        let init = d.bond_stats.initial;
+        if init == 0 {
+            0.0
+        } else {
+            (d.bond_stats.tension + d.bond_stats.shear) as f64 / init as f64
+        }
+    }
+
+    /// The output row at the current time (names of DESIGN.md's public contract).
+    pub fn outputs(&self) -> Outputs {
+        let e = &self.energy;
+        let mut o: Outputs = vec![
+            ("damage.brokenBondFraction".into(), self.broken_bond_fraction()),
+            ("damage.maxTrescaRatio".into(), self.max_tresca_ratio()),
+            ("energy.kinetic".into(), e.kinetic),
+            ("energy.strain".into(), e.strain),
+            ("energy.externalWork".into(), e.external),
+            ("energy.dissipated".into(), e.dissipated()),
+            ("energy.balanceError".into(), e.balance_error()),
+            ("solver.substeps".into(), self.last_substeps as f64),
+            ("solver.dt".into(), self.dt_prev),
+            ("solver.particles".into(), self.particles() as f64),
+            ("solver.elements".into(), self.elements() as f64),
+        ];
+        for m in &self.monitors {
+            let u = self.monitor_displacement(m);
+            for k in 0..self.dim {
+                o.push((format!("monitor.{}.displacement[{}]", m.name, k + 1), u[k]));
+            }
+        }
+        o
+    }
+}
