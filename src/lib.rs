@@ -15,3 +15,6 @@ pub mod world;
 pub use error::{Error, Result};
 pub use stepper::Stepper;
 pub use world::World;
+pub mod scene;
+pub mod output;
+pub mod run;

@@ -37,7 +37,7 @@ pub struct Stepper {
 }
 
 /// Prepares a freshly built world: first neighbour list, first force evaluation (for the
-/// element stable steps), initial kinetic energy.
+/// element stable steps), initial kinetic and strain energy (both counted as input).
 pub fn prime(world: &mut World) {
     let par = world.settings.parallel;
     if let Some(d) = &mut world.dem {
@@ -47,9 +47,11 @@ pub fn prime(world: &mut World) {
     if let Some(f) = &mut world.fem {
         f.internal_forces(par);
     }
-    let mut e0 = 0.0;
+    let (mut e0, mut stored0) = (0.0, 0.0);
     if let Some(f) = &world.fem {
         e0 += f.kinetic_half();
+        // An initial displacement field stores energy that is input like initial velocities.
+        stored0 += f.strain_energy();
     }
     if let Some(d) = &world.dem {
         for i in 0..d.len() {
@@ -58,8 +60,9 @@ pub fn prime(world: &mut World) {
             }
         }
     }
-    world.energy.initial = e0;
+    world.energy.initial = e0 + stored0;
     world.energy.kinetic = e0;
+    world.energy.strain = stored0;
     world.dt_next = world.step_size();
 }
 
@@ -162,19 +165,20 @@ impl Stepper {
         e.friction += fric;
         e.strain = strain;
         // Update.
-        let (mut left, mut kin) = (0.0, 0.0);
+        let mut k = crate::fem::Kinetics::default();
         if let Some(f) = &mut world.fem {
-            let (l, k) = f.update(dt_prev, dt);
-            left += l;
-            kin += k;
+            k += f.update(dt_prev, dt);
         }
         if let Some(d) = &mut world.dem {
-            let (l, k) = d.update(dt_prev, dt);
-            left += l;
-            kin += k;
+            k += d.update(dt_prev, dt);
         }
-        world.energy.pending = left;
-        world.energy.kinetic = kin;
+        world.energy.pending = k.work_left;
+        world.energy.kinetic = k.kinetic;
+        world.energy.kinetic_shadow = k.shadow;
+        if world.steps == 0 {
+            let e = &mut world.energy;
+            e.initial_shadow = e.kinetic_shadow + e.strain + e.dissipated() - e.external;
+        }
         // Queued structural changes.
         if !breaks.is_empty() {
             if let Some(d) = &mut world.dem {
@@ -210,7 +214,7 @@ impl Stepper {
             }
         }
         let e = &world.energy;
-        let scale = (e.external + e.initial).abs().max(e.strain).max(e.kinetic);
+        let scale = e.scale();
         let err = e.balance_error();
         if !err.is_finite() {
             return Err(Error::Unstable {

@@ -94,8 +94,13 @@ pub struct Monitor {
 /// The energy account (J), VERIFICATION.md §1.6.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Energy {
-    /// Kinetic energy at the last force evaluation.
+    /// Kinetic energy at tⁿ, ½Σm(vⁿ)² with vⁿ = v^{n−½} + ½Δt aⁿ (the `energy.kinetic` output).
     pub kinetic: f64,
+    /// ½Σ m v^{n−½}·v^{n+½}: the kinetic energy the balance uses. Central differences conserve
+    /// it plus the stored energy exactly for linear undamped systems and balance it exactly
+    /// against the trapezoidal external work, so the balance error shows real errors only, not
+    /// the O((ωΔt)²) oscillation of the averaged-velocity form (VERIFICATION.md §1.6).
+    pub kinetic_shadow: f64,
     /// Stored energy: element strain, bond and contact springs.
     pub strain: f64,
     /// External work (trapezoidal).
@@ -108,8 +113,12 @@ pub struct Energy {
     pub bonds: f64,
     /// Kinetic-energy jumps at conversions (issue of adaptivity).
     pub conversion: f64,
-    /// Energy of the initial state (initial velocities), counted as input.
+    /// Kinetic energy of the initial state (initial velocities), counted as input (J).
     pub initial: f64,
+    /// The balance's reference: shadow kinetic + stored energy of the state at t⁰ (J), fixed
+    /// by the first subcycle (it differs from `initial` by O(Δt²) because of the half-step
+    /// start).
+    pub initial_shadow: f64,
     /// Left half of the trapezoid of the step under way (J).
     pub pending: f64,
 }
@@ -120,14 +129,19 @@ impl Energy {
         self.damping + self.friction + self.bonds + self.conversion
     }
 
-    /// (W_kin + W_int + W_diss − W_ext − E0) / max(W_ext + E0, W_int, W_kin); 0 when all vanish.
+    /// (W_kin + W_int + W_diss − W_ext − E0) / max(W_ext + E0, W_int, W_kin) with W_kin the
+    /// shadow form; 0 when all vanish.
     pub fn balance_error(&self) -> f64 {
-        let input = self.external + self.initial;
-        let scale = input.abs().max(self.strain.abs()).max(self.kinetic);
+        let scale = self.scale();
         if scale <= 0.0 {
             return 0.0;
         }
-        (self.kinetic + self.strain + self.dissipated() - input) / scale
+        (self.kinetic_shadow + self.strain + self.dissipated() - self.external - self.initial_shadow) / scale
+    }
+
+    /// The normalisation of the balance error: max(W_ext + E0, W_int, W_kin) (J).
+    pub fn scale(&self) -> f64 {
+        (self.external + self.initial).abs().max(self.strain.abs()).max(self.kinetic)
     }
 }
 

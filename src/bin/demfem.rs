@@ -1,1 +1,107 @@
-fn main() {}
+//! The `demfem` command line: `run` a scene, `check` it, and (later) `package` it as an FMU.
+
+use clap::{Parser, Subcommand};
+use demfem::scene::Scene;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "demfem", version, about = "Adaptive DEM/FEM blast fragmentation solver")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scene: writes DIR/series.csv and VTK frames, prints a summary.
+    Run {
+        /// The scene file (TOML).
+        scene: PathBuf,
+        /// Output folder (default: out/<scene name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Read and validate a scene, build it, and print what it holds.
+    Check {
+        /// The scene file (TOML).
+        scene: PathBuf,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Run { scene, out, quiet } => {
+            let sc = match Scene::load(&scene) {
+                Ok(s) => s,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(2);
+                }
+            };
+            let out = out.unwrap_or_else(|| PathBuf::from("out").join(&sc.scene.name));
+            let bar = if quiet {
+                indicatif::ProgressBar::hidden()
+            } else {
+                let b = indicatif::ProgressBar::new(1000);
+                b.set_style(
+                    indicatif::ProgressStyle::with_template("{bar:40} {percent:>3}% t = {msg} [{elapsed_precise} < {eta_precise}]")
+                        .expect("valid template"),
+                );
+                b
+            };
+            let res = demfem::run::run(&sc, &out, |t, end| {
+                bar.set_position((1000.0 * t / end) as u64);
+                bar.set_message(format!("{t:.4e} s"));
+            });
+            bar.finish_and_clear();
+            match res {
+                Ok(summary) => {
+                    println!("{}: {} -> {}", sc.scene.name, scene.display(), out.join("series.csv").display());
+                    println!("{summary}");
+                    if summary.stopped.is_some() {
+                        ExitCode::from(1)
+                    } else {
+                        ExitCode::SUCCESS
+                    }
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(2)
+                }
+            }
+        }
+        Command::Check { scene } => {
+            let sc = match Scene::load(&scene) {
+                Ok(s) => s,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(2);
+                }
+            };
+            match demfem::scene::build::build(&sc) {
+                Ok((w, _)) => {
+                    println!(
+                        "{}: dimension {}, {} elements, {} particles, {} bonds, {} zones, stable step {:.4e} s",
+                        sc.scene.name,
+                        w.dim,
+                        w.elements(),
+                        w.particles(),
+                        w.dem.as_ref().map_or(0, |d| d.bonds.len()),
+                        w.zones.len(),
+                        w.step_size()
+                    );
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(2)
+                }
+            }
+        }
+    }
+}

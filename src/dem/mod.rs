@@ -463,8 +463,10 @@ impl Dem {
         true
     }
 
-    /// Unconditional neighbour-list rebuild.
+    /// Unconditional neighbour-list rebuild (also refreshes the rotation flag, on which the
+    /// stable step depends).
     pub fn rebuild(&mut self) {
+        self.update_rotation_flag();
         // Bonded pairs are handled by the bond list (intact or broken).
         let n = self.x.len();
         let mut adj: Vec<Vec<u32>> = vec![Vec::new(); n];
@@ -625,9 +627,6 @@ impl Dem {
             &mut b.gap,
             &mut b.fd,
         );
-        if b.broken && overlap <= 0.0 {
-            b.gap = 0.0;
-        }
         if !b.broken {
             if -b.kn * overlap >= b.rn {
                 res.breaks = 1;
@@ -648,9 +647,11 @@ impl Dem {
         let (ri, rj) = (self.radius[i], self.radius[j]);
         let overlap = ri + rj - d.norm();
         if overlap <= 0.0 && p.gap <= 0.0 {
+            // Apart: keep the true (negative) gap, so the trapezoidal dashpot work of the step
+            // in which contact starts uses the whole normal displacement.
             p.ft = Vector3::zeros();
             p.fd = 0.0;
-            p.gap = 0.0;
+            p.gap = overlap;
             return PairOut::default();
         }
         let law = self.contact_law(i, j);
@@ -667,9 +668,6 @@ impl Dem {
             &mut p.gap,
             &mut p.fd,
         );
-        if overlap <= 0.0 {
-            p.gap = 0.0;
-        }
         res
     }
 
@@ -693,6 +691,7 @@ impl Dem {
                 if overlap <= 0.0 && wl.gap[i] <= 0.0 {
                     wl.ft[i] = Vector3::zeros();
                     wl.fd[i] = 0.0;
+                    wl.gap[i] = overlap;
                     continue;
                 }
                 let kn = self.kn[i];
@@ -715,7 +714,6 @@ impl Dem {
                     (&mut wl.ft[i], &mut wl.gap[i], &mut wl.fd[i]),
                 );
                 if overlap <= 0.0 {
-                    wl.gap[i] = 0.0;
                     o.f = Vector3::zeros();
                 }
                 self.f[i] += o.f;
@@ -728,13 +726,11 @@ impl Dem {
         self.walls = walls;
     }
 
-    /// Central-difference update of translation and rotation (variable-step form). Returns
-    /// (½Σ Δd·f_ext, kinetic energy at tⁿ with vⁿ = v^{n−½} + ½Δt_{n−½}aⁿ, translational +
-    /// rotational).
-    pub fn update(&mut self, dt_prev: f64, dt: f64) -> (f64, f64) {
+    /// Central-difference update of translation and rotation (variable-step form). Returns the
+    /// kinetic terms of the energy account (translational + rotational).
+    pub fn update(&mut self, dt_prev: f64, dt: f64) -> crate::fem::Kinetics {
         let half = 0.5 * (dt_prev + dt);
-        let mut work_left = 0.0;
-        let mut kin = 0.0;
+        let mut k = crate::fem::Kinetics::default();
         let dim2 = self.dim == 2;
         for i in 0..self.x.len() {
             if !self.active[i] {
@@ -755,9 +751,12 @@ impl Dem {
             }
             self.v[i] = v_new;
             self.x[i] += du;
-            work_left += 0.5 * du.dot(&self.f_ext[i]);
+            k.work_left += 0.5 * du.dot(&self.f_ext[i]);
             let vm = v_old + a * (0.5 * dt_prev);
-            kin += 0.5 * m * vm.norm_squared();
+            k.kinetic += 0.5 * m * vm.norm_squared();
+            // At the start the consistent v^{−½} is v⁰ − ½Δt a⁰ (half-step start).
+            let v_back = if dt_prev == 0.0 { v_old - a * (0.5 * dt) } else { v_old };
+            k.shadow += 0.5 * m * v_back.dot(&v_new);
             if self.rotation && !self.rot_fixed[i] {
                 let ii = self.inertia[i];
                 let w_old = self.w[i];
@@ -773,10 +772,12 @@ impl Dem {
                     wm.x = 0.0;
                     wm.y = 0.0;
                 }
-                kin += 0.5 * ii * wm.norm_squared();
+                k.kinetic += 0.5 * ii * wm.norm_squared();
+                let w_back = if dt_prev == 0.0 { w_old - alpha * (0.5 * dt) } else { w_old };
+                k.shadow += 0.5 * ii * w_back.dot(&w_new);
             }
         }
-        (work_left, kin)
+        k
     }
 
     /// ½Σ Δd·f_ext with Δd = Δt_prev v^{n+½} (right-hand trapezoid term), J.
@@ -808,7 +809,9 @@ impl Dem {
             b.broken = true;
             b.ft = Vector3::zeros();
             b.fd = 0.0;
-            b.gap = 0.0;
+            // From now on the gap is the contact overlap r_i + r_j − L.
+            let len = min_image(self.x[b.j as usize] - self.x[b.i as usize], &self.period).norm();
+            b.gap = self.radius[b.i as usize] + self.radius[b.j as usize] - len;
             if mode == 1 {
                 self.bond_stats.tension += 1;
             } else {
@@ -858,10 +861,11 @@ impl Dem {
         let mut row_t = vec![0.0f64; n];
         let mut row_r = vec![0.0f64; n];
         let rot = self.rotation;
-        let mut add = |i: usize, j: usize, kn: f64, ks: f64| {
+        // `ri`, `rj` are the lever arms of the pair (radii for contacts, which act only while
+        // touching; for bonds the current arms l·r_i/(r_i + r_j) if longer).
+        let mut add = |i: usize, j: usize, kn: f64, ks: f64, ri: f64, rj: f64| {
             let (mi, mj) = (self.mass[i], self.mass[j]);
             let (ii, ij) = (self.inertia[i], self.inertia[j]);
-            let (ri, rj) = (self.radius[i], self.radius[j]);
             let k = kn.max(ks);
             for (a, b, ma, mb, ia, ib, ra, rb) in [
                 (i, j, mi, mj, ii, ij, ri, rj),
@@ -878,19 +882,26 @@ impl Dem {
                 }
             }
         };
+        let mut zeta_max: f64 = 0.0;
         for b in &self.bonds {
             let (i, j) = (b.i as usize, b.j as usize);
             if self.active[i] && self.active[j] {
-                add(i, j, b.kn * b.weight, b.ks * b.weight);
+                let (ri, rj) = (self.radius[i], self.radius[j]);
+                let s = (self.branch(i, j).norm() / (ri + rj)).max(1.0);
+                add(i, j, b.kn * b.weight, b.ks * b.weight, s * ri, s * rj);
+                let meff = self.mass[i] * self.mass[j] / (self.mass[i] + self.mass[j]);
+                if b.kn > 0.0 {
+                    zeta_max = zeta_max.max(b.cn / (2.0 * (meff * b.kn).sqrt()));
+                }
             }
         }
         for p in &self.pairs {
             let (i, j) = (p.i as usize, p.j as usize);
             if self.active[i] && self.active[j] {
-                add(i, j, series(self.kn[i], self.kn[j]), series(self.ks[i], self.ks[j]));
+                let (ri, rj) = (self.radius[i], self.radius[j]);
+                add(i, j, series(self.kn[i], self.kn[j]), series(self.ks[i], self.ks[j]), ri, rj);
             }
         }
-        let mut zeta_max: f64 = 0.0;
         for m in &self.materials {
             zeta_max = zeta_max.max(m.damping_ratio);
         }
@@ -925,8 +936,8 @@ impl Dem {
         (2.0 / lam.sqrt()) * ((1.0 + zeta_max * zeta_max).sqrt() - zeta_max)
     }
 
-    /// Applies the linearised stiffness of intact bonds and touching contacts to a
-    /// perturbation (du, dθ), returning (forces, torques) K·q. No geometric stiffness.
+    /// Applies the linearised stiffness of intact bonds, touching contacts and touching walls
+    /// to a perturbation (du, dθ), returning (forces, torques) K·q. No geometric stiffness.
     pub fn apply_stiffness(
         &self,
         du: &[Vector3<f64>],
@@ -964,6 +975,26 @@ impl Dem {
                 if d.norm() < self.radius[i] + self.radius[j] {
                     act(i, j, series(self.kn[i], self.kn[j]), series(self.ks[i], self.ks[j]));
                 }
+            }
+        }
+        // Touching walls (fixed): the contact point sits at −r n from the centre.
+        for wl in &self.walls {
+            for i in 0..n {
+                if !self.active[i] {
+                    continue;
+                }
+                let r = self.radius[i];
+                if (self.x[i] - wl.point).dot(&wl.normal) >= r {
+                    continue;
+                }
+                let nn = wl.normal;
+                let arm = -r * nn;
+                let rel = -(du[i] + dth[i].cross(&arm));
+                let rn = rel.dot(&nn);
+                let rt = rel - rn * nn;
+                let fs = self.ks[i] * rt;
+                f[i] += self.kn[i] * rn * nn + fs;
+                t[i] += arm.cross(&fs);
             }
         }
         // K q gives the restoring force with a minus sign; return K q itself.

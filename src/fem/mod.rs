@@ -168,6 +168,10 @@ pub struct Fem {
     pub mass: Vec<f64>,
     /// Fixed nodes (all components held at zero displacement).
     pub fixed: Vec<bool>,
+    /// Per-component supports (rollers): component k of node i is held at zero displacement
+    /// when `fixed_dof[i][k]`; a node in `fixed` is held in every component regardless.
+    #[serde(default)]
+    pub fixed_dof: Vec<[bool; 3]>,
     /// Elements.
     pub elems: Vec<Element>,
     /// Element results.
@@ -181,7 +185,8 @@ pub struct Fem {
     pub gather: Gather,
 }
 
-/// Geometry of a simplex: gradients, volume, safe length. `x` holds 3 (tri) or 4 (tet) nodes.
+/// Geometry of a simplex: gradients, volume (> 0 for either orientation), safe length. `x`
+/// holds 3 (tri) or 4 (tet) nodes.
 pub fn simplex_geometry(x: &[Vector3<f64>], thickness: f64) -> ([Vector3<f64>; 4], f64, f64) {
     let mut g = [Vector3::zeros(); 4];
     let n = x.len();
@@ -194,7 +199,9 @@ pub fn simplex_geometry(x: &[Vector3<f64>], thickness: f64) -> ([Vector3<f64>; 4
         for (i, &(j, k)) in idx.iter().enumerate() {
             g[i] = Vector3::new(x[j].y - x[k].y, x[k].x - x[j].x, 0.0) / area2;
         }
-        vol = 0.5 * area2 * thickness;
+        // The gradients above hold for either orientation; the measure must not change sign
+        // (a clockwise triangle would get a negative mass).
+        vol = 0.5 * area2.abs() * thickness;
     } else {
         let j = Matrix3::from_columns(&[x[1] - x[0], x[2] - x[0], x[3] - x[0]]);
         let det = j.determinant();
@@ -204,7 +211,7 @@ pub fn simplex_geometry(x: &[Vector3<f64>], thickness: f64) -> ([Vector3<f64>; 4
         g[2] = jinv_t.column(1).into();
         g[3] = jinv_t.column(2).into();
         g[0] = -(g[1] + g[2] + g[3]);
-        vol = det / 6.0;
+        vol = det.abs() / 6.0;
     }
     let s: f64 = g[..n].iter().map(|v| v.norm_squared()).sum();
     let length = 2.0 / (n as f64 * s).sqrt();
@@ -261,6 +268,7 @@ impl Fem {
             f_ext: vec![Vector3::zeros(); nn],
             mass: vec![0.0; nn],
             fixed: vec![false; nn],
+            fixed_dof: vec![[false; 3]; nn],
             elems,
             state: vec![ElementState::default(); ne],
             materials,
@@ -345,28 +353,36 @@ impl Fem {
 
     /// Central-difference update with the variable-step form (VERIFICATION.md STB-8):
     /// v^{n+½} = v^{n−½} + ½(Δt_{n−½} + Δt_{n+½}) aⁿ, d^{n+1} = dⁿ + Δt_{n+½} v^{n+½}.
-    /// Returns (½Σ Δd·f_extⁿ, Σ ½m(vⁿ)²) for the energy account, vⁿ = v^{n−½} + ½Δt_{n−½}aⁿ.
-    pub fn update(&mut self, dt_prev: f64, dt: f64) -> (f64, f64) {
+    /// Returns the kinetic terms of the energy account.
+    pub fn update(&mut self, dt_prev: f64, dt: f64) -> Kinetics {
         let half = 0.5 * (dt_prev + dt);
-        let mut work_left = 0.0;
-        let mut kin = 0.0;
+        let mut k = Kinetics::default();
         for i in 0..self.x0.len() {
             let m = self.mass[i];
             if self.fixed[i] || m <= 0.0 {
                 self.v[i] = Vector3::zeros();
                 continue;
             }
-            let a = (self.f_ext[i] - self.f_int[i]) / m;
-            let v_old = self.v[i];
+            let mut a = (self.f_ext[i] - self.f_int[i]) / m;
+            let mut v_old = self.v[i];
+            if let Some(hold) = self.fixed_dof.get(i) {
+                for (k, _) in hold.iter().enumerate().filter(|(_, &h)| h) {
+                    a[k] = 0.0;
+                    v_old[k] = 0.0;
+                }
+            }
             let v_new = v_old + a * half;
             let du = v_new * dt;
             self.v[i] = v_new;
             self.u[i] += du;
-            work_left += 0.5 * du.dot(&self.f_ext[i]);
+            k.work_left += 0.5 * du.dot(&self.f_ext[i]);
             let vm = v_old + a * (0.5 * dt_prev);
-            kin += 0.5 * m * vm.norm_squared();
+            k.kinetic += 0.5 * m * vm.norm_squared();
+            // At the start the consistent v^{−½} is v⁰ − ½Δt a⁰ (half-step start).
+            let v_back = if dt_prev == 0.0 { v_old - a * (0.5 * dt) } else { v_old };
+            k.shadow += 0.5 * m * v_back.dot(&v_new);
         }
-        (work_left, kin)
+        k
     }
 
     /// ½Σ Δd·f_ext with Δd = Δt v^{n+½} (the right-hand trapezoid term), J.
@@ -413,6 +429,26 @@ impl Fem {
     }
 }
 
+/// Kinetic terms of one update, for the energy account.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Kinetics {
+    /// ½Σ Δd·f_extⁿ, the left half of the trapezoidal external work of this step (J).
+    pub work_left: f64,
+    /// Kinetic energy at tⁿ with vⁿ = v^{n−½} + ½Δt_{n−½}aⁿ (J).
+    pub kinetic: f64,
+    /// ½Σ m v^{n−½}·v^{n+½} (J): with it, central differences conserve
+    /// kinetic + ½dᵀKd exactly for linear systems and balance the trapezoidal work exactly.
+    pub shadow: f64,
+}
+
+impl std::ops::AddAssign for Kinetics {
+    fn add_assign(&mut self, o: Kinetics) {
+        self.work_left += o.work_left;
+        self.kinetic += o.kinetic;
+        self.shadow += o.shadow;
+    }
+}
+
 /// Tresca equivalent stress max|σ_i − σ_j| of a symmetric stress (principal values of the
 /// full 3×3 tensor, so the out-of-plane σ_zz of plane strain counts).
 pub fn tresca(s: &Matrix3<f64>) -> f64 {
@@ -444,12 +480,15 @@ fn element_kernel(
         st.dt = f64::INFINITY;
         return;
     }
-    let mut h = Matrix3::zeros(); // displacement gradient ∂u/∂x
-    let mut hv = Matrix3::zeros(); // velocity gradient
-    for k in 0..npe {
+    // Displacement and velocity gradients from values relative to the first node (Σ∇N_I = 0),
+    // so that a rigid translation gives exactly zero strain in floating point.
+    let mut h = Matrix3::zeros(); // ∂u/∂x
+    let mut hv = Matrix3::zeros(); // ∂v/∂x
+    let n0 = e.nodes[0] as usize;
+    for k in 1..npe {
         let n = e.nodes[k] as usize;
-        h += u[n] * e.grad[k].transpose();
-        hv += v[n] * e.grad[k].transpose();
+        h += (u[n] - u[n0]) * e.grad[k].transpose();
+        hv += (v[n] - v[n0]) * e.grad[k].transpose();
     }
     let eps = 0.5 * (h + h.transpose());
     let sig = m.stress(&eps, dim);
