@@ -18,3 +18,5 @@ pub use world::World;
 pub mod scene;
 pub mod output;
 pub mod run;
+pub mod bench;
+pub mod metrics;

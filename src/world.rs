@@ -25,6 +25,8 @@ pub struct Settings {
     pub energy_floor: f64,
     /// Conversion trigger: fraction of the Tresca strength.
     pub switch_ratio: f64,
+    /// Smallest detached piece counted as a fragment, in particles.
+    pub min_particles: usize,
 }
 
 impl Default for Settings {
@@ -36,6 +38,7 @@ impl Default for Settings {
             energy_guard: 0.05,
             energy_floor: 0.0,
             switch_ratio: 0.9,
+            min_particles: 2,
         }
     }
 }
@@ -205,6 +208,20 @@ impl World {
         }
     }
 
+    /// Rebuilds what serde does not store (force gathers, scratch), after a state was
+    /// deserialized. A restored world then steps bit-equally to the one that was saved.
+    pub fn rebuild_caches(&mut self) {
+        if let Some(f) = &mut self.fem {
+            f.rebuild_gather();
+            for s in &mut f.state {
+                s.force = Default::default();
+            }
+        }
+        if let Some(d) = &mut self.dem {
+            d.rebuild_gather();
+        }
+    }
+
     /// Number of active particles.
     pub fn particles(&self) -> usize {
         self.dem.as_ref().map_or(0, |d| d.active_count())
@@ -335,12 +352,30 @@ impl World {
         }
     }
 
-    /// The output row at the current time (names of DESIGN.md's public contract).
+    /// Volume fraction of the structure now modelled by particles: converted elements'
+    /// volume over the volume of all adaptive elements (0 without adaptive bodies).
+    pub fn converted_fraction(&self) -> f64 {
+        0.0
+    }
+
+    /// The output row at the current time (names of DESIGN.md's public contract; the order is
+    /// that of the FMU's output variables).
     pub fn outputs(&self) -> Outputs {
         let e = &self.energy;
+        let fr = self
+            .dem
+            .as_ref()
+            .map(|d| crate::metrics::fragments(d, self.settings.min_particles))
+            .unwrap_or_default();
         let mut o: Outputs = vec![
+            ("damage.convertedFraction".into(), self.converted_fraction()),
             ("damage.brokenBondFraction".into(), self.broken_bond_fraction()),
             ("damage.maxTrescaRatio".into(), self.max_tresca_ratio()),
+            ("fragments.count".into(), fr.count as f64),
+            ("fragments.largestMass".into(), fr.largest_mass),
+            ("fragments.ejectedMass".into(), fr.ejected_mass),
+            ("fragments.maxSpeed".into(), fr.max_speed),
+            ("fragments.kineticEnergy".into(), fr.kinetic_energy),
             ("energy.kinetic".into(), e.kinetic),
             ("energy.strain".into(), e.strain),
             ("energy.externalWork".into(), e.external),

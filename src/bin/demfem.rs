@@ -25,6 +25,21 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Measure throughput of whole subcycles on synthetic scenes.
+    Bench {
+        /// Threads (1 = serial force loops).
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+        /// Linear resolution (tets: size³·6; particles ≈ 0.75·size³·…).
+        #[arg(long, default_value_t = 24)]
+        size: usize,
+        /// Subcycles per measurement.
+        #[arg(long, default_value_t = 20)]
+        steps: usize,
+        /// Measurements (the median is reported).
+        #[arg(long, default_value_t = 3)]
+        repeats: usize,
+    },
     /// Read and validate a scene, build it, and print what it holds.
     Check {
         /// The scene file (TOML).
@@ -74,6 +89,13 @@ fn main() -> ExitCode {
                     ExitCode::from(2)
                 }
             }
+        }
+        Command::Bench { threads, size, steps, repeats } => {
+            println!("{:<30} {:>10} {:>8} {:>14}", "case", "entities", "steps", "per second");
+            for c in demfem::bench::run(size, threads, steps, repeats) {
+                println!("{:<30} {:>10} {:>8} {:>14.4e}", c.name, c.entities, c.steps, c.rate);
+            }
+            ExitCode::SUCCESS
         }
         Command::Check { scene } => {
             let sc = match Scene::load(&scene) {
