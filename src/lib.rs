@@ -19,4 +19,5 @@ pub mod scene;
 pub mod output;
 pub mod run;
 pub mod bench;
+pub mod coupling;
 pub mod metrics;

@@ -77,8 +77,9 @@ pub struct FragmentMetrics {
 }
 
 /// The connected pieces of the active particles over intact bonds, in order of their smallest
-/// particle index (so independent of bond order).
-pub fn pieces(dem: &Dem) -> Vec<Piece> {
+/// particle index (so independent of bond order). `attached` marks particles held by intact
+/// elements (bridge ties): their pieces count with the mesh, as main pieces.
+pub fn pieces(dem: &Dem, attached: Option<&[bool]>) -> Vec<Piece> {
     let n = dem.len();
     let mut uf = UnionFind::new(n);
     for b in &dem.bonds {
@@ -92,7 +93,7 @@ pub fn pieces(dem: &Dem) -> Vec<Piece> {
     let mut momentum: Vec<Vector3<f64>> = Vec::new();
     let mut supported: Vec<bool> = Vec::new();
     for i in 0..n {
-        if !dem.active[i] {
+        if !dem.active[i] || dem.slave[i] {
             continue;
         }
         let r = uf.find(i);
@@ -108,7 +109,7 @@ pub fn pieces(dem: &Dem) -> Vec<Piece> {
         p.mass += dem.mass[i];
         p.kinetic += 0.5 * dem.mass[i] * dem.v[i].norm_squared() + 0.5 * dem.inertia[i] * dem.w[i].norm_squared();
         momentum[k] += dem.mass[i] * dem.v[i];
-        supported[k] |= dem.fixed[i];
+        supported[k] |= dem.fixed[i] || attached.is_some_and(|a| a[i]);
     }
     for (k, p) in out.iter_mut().enumerate() {
         p.velocity = momentum[k] / p.mass;
@@ -134,9 +135,9 @@ pub fn pieces(dem: &Dem) -> Vec<Piece> {
 }
 
 /// Fragment metrics of the current state.
-pub fn fragments(dem: &Dem, min_particles: usize) -> FragmentMetrics {
+pub fn fragments(dem: &Dem, attached: Option<&[bool]>, min_particles: usize) -> FragmentMetrics {
     let mut m = FragmentMetrics::default();
-    for p in pieces(dem).iter().filter(|p| !p.main) {
+    for p in pieces(dem, attached).iter().filter(|p| !p.main) {
         m.ejected_mass += p.mass;
         if p.particles >= min_particles {
             m.count += 1;

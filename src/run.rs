@@ -43,10 +43,12 @@ impl std::fmt::Display for Summary {
         let t = &self.timers;
         write!(
             f,
-            "stage times      neighbours {:.3} s, fem {:.3} s, dem {:.3} s, other {:.3} s",
+            "stage times      neighbours {:.3} s, fem {:.3} s, dem {:.3} s, coupling {:.3} s, conversion {:.3} s, other {:.3} s",
             t.neighbours.as_secs_f64(),
             t.fem.as_secs_f64(),
             t.dem.as_secs_f64(),
+            t.coupling.as_secs_f64(),
+            t.conversion.as_secs_f64(),
             t.other.as_secs_f64()
         )?;
         if let Some(e) = &self.stopped {

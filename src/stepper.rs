@@ -25,6 +25,10 @@ pub struct Timers {
     pub fem: Duration,
     /// DEM bond, contact and wall forces.
     pub dem: Duration,
+    /// Bridge ties, slaves and the conversion trigger.
+    pub coupling: Duration,
+    /// Applying conversions.
+    pub conversion: Duration,
     /// Loads, updates, energy, guards.
     pub other: Duration,
 }
@@ -129,6 +133,9 @@ impl Stepper {
         }
         let t1 = Instant::now();
         self.timers.neighbours += t1 - t0;
+        if let (Some(c), Some(f), Some(d)) = (&world.coupling, &world.fem, &mut world.dem) {
+            c.prepare(f, d);
+        }
         world.external_forces(dt);
         let t2 = Instant::now();
         self.timers.other += t2 - t1;
@@ -151,6 +158,13 @@ impl Stepper {
         }
         let t4 = Instant::now();
         self.timers.dem += t4 - t3;
+        if let (Some(c), Some(f), Some(d)) = (&mut world.coupling, &mut world.fem, &mut world.dem) {
+            strain += c.forces(f, d);
+            c.trigger(f, &world.tresca_strength, world.settings.switch_ratio);
+        }
+        let t4b = Instant::now();
+        self.timers.coupling += t4b - t4;
+        let t4 = t4b;
         // Energy account at tⁿ.
         let e = &mut world.energy;
         let mut right = 0.0;
@@ -188,6 +202,11 @@ impl Stepper {
         world.time += dt;
         world.steps += 1;
         world.dt_prev = dt;
+        if world.coupling.as_ref().is_some_and(|c| !c.queue.is_empty()) {
+            let t5 = Instant::now();
+            crate::coupling::apply(world);
+            self.timers.conversion += t5.elapsed();
+        }
         let r = self.guards(world);
         world.dt_next = world.step_size();
         self.timers.other += t4.elapsed();

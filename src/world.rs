@@ -60,6 +60,9 @@ pub struct Zone {
     pub name: String,
     /// Mesh faces: node indices (2 or 3 used; unused = u32::MAX) and area vector (m²).
     pub faces: Vec<([u32; 3], Vector3<f64>)>,
+    /// Per face of an adaptive body: the element owning it (u32::MAX otherwise) and the
+    /// particles under it with their area shares, which carry the load once it converts.
+    pub face_particles: Vec<(u32, Vec<(u32, Vector3<f64>)>)>,
     /// Surface particles and their area vectors (m²).
     pub particles: Vec<(u32, Vector3<f64>)>,
     /// Pressure source.
@@ -169,6 +172,8 @@ pub struct World {
     pub fem: Option<Fem>,
     /// Particles, if the scene has any.
     pub dem: Option<Dem>,
+    /// Adaptive conversion and bridge coupling, if the scene has adaptive bodies.
+    pub coupling: Option<crate::coupling::Coupling>,
     /// Load zones.
     pub zones: Vec<Zone>,
     /// Monitor points.
@@ -199,6 +204,7 @@ impl World {
             dt_next: 0.0,
             fem: None,
             dem: None,
+            coupling: None,
             zones: vec![],
             monitors: vec![],
             gravity: Vector3::zeros(),
@@ -298,7 +304,20 @@ impl World {
                 continue;
             }
             if let Some(f) = &mut self.fem {
-                for (nodes, area) in &z.faces {
+                for (k, (nodes, area)) in z.faces.iter().enumerate() {
+                    // A converted face passes its load to the particles under it.
+                    if let Some((e, parts)) = z.face_particles.get(k) {
+                        if *e != u32::MAX && !f.elems[*e as usize].active {
+                            if let Some(d) = &mut self.dem {
+                                for (i, a) in parts {
+                                    if d.active[*i as usize] {
+                                        d.f_ext[*i as usize] -= p * a;
+                                    }
+                                }
+                            }
+                            continue;
+                        }
+                    }
                     let k = nodes.iter().filter(|&&n| n != u32::MAX).count();
                     let share = -p * area / k as f64;
                     for &n in nodes.iter().filter(|&&n| n != u32::MAX) {
@@ -355,7 +374,7 @@ impl World {
     /// Volume fraction of the structure now modelled by particles: converted elements'
     /// volume over the volume of all adaptive elements (0 without adaptive bodies).
     pub fn converted_fraction(&self) -> f64 {
-        0.0
+        self.coupling.as_ref().map_or(0.0, |c| c.converted_fraction())
     }
 
     /// The output row at the current time (names of DESIGN.md's public contract; the order is
@@ -365,7 +384,10 @@ impl World {
         let fr = self
             .dem
             .as_ref()
-            .map(|d| crate::metrics::fragments(d, self.settings.min_particles))
+            .map(|d| {
+                let attached = self.coupling.as_ref().map(|c| c.attached(d.len()));
+                crate::metrics::fragments(d, attached.as_deref(), self.settings.min_particles)
+            })
             .unwrap_or_default();
         let mut o: Outputs = vec![
             ("damage.convertedFraction".into(), self.converted_fraction()),

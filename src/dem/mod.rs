@@ -78,7 +78,7 @@ pub struct Pair {
     pub j: u32,
     /// Tangential spring force on particle i (N).
     pub ft: Vector3<f64>,
-    /// Overlap at the last evaluation (m), 0 when apart.
+    /// Overlap at the last evaluation (m), negative when apart.
     pub gap: f64,
     /// Normal damping force of the last evaluation (N).
     pub fd: f64,
@@ -184,6 +184,10 @@ pub struct Dem {
     pub fixed: Vec<bool>,
     /// Rotation locked.
     pub rot_fixed: Vec<bool>,
+    /// Kinematics imposed from outside (bridge-zone slaves of the FE field): not integrated.
+    pub slave: Vec<bool>,
+    /// Extra Gershgorin row sums per particle from penalty ties (1/s²); empty when none.
+    pub tie_row: Vec<f64>,
     /// Stepped (false for dormant particles of an adaptive body).
     pub active: Vec<bool>,
     /// Contact materials.
@@ -234,9 +238,50 @@ pub struct Law {
     pub tension: bool,
 }
 
+/// Normal force (positive repels) and its elastic part for an overlap δ (bonds: L0 − L) and a
+/// relative normal velocity `vn` at tⁿ (separating > 0); `h` is the step the force acts over.
+///
+/// The dashpot is second-order accurate and independent of where contact starts and ends
+/// within a step (VERIFICATION.md §2.1): `vn` is the velocity predicted at tⁿ,
+/// v^{n−½} + ½Δt aⁿ⁻¹ (with the half-step velocity alone, t_c and e are only first order), and
+/// at the contact boundary the dashpot force is weighted by the fraction of the step's impulse
+/// interval [tⁿ − h/2, tⁿ + h/2] that lies in contact, w = clamp(½ + δ/(|vn| h), 0, 1), δ
+/// being linear in time over the step (a plain on/off switch at δ = 0 makes e depend on the
+/// phase of the contact start by up to ζω0Δt/e). Intact bonds (tension) are always in contact.
+#[inline]
+fn normal_force(law: &Law, delta: f64, vn: f64, h: f64, dashpot: Dashpot) -> (f64, f64) {
+    if law.tension {
+        let f_el = law.kn * delta;
+        return (f_el - law.cn * vn, f_el);
+    }
+    let f_el = law.kn * delta.max(0.0);
+    let s = vn.abs() * h;
+    let w = if s > 0.0 {
+        (0.5 + delta / s).clamp(0.0, 1.0)
+    } else if delta > 0.0 {
+        1.0
+    } else {
+        0.0
+    };
+    let mut fn_ = f_el - w * law.cn * vn;
+    if dashpot == Dashpot::NoTension {
+        fn_ = fn_.max(0.0);
+    }
+    (fn_, f_el)
+}
+
+/// Whether a compression-only contact with overlap δ (≤ 0: apart) and relative normal velocity
+/// `vn` at tⁿ is outside the dashpot's boundary ramp of [`normal_force`], so that it exerts no
+/// force over the step `h`.
+#[inline]
+pub fn out_of_reach(delta: f64, vn: f64, h: f64) -> bool {
+    delta <= 0.0 && delta <= -0.5 * vn.abs() * h
+}
+
 /// One pair evaluation. `d` is the branch vector x_j − x_i, `vel` = [v_i, ω_i, v_j, ω_j] the
-/// half-step velocities, `overlap` the normal spring compression δ (contacts: r_i + r_j − L;
-/// bonds: L0 − L, negative in tension), `dt_prev` the step that brought the pair here. Updates the
+/// half-step velocities v^{n−½} (tangential increments), `vel_now` the same predicted at tⁿ
+/// (dashpot), `overlap` the normal spring compression δ (contacts: r_i + r_j − L; bonds:
+/// L0 − L, negative in tension), `dt_prev` the step that brought the pair here. Updates the
 /// tangential history and the stored gap/damping force; returns the result slot.
 #[allow(clippy::too_many_arguments)]
 #[inline]
@@ -246,6 +291,7 @@ pub fn pair_force(
     ri: f64,
     rj: f64,
     vel: [Vector3<f64>; 4],
+    vel_now: [Vector3<f64>; 4],
     overlap: f64,
     dt_prev: f64,
     dashpot: Dashpot,
@@ -264,20 +310,8 @@ pub fn pair_force(
     let vt = vrel - vn * n;
     // Normal: positive f_n repels (contact) — overlap δ > 0; for bonds δ = −elongation.
     let delta = overlap;
-    let f_el = if law.tension {
-        law.kn * delta
-    } else {
-        law.kn * delta.max(0.0)
-    };
-    let mut fn_ = f_el - law.cn * vn;
-    if !law.tension {
-        if dashpot == Dashpot::NoTension {
-            fn_ = fn_.max(0.0);
-        }
-        if delta <= 0.0 {
-            fn_ = 0.0;
-        }
-    }
+    let vn_now = (vel_now[2] - vel_now[0]).dot(&n);
+    let (fn_, f_el) = normal_force(law, delta, vn_now, dt_prev, dashpot);
     let fd = fn_ - f_el;
     // Dashpot work since the last evaluation (trapezoidal): ½(fdⁿ + fdⁿ⁺¹)·Δδ.
     let dissipated = 0.5 * (*fd_prev + fd) * (delta - *gap_prev);
@@ -347,6 +381,8 @@ impl Dem {
             body: vec![],
             fixed: vec![],
             rot_fixed: vec![],
+            slave: vec![],
+            tie_row: vec![],
             active: vec![],
             materials: vec![],
             bonds: vec![],
@@ -395,6 +431,7 @@ impl Dem {
         self.body.push(body);
         self.fixed.push(false);
         self.rot_fixed.push(false);
+        self.slave.push(false);
         self.active.push(true);
         self.x.len() - 1
     }
@@ -538,21 +575,23 @@ impl Dem {
             self.rebuild_gather();
         }
         let nb = self.bonds.len();
+        let now = self.predicted_velocities(dt_prev);
         let mut out = std::mem::take(&mut self.out);
         let mut bonds = std::mem::take(&mut self.bonds);
         let mut pairs = std::mem::take(&mut self.pairs);
         {
             let s: &Dem = self;
+            let now = &now;
             let (out_b, out_p) = out.split_at_mut(nb);
             let mut bo: Vec<(&mut Bond, &mut PairOut)> =
                 bonds.iter_mut().zip(out_b.iter_mut()).collect();
             par::for_each_mut(parallel, &mut bo, |_, (b, o)| {
-                **o = s.bond_force(b, dt_prev);
+                **o = s.bond_force(b, dt_prev, now);
             });
             let mut po: Vec<(&mut Pair, &mut PairOut)> =
                 pairs.iter_mut().zip(out_p.iter_mut()).collect();
             par::for_each_mut(parallel, &mut po, |_, (p, o)| {
-                **o = s.contact_force(p, dt_prev);
+                **o = s.contact_force(p, dt_prev, now);
             });
         }
         self.bonds = bonds;
@@ -593,12 +632,39 @@ impl Dem {
             }
         }
         self.out = out;
-        self.wall_forces(dt_prev, &mut r);
+        self.wall_forces(dt_prev, &now, &mut r);
         r
     }
 
+    /// Velocities and angular velocities predicted at tⁿ for the dashpots,
+    /// vⁿ ≈ v^{n−½} + ½Δt_{n−½} aⁿ⁻¹ with aⁿ⁻¹ from the forces of the last evaluation (second
+    /// order; zero for held particles). Damping then lowers the stable step by
+    /// √(1 + 4ζ²) − 2ζ (see [`Dem::gershgorin_dt`]).
+    pub fn predicted_velocities(&self, dt_prev: f64) -> Vec<[Vector3<f64>; 2]> {
+        let h = 0.5 * dt_prev;
+        let dim2 = self.dim == 2;
+        (0..self.x.len())
+            .map(|i| {
+                if self.fixed[i] || !self.active[i] {
+                    return [Vector3::zeros(), Vector3::zeros()];
+                }
+                let mut v = self.v[i] + (self.f[i] + self.f_ext[i]) * (h / self.mass[i]);
+                let mut w = self.w[i];
+                if self.rotation && !self.rot_fixed[i] {
+                    w += self.t[i] * (h / self.inertia[i]);
+                }
+                if dim2 {
+                    v.z = 0.0;
+                    w.x = 0.0;
+                    w.y = 0.0;
+                }
+                [v, w]
+            })
+            .collect()
+    }
+
     /// Force of one bond (intact: tension allowed, no Coulomb limit; broken: contact law).
-    fn bond_force(&self, b: &mut Bond, dt_prev: f64) -> PairOut {
+    fn bond_force(&self, b: &mut Bond, dt_prev: f64, now: &[[Vector3<f64>; 2]]) -> PairOut {
         let (i, j) = (b.i as usize, b.j as usize);
         if !(self.active[i] && self.active[j]) {
             return PairOut::default();
@@ -620,6 +686,7 @@ impl Dem {
             ri,
             rj,
             [self.v[i], self.w[i], self.v[j], self.w[j]],
+            [now[i][0], now[i][1], now[j][0], now[j][1]],
             overlap,
             dt_prev,
             self.dashpot,
@@ -627,7 +694,9 @@ impl Dem {
             &mut b.gap,
             &mut b.fd,
         );
-        if !b.broken {
+        // Bonds in a bridge zone (weight < 1) do not break from coupling artefacts
+        // (VERIFICATION.md §3.2); the zone moves on as the structure converts.
+        if !b.broken && b.weight >= 1.0 {
             if -b.kn * overlap >= b.rn {
                 res.breaks = 1;
             } else if b.ft.norm() >= b.rt * b.weight {
@@ -638,15 +707,17 @@ impl Dem {
     }
 
     /// Force of one neighbour pair (compression-only contact with friction).
-    fn contact_force(&self, p: &mut Pair, dt_prev: f64) -> PairOut {
+    fn contact_force(&self, p: &mut Pair, dt_prev: f64, now: &[[Vector3<f64>; 2]]) -> PairOut {
         let (i, j) = (p.i as usize, p.j as usize);
         if !(self.active[i] && self.active[j]) {
             return PairOut::default();
         }
         let d = self.branch(i, j);
         let (ri, rj) = (self.radius[i], self.radius[j]);
-        let overlap = ri + rj - d.norm();
-        if overlap <= 0.0 && p.gap <= 0.0 {
+        let len = d.norm();
+        let overlap = ri + rj - len;
+        let vn_now = (now[j][0] - now[i][0]).dot(&d) / len;
+        if out_of_reach(overlap, vn_now, dt_prev) && p.gap <= 0.0 && p.fd == 0.0 {
             // Apart: keep the true (negative) gap, so the trapezoidal dashpot work of the step
             // in which contact starts uses the whole normal displacement.
             p.ft = Vector3::zeros();
@@ -661,6 +732,7 @@ impl Dem {
             ri,
             rj,
             [self.v[i], self.w[i], self.v[j], self.w[j]],
+            [now[i][0], now[i][1], now[j][0], now[j][1]],
             overlap,
             dt_prev,
             self.dashpot,
@@ -672,7 +744,7 @@ impl Dem {
     }
 
     /// Particle–wall forces, added to `f` and `t` and to the energy terms of `r`.
-    fn wall_forces(&mut self, dt_prev: f64, res: &mut ForceResult) {
+    fn wall_forces(&mut self, dt_prev: f64, now: &[[Vector3<f64>; 2]], res: &mut ForceResult) {
         let n = self.x.len();
         let mut walls = std::mem::take(&mut self.walls);
         for wl in walls.iter_mut() {
@@ -688,7 +760,8 @@ impl Dem {
                 let r = self.radius[i];
                 let h = (self.x[i] - wl.point).dot(&wl.normal);
                 let overlap = r - h;
-                if overlap <= 0.0 && wl.gap[i] <= 0.0 {
+                let vn_now = now[i][0].dot(&wl.normal);
+                if out_of_reach(overlap, vn_now, dt_prev) && wl.gap[i] <= 0.0 && wl.fd[i] == 0.0 {
                     wl.ft[i] = Vector3::zeros();
                     wl.fd[i] = 0.0;
                     wl.gap[i] = overlap;
@@ -703,19 +776,17 @@ impl Dem {
                     mu: Some(wl.friction),
                     tension: false,
                 };
-                let mut o = wall_pair(
+                let o = wall_pair(
                     &law,
                     wl.normal,
                     r,
                     (self.v[i], self.w[i]),
+                    now[i][0],
                     overlap,
                     dt_prev,
                     self.dashpot,
                     (&mut wl.ft[i], &mut wl.gap[i], &mut wl.fd[i]),
                 );
-                if overlap <= 0.0 {
-                    o.f = Vector3::zeros();
-                }
                 self.f[i] += o.f;
                 self.t[i] += o.ti;
                 res.stored += o.stored;
@@ -737,6 +808,9 @@ impl Dem {
                 continue;
             }
             let m = self.mass[i];
+            if self.slave[i] {
+                continue;
+            }
             if self.fixed[i] {
                 self.v[i] = Vector3::zeros();
                 self.w[i] = Vector3::zeros();
@@ -784,7 +858,7 @@ impl Dem {
     pub fn work_right(&self, dt_prev: f64) -> f64 {
         let mut w = 0.0;
         for i in 0..self.x.len() {
-            if self.active[i] && !self.fixed[i] {
+            if self.active[i] && !self.fixed[i] && !self.slave[i] {
                 w += 0.5 * dt_prev * self.v[i].dot(&self.f_ext[i]);
             }
         }
@@ -855,31 +929,34 @@ impl Dem {
 
     /// Rigorous upper bound of ω_max by block Gershgorin on M^{-½}KM^{-½} over bonds, neighbour
     /// pairs (touching or within the skin) and walls, with rotation; returns 2/ω_max reduced
-    /// for damping, (√(1+ζ²) − ζ)·2/ω (s).
+    /// for damping, (√(1+4ζ²) − 2ζ)·2/ω (s).
     pub fn gershgorin_dt(&self) -> f64 {
         let n = self.x.len();
         let mut row_t = vec![0.0f64; n];
         let mut row_r = vec![0.0f64; n];
-        let rot = self.rotation;
-        // `ri`, `rj` are the lever arms of the pair (radii for contacts, which act only while
-        // touching; for bonds the current arms l·r_i/(r_i + r_j) if longer).
-        let mut add = |i: usize, j: usize, kn: f64, ks: f64, ri: f64, rj: f64| {
-            let (mi, mj) = (self.mass[i], self.mass[j]);
-            let (ii, ij) = (self.inertia[i], self.inertia[j]);
-            let k = kn.max(ks);
-            for (a, b, ma, mb, ia, ib, ra, rb) in [
-                (i, j, mi, mj, ii, ij, ri, rj),
-                (j, i, mj, mi, ij, ii, rj, ri),
-            ] {
-                let _ = b;
-                row_t[a] += k / ma + k / (ma * mb).sqrt();
-                if rot && ks > 0.0 {
-                    row_t[a] += ks * ra / (ma * ia).sqrt() + ks * rb / (ma * ib).sqrt();
-                    row_r[a] += ks * ra * ra / ia
-                        + ks * ra * rb / (ia * ib).sqrt()
-                        + ks * ra / (ia * ma).sqrt()
-                        + ks * ra / (ia * mb).sqrt();
+        // M^{-½} per particle, translation and rotation: zero for held degrees of freedom
+        // (held particles, locked or non-integrated rotation), which neither have a row nor
+        // couple to their neighbours' rows.
+        let sm: Vec<f64> = (0..n)
+            .map(|i| if self.fixed[i] { 0.0 } else { 1.0 / self.mass[i].sqrt() })
+            .collect();
+        let si: Vec<f64> = (0..n)
+            .map(|i| {
+                if self.fixed[i] || self.rot_fixed[i] || !self.rotation {
+                    0.0
+                } else {
+                    1.0 / self.inertia[i].sqrt()
                 }
+            })
+            .collect();
+        // `ri`, `rj` are the lever arms of the pair (radii for contacts, which act only while
+        // touching; for bonds the current arms l·r_i/(r_i + r_j) if longer). Blocks: trans–trans
+        // ‖k_n nnᵀ + k_T(I − nnᵀ)‖ = max(k_n, k_T), trans–rot k_T r, rot–rot k_T r_a r_b.
+        let mut add = |i: usize, j: usize, kn: f64, ks: f64, ri: f64, rj: f64| {
+            let k = kn.max(ks);
+            for (a, b, ra, rb) in [(i, j, ri, rj), (j, i, rj, ri)] {
+                row_t[a] += k * sm[a] * (sm[a] + sm[b]) + ks * sm[a] * (ra * si[a] + rb * si[b]);
+                row_r[a] += ks * ra * si[a] * (ra * si[a] + rb * si[b] + sm[a] + sm[b]);
             }
         };
         let mut zeta_max: f64 = 0.0;
@@ -913,27 +990,28 @@ impl Dem {
                 }
                 let h = (self.x[i] - wl.point).dot(&wl.normal);
                 if h < self.radius[i] + self.skin {
-                    let (m, ii, r) = (self.mass[i], self.inertia[i], self.radius[i]);
+                    let r = self.radius[i];
                     let (kn, ks) = (self.kn[i], self.ks[i]);
-                    row_t[i] += kn.max(ks) / m;
-                    if rot && ks > 0.0 {
-                        row_t[i] += ks * r / (m * ii).sqrt();
-                        row_r[i] += ks * r * r / ii + ks * r / (ii * m).sqrt();
-                    }
+                    row_t[i] += kn.max(ks) * sm[i] * sm[i] + ks * r * sm[i] * si[i];
+                    row_r[i] += ks * r * si[i] * (r * si[i] + sm[i]);
                 }
             }
         }
-        let lam = row_t
-            .iter()
-            .zip(&row_r)
-            .zip(&self.active)
-            .filter(|(_, &a)| a)
-            .map(|((t, r), _)| t.max(*r))
+        for (i, extra) in self.tie_row.iter().enumerate() {
+            row_t[i] += extra;
+        }
+        let lam = (0..n)
+            .filter(|&i| self.active[i] && !self.fixed[i])
+            .map(|i| row_t[i].max(row_r[i]))
             .fold(0.0, f64::max);
         if lam <= 0.0 {
             return f64::INFINITY;
         }
-        (2.0 / lam.sqrt()) * ((1.0 + zeta_max * zeta_max).sqrt() - zeta_max)
+        // The dashpot uses velocities predicted from the last accelerations, which moves the
+        // damped limit of central differences from √(1 + ζ²) − ζ to √(1 + 4ζ²) − 2ζ (modal
+        // analysis of v* = v^{n−½} + ½Δt aⁿ⁻¹; VERIFICATION.md §2.2 quotes the first form for
+        // the half-step velocity).
+        (2.0 / lam.sqrt()) * ((1.0 + 4.0 * zeta_max * zeta_max).sqrt() - 2.0 * zeta_max)
     }
 
     /// Applies the linearised stiffness of intact bonds, touching contacts and touching walls
@@ -1096,6 +1174,7 @@ fn wall_pair(
     n: Vector3<f64>,
     r: f64,
     (v, w): (Vector3<f64>, Vector3<f64>),
+    v_now: Vector3<f64>,
     overlap: f64,
     dt_prev: f64,
     dashpot: Dashpot,
@@ -1104,15 +1183,8 @@ fn wall_pair(
     let vrel = v + w.cross(&(-r * n));
     let vn = vrel.dot(&n);
     let vt = vrel - vn * n;
-    let f_el = law.kn * overlap.max(0.0);
     // δ̇ = −v_n: the dashpot resists approach and separation.
-    let mut fn_ = f_el - law.cn * vn;
-    if dashpot == Dashpot::NoTension {
-        fn_ = fn_.max(0.0);
-    }
-    if overlap <= 0.0 {
-        fn_ = 0.0;
-    }
+    let (fn_, f_el) = normal_force(law, overlap, v_now.dot(&n), dt_prev, dashpot);
     let fdn = fn_ - f_el;
     let dissipated = 0.5 * (*fd + fdn) * (overlap - *gap);
     let mut friction = 0.0;

@@ -302,9 +302,11 @@ impl Fem {
     pub fn rebuild_gather(&mut self) {
         let npe = self.npe();
         let elems = &self.elems;
-        let pairs = elems.iter().enumerate().filter(|(_, e)| e.active).flat_map(move |(ei, e)| {
-            (0..npe).map(move |k| (e.nodes[k] as usize, 4 * ei + k))
-        });
+        let pairs = elems
+            .iter()
+            .enumerate()
+            .filter(|(_, e)| e.active)
+            .flat_map(move |(ei, e)| (0..npe).map(move |k| (e.nodes[k] as usize, 4 * ei + k)));
         self.gather = Gather::build(self.x0.len(), pairs);
     }
 
@@ -322,7 +324,16 @@ impl Fem {
             self.viscosity,
         );
         par::for_each_mut(parallel, &mut self.state, |ei, st| {
-            element_kernel(&elems[ei], &mats[elems[ei].material as usize], visc, u, v, dim, npe, st)
+            element_kernel(
+                &elems[ei],
+                &mats[elems[ei].material as usize],
+                visc,
+                u,
+                v,
+                dim,
+                npe,
+                st,
+            )
         });
         let state = &self.state;
         let gather = &self.gather;
@@ -379,7 +390,11 @@ impl Fem {
             let vm = v_old + a * (0.5 * dt_prev);
             k.kinetic += 0.5 * m * vm.norm_squared();
             // At the start the consistent v^{−½} is v⁰ − ½Δt a⁰ (half-step start).
-            let v_back = if dt_prev == 0.0 { v_old - a * (0.5 * dt) } else { v_old };
+            let v_back = if dt_prev == 0.0 {
+                v_old - a * (0.5 * dt)
+            } else {
+                v_old
+            };
             k.shadow += 0.5 * m * v_back.dot(&v_new);
         }
         k

@@ -79,7 +79,14 @@ pub fn body_mesh(scene: &Scene, i: usize, b: &Body) -> Result<Mesh> {
             radius_base: *radius_base,
             cells: *cells,
         }),
-        MeshCfg::File { path } => gmsh::read_msh(&scene.resolve(path), dim)?,
+        MeshCfg::File { path } => gmsh::read_msh(&scene.resolve(path), dim).map_err(|e| match e {
+            Error::Mesh { file, message } => Error::scene(
+                &scene.path,
+                format!("body[{i}].mesh.path"),
+                format!("cannot use mesh file {}: {message}", file.display()),
+            ),
+            other => other,
+        })?,
     };
     if mesh.cells.is_empty() {
         return Err(Error::scene(&scene.path, format!("body[{i}].mesh"), "the mesh has no cells"));
@@ -89,9 +96,10 @@ pub fn body_mesh(scene: &Scene, i: usize, b: &Body) -> Result<Mesh> {
             &scene.path,
             format!("body[{i}].mesh"),
             format!(
-                "cell {c} is {} ({} {m:.3e}): every cell must have positive {} (counter-clockwise triangles, positively oriented tetrahedra)",
-                if m.is_nan() { "broken" } else if m == 0.0 { "degenerate" } else if m < 0.0 { "inverted" } else { "degenerate" },
+                "cell {c} is {} ({} {m:.3e}, {}): every cell must have a positive {} (counter-clockwise triangles, positively oriented tetrahedra)",
+                if m.is_nan() { "broken" } else if m < 0.0 { "inverted" } else { "degenerate" },
                 if dim == 2 { "area" } else { "volume" },
+                if m > 0.0 { "below the tolerance 1e-14·L^d, L the mesh's bounding-box diagonal" } else { "in m^d" },
                 if dim == 2 { "area" } else { "volume" }
             ),
         ));
@@ -148,7 +156,18 @@ pub fn select_faces(scene: &Scene, key: &str, mesh: &Mesh, faces: &Faces) -> Res
             .collect()
     };
     if sel.is_empty() {
-        return Err(Error::scene(&scene.path, key, "selects no boundary face of the body"));
+        let (lo, hi) = mesh.bounds();
+        let ax = height_axis(dim);
+        return Err(Error::scene(
+            &scene.path,
+            key,
+            format!(
+                "selects no boundary face of the body (its nodes span {} ∈ [{}, {}]): expected a selector matching at least one face",
+                if dim == 2 { "y" } else { "z" },
+                lo[ax],
+                hi[ax]
+            ),
+        ));
     }
     Ok(sel)
 }
@@ -226,6 +245,12 @@ impl<'a> Nearest<'a> {
     }
 }
 
+#[allow(clippy::too_many_arguments)]
+fn stiffness(scene: &Scene, mi: usize, dim: usize, e: &Elastic, young: f64, poisson: f64, d: f64, t: f64) -> Result<lattice::Stiffness> {
+    let k = if dim == 2 { lattice::hex_2d(e.lambda, e.mu, t) } else { lattice::fcc_3d(young, poisson, d) };
+    k.map_err(|msg| Error::scene(&scene.path, format!("material[{mi}].poisson"), msg))
+}
+
 /// Builds the world of a validated scene.
 pub fn build(scene: &Scene) -> Result<(World, Built)> {
     let h = &scene.scene;
@@ -271,6 +296,8 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
         .iter()
         .map(|m| ContactMaterial { friction: m.friction, damping_ratio: m.damping_ratio })
         .collect();
+    let mut owner: Vec<u32> = Vec::new();
+    let mut dormant: Vec<(usize, std::ops::Range<usize>)> = Vec::new();
     for (bi, (b, mesh)) in scene.bodies.iter().zip(&meshes).enumerate() {
         let (mi, m) = scene.material(&b.material).expect("validated");
         match b.method {
@@ -286,22 +313,39 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
                     cells.push((g, mi as u32, bi as u32));
                 }
                 placement.push(Placement::Fem { node0, elems: e0..cells.len() });
+                if b.method == Method::Adaptive {
+                    // The dormant packing: generated once, bonded, each particle owned by the
+                    // element holding its centre; woken by conversion.
+                    let r = b.particle_radius.expect("validated");
+                    let d = 2.0 * r;
+                    let e = &elastic[mi];
+                    let k = stiffness(scene, mi, dim, e, m.young, m.poisson, d, t)?;
+                    let mass = m.density * packing::cell_volume(dim, d, t);
+                    let p0 = dem.len();
+                    for site in packing::pack_mesh(mesh, r) {
+                        dem.add_particle(site.x, r, mass, k.kn, k.ks, mi as u32, bi as u32);
+                        owner.push((e0 + site.cell) as u32);
+                    }
+                    if dem.len() == p0 {
+                        return Err(Error::scene(&scene.path, format!("body[{bi}].particle_radius"), format!("no particle of radius {r} m fits in the body's mesh")));
+                    }
+                    let (rn, rt) = lattice::strengths(dim, e.lambda, e.mu, k, d, m.tensile_strength.expect("validated"), m.shear_strength.expect("validated"));
+                    dem.bond_body(bi as u32, 1e-6, BondSpec { kn: k.kn, ks: k.ks, damping_ratio: m.damping_ratio, friction: m.friction, rn, rt });
+                    dormant.push((bi, p0..dem.len()));
+                }
             }
             Method::Dem => {
                 let r = b.particle_radius.expect("validated");
                 let d = 2.0 * r;
                 let e = &elastic[mi];
-                let k = if dim == 2 {
-                    lattice::hex_2d(e.lambda, e.mu, t).map_err(|msg| Error::scene(&scene.path, format!("material[{mi}].poisson"), msg))?
-                } else {
-                    lattice::fcc_3d(m.young, m.poisson, d).map_err(|msg| Error::scene(&scene.path, format!("material[{mi}].poisson"), msg))?
-                };
+                let k = stiffness(scene, mi, dim, e, m.young, m.poisson, d, t)?;
                 let mass = m.density * packing::cell_volume(dim, d, t);
                 let v0 = b.initial_velocity.as_deref().map(vec3).unwrap_or_default();
                 let p0 = dem.len();
                 for site in packing::pack_mesh(mesh, r) {
                     let p = dem.add_particle(site.x, r, mass, k.kn, k.ks, mi as u32, bi as u32);
                     dem.v[p] = v0;
+                    owner.push(u32::MAX);
                 }
                 if dem.len() == p0 {
                     return Err(Error::scene(&scene.path, format!("body[{bi}].particle_radius"), format!("no particle of radius {r} m fits in the body's mesh")));
@@ -340,6 +384,28 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
     if !dem.is_empty() {
         let r_min = dem.radius.iter().copied().fold(f64::INFINITY, f64::min);
         dem.skin = scene.solver.verlet_skin * r_min;
+        if !dormant.is_empty() {
+            let fem = world.fem.as_ref().expect("adaptive bodies have elements");
+            let mut adaptive = vec![false; fem.elems.len()];
+            for (bi, pl) in placement.iter().enumerate() {
+                if let (Placement::Fem { elems, .. }, Method::Adaptive) = (pl, scene.bodies[bi].method) {
+                    for e in elems.clone() {
+                        adaptive[e] = true;
+                    }
+                }
+            }
+            let n_adaptive = adaptive.iter().filter(|&&a| a).count();
+            let burst = ((n_adaptive as f64 * scene.solver.max_conversion_fraction).floor() as usize).max(1);
+            world.coupling = Some(crate::coupling::Coupling::new(
+                fem,
+                &mut dem,
+                adaptive,
+                owner,
+                scene.solver.bridge_layers,
+                scene.solver.penalty_beta,
+                burst,
+            ));
+        }
         world.dem = Some(dem);
     }
     let built = Built { meshes, placement };
@@ -365,6 +431,7 @@ fn resolve_zones(scene: &Scene, world: &mut World, built: &Built) -> Result<()> 
             name: z.name.clone(),
             faces: vec![],
             particles: vec![],
+            face_particles: vec![],
             source: match &z.history {
                 Some(hist) => Source::History(hist.clone()),
                 None => Source::Held(0.0),
@@ -373,7 +440,7 @@ fn resolve_zones(scene: &Scene, world: &mut World, built: &Built) -> Result<()> 
         };
         let scale = if world.dim == 2 { t } else { 1.0 };
         match &built.placement[bi] {
-            Placement::Fem { node0, .. } => {
+            Placement::Fem { node0, elems } => {
                 for f in &faces {
                     let mut n = [u32::MAX; 3];
                     for (k, &i) in f.nodes.iter().enumerate() {
@@ -382,6 +449,24 @@ fn resolve_zones(scene: &Scene, world: &mut World, built: &Built) -> Result<()> 
                         }
                     }
                     zone.faces.push((n, f.normal * f.measure * scale));
+                }
+                if b.method == Method::Adaptive {
+                    // Each face's load passes, once its element converts, to the particles
+                    // under it (nearest particle of each sample point; same total area).
+                    let dem = world.dem.as_ref().expect("adaptive bodies have particles");
+                    let cpl = world.coupling.as_ref().expect("adaptive coupling");
+                    let r = b.particle_radius.expect("validated");
+                    let mine: Vec<usize> = (0..dem.len()).filter(|&p| cpl.owner[p] != u32::MAX && (elems.start..elems.end).contains(&(cpl.owner[p] as usize))).collect();
+                    let near = Nearest::new(&dem.x_ref, mine.into_iter(), 2.0 * r);
+                    for f in &faces {
+                        let mut share: BTreeMap<usize, Vector3<f64>> = BTreeMap::new();
+                        for (p, w) in sample_face(mesh, f, 0.5 * r) {
+                            if let Some((i, _)) = near.nearest(&p) {
+                                *share.entry(i).or_default() += f.normal * w * scale;
+                            }
+                        }
+                        zone.face_particles.push(((f.cell + elems.start) as u32, share.into_iter().map(|(i, a)| (i as u32, a)).collect()));
+                    }
                 }
             }
             Placement::Dem { particles } => {
@@ -450,7 +535,12 @@ fn resolve_supports(scene: &Scene, world: &mut World, built: &Built) -> Result<(
             }
         }
         if count == 0 {
-            return Err(Error::scene(&scene.path, format!("support[{si}]"), "fixes no node or particle of the body"));
+            let which = if s.faces.is_some() { "faces" } else { "region" };
+            return Err(Error::scene(
+                &scene.path,
+                format!("support[{si}].{which}"),
+                format!("fixes no node or particle of body \"{}\": expected a selection holding at least one of them", b.name),
+            ));
         }
     }
     Ok(())

@@ -110,6 +110,27 @@ pub struct Solver {
     /// Largest allowed r_max/r_min over the scene's particles (default 5, VERIFICATION.md STB-2).
     #[serde(default = "default_ratio")]
     pub max_radius_ratio: f64,
+    /// Overlap (bridge) width in element layers for adaptive bodies (default 2).
+    #[serde(default = "default_layers")]
+    pub bridge_layers: usize,
+    /// Penalty factor β of the bridge ties, k_p = β μ ω_ref² (default 4: VERIFICATION.md §3.3
+    /// gives energy reflection ≤ 1e-4 for pulses ≥ 4h at a step 0.6–0.7 of the DEM one).
+    #[serde(default = "default_beta")]
+    pub penalty_beta: f64,
+    /// Largest fraction of the adaptive elements converted in one subcycle (default 0.01,
+    /// VERIFICATION.md STB-6); at least one element.
+    #[serde(default = "default_burst")]
+    pub max_conversion_fraction: f64,
+}
+
+fn default_layers() -> usize {
+    2
+}
+fn default_beta() -> f64 {
+    4.0
+}
+fn default_burst() -> f64 {
+    0.01
 }
 
 fn default_safety() -> f64 {
@@ -143,6 +164,9 @@ impl Default for Solver {
             verlet_skin: default_skin(),
             dashpot: Dashpot::default(),
             max_radius_ratio: default_ratio(),
+            bridge_layers: default_layers(),
+            penalty_beta: default_beta(),
+            max_conversion_fraction: default_burst(),
         }
     }
 }
@@ -478,6 +502,13 @@ impl Scene {
         positive(self, "solver.verlet_skin", s.verlet_skin)?;
         if !(s.max_radius_ratio >= 1.0) {
             return Err(self.err("solver.max_radius_ratio", format!("expected a number ≥ 1, got {}", s.max_radius_ratio)));
+        }
+        if s.bridge_layers < 1 {
+            return Err(self.err("solver.bridge_layers", "expected at least 1 layer"));
+        }
+        positive(self, "solver.penalty_beta", s.penalty_beta)?;
+        if !(s.max_conversion_fraction > 0.0 && s.max_conversion_fraction <= 1.0) {
+            return Err(self.err("solver.max_conversion_fraction", format!("expected a fraction in (0, 1], got {}", s.max_conversion_fraction)));
         }
         nonneg(self, "solver.bulk_viscosity.linear", s.bulk_viscosity.linear)?;
         nonneg(self, "solver.bulk_viscosity.quadratic", s.bulk_viscosity.quadratic)?;

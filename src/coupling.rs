@@ -1,0 +1,695 @@
+//! Adaptive DEM/FEM: the Tresca-triggered conversion of elements into bonded particles and the
+//! bridging-domain overlap that couples the two (Oñate, Labra, Zárate & Rojek 2012; Xiao &
+//! Belytschko 2004; Rojek & Oñate 2007). Built only for scenes with `adaptive` bodies.
+//!
+//! At build time every adaptive element owns the dormant particles whose centres it holds; their
+//! masses are fitted so that, per element, Σ m_p = ρV_e and Σ m_p x_p = ρV_e x_c (then any
+//! linear weight field α keeps mass and momentum exact; elements where no positive fit exists
+//! fall back to equal masses with an explicit momentum correction). In the step:
+//! - `trigger` (after the FEM forces): an intact adaptive element whose centroid Tresca stress
+//!   reaches `switch_ratio`·σ_f is queued;
+//! - `apply` (end of the subcycle): the queued elements leave the FEM assembly; the nodal weight
+//!   α is recomputed (1 on converted elements, falling by 1/`layers` per element layer); FEM
+//!   stiffness is weighted by 1 − α at the centroid and the lumped masses are ∫ρ(1 − α)N_J;
+//!   particles of the overlap wake with x, v interpolated from the element, mass α m_p, bonds
+//!   weighted by α at the bond midpoint, and are tied to the mesh by penalty springs
+//!   k_p = β μ ω_ref² (VERIFICATION.md §3.4); particles with α < α_min bonded to the overlap are
+//!   kept as slaves of the FE field (their forces mapped to the nodes by Nᵀ), so the partition of
+//!   unity holds at the overlap's edge (§3.2). Mass and momentum are conserved to round-off and
+//!   the jump of kinetic + stored energy goes to `energy.conversion`;
+//! - `prepare` (before the forces): slaves take the FE motion;
+//! - `forces` (after the DEM forces): tie forces on particles and nodes, slave forces to nodes.
+
+use crate::dem::Dem;
+use crate::fem::Fem;
+use crate::world::World;
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// A penalty tie of a particle to the FE interpolation at its reference position.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Tie {
+    /// Particle.
+    pub p: u32,
+    /// Element whose nodes it is tied to.
+    pub elem: u32,
+    /// Shape-function values N_J at the particle's reference position.
+    pub n: [f64; 4],
+    /// Penalty stiffness k_p (N/m).
+    pub k: f64,
+}
+
+/// One applied conversion batch.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Event {
+    /// Time (s).
+    pub time: f64,
+    /// Elements converted.
+    pub elements: usize,
+    /// Particles woken (free + bridge + slaves).
+    pub woken: usize,
+    /// Jump of kinetic + stored energy (J, positive = lost).
+    pub energy_jump: f64,
+    /// Jump of kinetic energy alone (J, positive = lost).
+    pub kinetic_jump: f64,
+}
+
+/// The adaptive coupling state.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Coupling {
+    /// Overlap width in element layers.
+    pub layers: usize,
+    /// Penalty factor β.
+    pub beta: f64,
+    /// Weight below which a bridge particle is a slave.
+    pub alpha_min: f64,
+    /// Largest number of elements converted in one subcycle.
+    pub max_per_step: usize,
+    /// Per element: adaptive.
+    pub adaptive: Vec<bool>,
+    /// Per element: first index into `owned`.
+    pub own_start: Vec<u32>,
+    /// Owned particles, grouped by element.
+    pub owned: Vec<u32>,
+    /// Per element: particle masses fit the first moment (centroid preserved).
+    pub matched: Vec<bool>,
+    /// Per particle: owner element (u32::MAX if not adaptive).
+    pub owner: Vec<u32>,
+    /// Per particle: shape-function values in the owner at the reference position.
+    pub bary: Vec<[f64; 4]>,
+    /// Per particle: its mass once fully converted (kg).
+    pub full_mass: Vec<f64>,
+    /// Per particle: current weight α.
+    pub palpha: Vec<f64>,
+    /// Per node: α.
+    pub alpha: Vec<f64>,
+    /// Per node: mass carried as a point mass (converted elements without particles), kg.
+    pub point_mass: Vec<f64>,
+    /// Penalty ties.
+    pub ties: Vec<Tie>,
+    /// Slave particles with their element.
+    pub slaves: Vec<(u32, u32)>,
+    /// Elements queued for conversion in this subcycle.
+    pub queue: Vec<u32>,
+    /// Volume of the adaptive elements (m³).
+    pub adaptive_volume: f64,
+    /// Volume converted so far (m³).
+    pub converted_volume: f64,
+    /// Conversion batches so far.
+    pub events: Vec<Event>,
+}
+
+fn shape_at(fem: &Fem, e: usize, x: &Vector3<f64>) -> [f64; 4] {
+    let el = &fem.elems[e];
+    let npe = fem.npe();
+    let x0 = fem.x0[el.nodes[0] as usize];
+    let mut n = [0.0; 4];
+    let mut s = 0.0;
+    for k in 1..npe {
+        n[k] = el.grad[k].dot(&(x - x0));
+        s += n[k];
+    }
+    n[0] = 1.0 - s;
+    n
+}
+
+/// Fits per-particle masses of one element: Σm = m_e, Σ m x = m_e x_c, as m̄(1 + a·(x − x̄)).
+/// Returns None when no positive fit exists.
+fn fit_masses(xs: &[Vector3<f64>], xc: &Vector3<f64>, me: f64, dim: usize) -> Option<Vec<f64>> {
+    let n = xs.len();
+    if n < dim + 1 {
+        return None;
+    }
+    let mean: Vector3<f64> = xs.iter().sum::<Vector3<f64>>() / n as f64;
+    let mut s = Matrix3::zeros();
+    for x in xs {
+        let d = x - mean;
+        s += d * d.transpose();
+    }
+    if dim == 2 {
+        s[(2, 2)] = 1.0;
+    }
+    let a = s.try_inverse()? * (xc - mean) * n as f64;
+    let mbar = me / n as f64;
+    let m: Vec<f64> = xs.iter().map(|x| mbar * (1.0 + a.dot(&(x - mean)))).collect();
+    if m.iter().all(|&v| v > 0.2 * mbar) {
+        Some(m)
+    } else {
+        None
+    }
+}
+
+impl Coupling {
+    /// Sets up the coupling for the adaptive elements `adaptive` (per element), given each
+    /// dormant particle's owner element (`owner[p]`, u32::MAX for particles of pure DEM bodies).
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        fem: &Fem,
+        dem: &mut Dem,
+        adaptive: Vec<bool>,
+        owner: Vec<u32>,
+        layers: usize,
+        beta: f64,
+        max_per_step: usize,
+    ) -> Self {
+        let ne = fem.elems.len();
+        let np = dem.len();
+        let mut lists: Vec<Vec<u32>> = vec![Vec::new(); ne];
+        for (p, &e) in owner.iter().enumerate() {
+            if e != u32::MAX {
+                lists[e as usize].push(p as u32);
+            }
+        }
+        let mut own_start = Vec::with_capacity(ne + 1);
+        let mut owned = Vec::new();
+        for l in &lists {
+            own_start.push(owned.len() as u32);
+            owned.extend_from_slice(l);
+        }
+        own_start.push(owned.len() as u32);
+        let mut bary = vec![[0.0; 4]; np];
+        let mut full_mass = vec![0.0; np];
+        let mut matched = vec![false; ne];
+        let mut adaptive_volume = 0.0;
+        for e in 0..ne {
+            if !adaptive[e] {
+                continue;
+            }
+            adaptive_volume += fem.elems[e].volume;
+            let ps = &lists[e];
+            if ps.is_empty() {
+                continue;
+            }
+            let el = &fem.elems[e];
+            let me = fem.materials[el.material as usize].density * el.volume;
+            let xc: Vector3<f64> = el.nodes[..fem.npe()].iter().map(|&n| fem.x0[n as usize]).sum::<Vector3<f64>>() / fem.npe() as f64;
+            let xs: Vec<Vector3<f64>> = ps.iter().map(|&p| dem.x_ref[p as usize]).collect();
+            let masses = match fit_masses(&xs, &xc, me, fem.dim) {
+                Some(m) => {
+                    matched[e] = true;
+                    m
+                }
+                None => vec![me / ps.len() as f64; ps.len()],
+            };
+            for (k, &p) in ps.iter().enumerate() {
+                full_mass[p as usize] = masses[k];
+                bary[p as usize] = shape_at(fem, e, &dem.x_ref[p as usize]);
+            }
+        }
+        for p in 0..np {
+            if owner[p] != u32::MAX {
+                dem.active[p] = false;
+            }
+        }
+        Coupling {
+            layers: layers.max(1),
+            beta,
+            alpha_min: 1e-3,
+            max_per_step: max_per_step.max(1),
+            adaptive,
+            own_start,
+            owned,
+            matched,
+            owner,
+            bary,
+            full_mass,
+            palpha: vec![0.0; np],
+            alpha: vec![0.0; fem.x0.len()],
+            point_mass: vec![0.0; fem.x0.len()],
+            ties: vec![],
+            slaves: vec![],
+            queue: vec![],
+            adaptive_volume,
+            converted_volume: 0.0,
+            events: vec![],
+        }
+    }
+
+    /// The particles owned by element `e`.
+    pub fn owned_by(&self, e: usize) -> &[u32] {
+        &self.owned[self.own_start[e] as usize..self.own_start[e + 1] as usize]
+    }
+
+    /// Queues the intact adaptive elements whose centroid Tresca stress reached
+    /// `ratio`·strength (strongest first, at most `max_per_step`).
+    pub fn trigger(&mut self, fem: &Fem, strength: &[f64], ratio: f64) {
+        let mut hits: Vec<(f64, u32)> = Vec::new();
+        for (e, el) in fem.elems.iter().enumerate() {
+            if !el.active || !self.adaptive[e] {
+                continue;
+            }
+            let s = strength[el.material as usize];
+            let r = crate::fem::tresca(&fem.state[e].stress) / s;
+            if r >= ratio {
+                hits.push((r, e as u32));
+            }
+        }
+        hits.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+        hits.truncate(self.max_per_step);
+        self.queue = hits.into_iter().map(|h| h.1).collect();
+    }
+
+    /// Slaves take the FE motion (before the forces of a subcycle).
+    pub fn prepare(&self, fem: &Fem, dem: &mut Dem) {
+        for &(p, e) in &self.slaves {
+            let (p, e) = (p as usize, e as usize);
+            let n = &self.bary[p];
+            let el = &fem.elems[e];
+            let mut u = Vector3::zeros();
+            let mut v = Vector3::zeros();
+            for k in 0..fem.npe() {
+                u += fem.u[el.nodes[k] as usize] * n[k];
+                v += fem.v[el.nodes[k] as usize] * n[k];
+            }
+            dem.x[p] = dem.x_ref[p] + u;
+            dem.v[p] = v;
+        }
+    }
+
+    /// Tie forces (particle and nodes) and slave forces mapped to the nodes; returns the stored
+    /// tie energy ½Σk g² (J). Node forces are added to `fem.f_int` (as internal forces).
+    pub fn forces(&self, fem: &mut Fem, dem: &mut Dem) -> f64 {
+        let npe = fem.npe();
+        let mut stored = 0.0;
+        for t in &self.ties {
+            let p = t.p as usize;
+            let el = &fem.elems[t.elem as usize];
+            let mut g = -(dem.x[p] - dem.x_ref[p]);
+            for k in 0..npe {
+                g += fem.u[el.nodes[k] as usize] * t.n[k];
+            }
+            let f = g * t.k;
+            dem.f[p] += f;
+            for k in 0..npe {
+                fem.f_int[el.nodes[k] as usize] += f * t.n[k];
+            }
+            stored += 0.5 * t.k * g.norm_squared();
+        }
+        for &(p, e) in &self.slaves {
+            let p = p as usize;
+            let el = &fem.elems[e as usize];
+            let f = dem.f[p] + dem.f_ext[p];
+            for k in 0..npe {
+                fem.f_int[el.nodes[k] as usize] -= f * self.bary[p][k];
+            }
+        }
+        stored
+    }
+
+    /// Fraction of the adaptive volume converted.
+    pub fn converted_fraction(&self) -> f64 {
+        if self.adaptive_volume > 0.0 {
+            self.converted_volume / self.adaptive_volume
+        } else {
+            0.0
+        }
+    }
+
+    /// Particles tied to (or slaved by) intact elements: they count with the mesh.
+    pub fn attached(&self, n: usize) -> Vec<bool> {
+        let mut a = vec![false; n];
+        for t in &self.ties {
+            a[t.p as usize] = true;
+        }
+        for &(p, _) in &self.slaves {
+            a[p as usize] = true;
+        }
+        a
+    }
+}
+
+/// Kinetic + stored energy of the entities a conversion touches, evaluated at the current
+/// positions and velocities (J).
+fn local_energy(fem: &Fem, dem: &Dem, cpl: &Coupling, elems: &[usize], bonds: &[usize], nodes: &[usize], parts: &[usize]) -> (f64, f64) {
+    let mut kin = 0.0;
+    for &n in nodes {
+        kin += 0.5 * fem.mass[n] * fem.v[n].norm_squared();
+    }
+    for &p in parts {
+        if dem.active[p] && !dem.slave[p] {
+            kin += 0.5 * dem.mass[p] * dem.v[p].norm_squared() + 0.5 * dem.inertia[p] * dem.w[p].norm_squared();
+        }
+    }
+    let mut stored = 0.0;
+    for &e in elems {
+        let el = &fem.elems[e];
+        if !el.active {
+            continue;
+        }
+        let mut h = Matrix3::zeros();
+        for k in 0..fem.npe() {
+            h += fem.u[el.nodes[k] as usize] * el.grad[k].transpose();
+        }
+        let eps = 0.5 * (h + h.transpose());
+        let sig = fem.materials[el.material as usize].stress(&eps, fem.dim);
+        stored += 0.5 * el.weight * el.volume * sig.dot(&eps);
+    }
+    for &b in bonds {
+        let bd = &dem.bonds[b];
+        let (i, j) = (bd.i as usize, bd.j as usize);
+        if !(dem.active[i] && dem.active[j]) || bd.broken {
+            continue;
+        }
+        let d = dem.branch(i, j).norm();
+        let w = bd.weight;
+        stored += 0.5 * bd.kn * w * (bd.l0 - d).powi(2);
+        if bd.ks > 0.0 && w > 0.0 {
+            stored += 0.5 * bd.ft.norm_squared() / (bd.ks * w);
+        }
+    }
+    for t in &cpl.ties {
+        let p = t.p as usize;
+        let el = &fem.elems[t.elem as usize];
+        let mut g = -(dem.x[p] - dem.x_ref[p]);
+        for k in 0..fem.npe() {
+            g += fem.u[el.nodes[k] as usize] * t.n[k];
+        }
+        stored += 0.5 * t.k * g.norm_squared();
+    }
+    (kin, stored)
+}
+
+/// Applies the queued conversions of `world` (end of a subcycle). Returns the number of
+/// elements converted.
+pub fn apply(world: &mut World) -> usize {
+    let (Some(cpl), Some(fem), Some(dem)) = (world.coupling.as_mut(), world.fem.as_mut(), world.dem.as_mut()) else {
+        return 0;
+    };
+    if cpl.queue.is_empty() {
+        return 0;
+    }
+    let queue = std::mem::take(&mut cpl.queue);
+    let npe = fem.npe();
+    let ne = fem.elems.len();
+    let nn = fem.x0.len();
+    // Node → elements adjacency.
+    let mut node_elems: Vec<Vec<u32>> = vec![Vec::new(); nn];
+    for (e, el) in fem.elems.iter().enumerate() {
+        for &n in &el.nodes[..npe] {
+            node_elems[n as usize].push(e as u32);
+        }
+    }
+    // Everything touched: the converted elements, and all within `layers + 1` rings.
+    let mut converted_now: Vec<usize> = queue.iter().map(|&e| e as usize).collect();
+    // Before-state bookkeeping sets (conservative: the whole adaptive neighbourhood of the
+    // previous and new overlap; computed after the α update, so take all adaptive elements
+    // whose α may change: those within layers+1 rings of converted elements).
+    let mut touched_e = vec![false; ne];
+    let mut frontier: Vec<usize> = converted_now.clone();
+    for &e in &frontier {
+        touched_e[e] = true;
+    }
+    for _ in 0..cpl.layers + 1 {
+        let mut next = Vec::new();
+        for &e in &frontier {
+            for &n in &fem.elems[e].nodes[..npe] {
+                for &f in &node_elems[n as usize] {
+                    if !touched_e[f as usize] {
+                        touched_e[f as usize] = true;
+                        next.push(f as usize);
+                    }
+                }
+            }
+        }
+        frontier = next;
+    }
+    let elems_t: Vec<usize> = (0..ne).filter(|&e| touched_e[e]).collect();
+    let mut node_t = vec![false; nn];
+    for &e in &elems_t {
+        for &n in &fem.elems[e].nodes[..npe] {
+            node_t[n as usize] = true;
+        }
+    }
+    let nodes_t: Vec<usize> = (0..nn).filter(|&n| node_t[n]).collect();
+    let mut part_t = vec![false; dem.len()];
+    for &e in &elems_t {
+        for &p in cpl.owned_by(e) {
+            part_t[p as usize] = true;
+        }
+    }
+    // Bonds of touched particles.
+    let bonds_t: Vec<usize> = (0..dem.bonds.len())
+        .filter(|&b| part_t[dem.bonds[b].i as usize] || part_t[dem.bonds[b].j as usize])
+        .collect();
+    for &b in &bonds_t {
+        part_t[dem.bonds[b].i as usize] = true;
+        part_t[dem.bonds[b].j as usize] = true;
+    }
+    let parts_t: Vec<usize> = (0..dem.len()).filter(|&p| part_t[p]).collect();
+    let (k0, s0) = local_energy(fem, dem, cpl, &elems_t, &bonds_t, &nodes_t, &parts_t);
+    let p_before: Vector3<f64> = nodes_t.iter().map(|&n| fem.mass[n] * fem.v[n]).sum::<Vector3<f64>>()
+        + parts_t.iter().filter(|&&p| dem.active[p] && !dem.slave[p]).map(|&p| dem.mass[p] * dem.v[p]).sum::<Vector3<f64>>();
+    let m_before: f64 = nodes_t.iter().map(|&n| fem.mass[n]).sum::<f64>()
+        + parts_t.iter().filter(|&&p| dem.active[p] && !dem.slave[p]).map(|&p| dem.mass[p]).sum::<f64>();
+    let was_active: Vec<bool> = dem.active.clone();
+
+    // 1. Convert; also elements left with α = 1 at every node (zero FEM weight).
+    let mut count = 0;
+    loop {
+        for &e in &converted_now {
+            if fem.elems[e].active {
+                fem.elems[e].active = false;
+                cpl.converted_volume += fem.elems[e].volume;
+                count += 1;
+                if cpl.owned_by(e).is_empty() {
+                    // No particle to carry it: the element's mass stays on its nodes.
+                    let me = fem.materials[fem.elems[e].material as usize].density * fem.elems[e].volume;
+                    for &n in &fem.elems[e].nodes[..npe] {
+                        cpl.point_mass[n as usize] += me / npe as f64;
+                    }
+                }
+            }
+        }
+        // 2. Nodal α by rings around the converted region.
+        let mut dist = vec![usize::MAX; nn];
+        let mut ring: Vec<usize> = Vec::new();
+        for (e, el) in fem.elems.iter().enumerate() {
+            if cpl.adaptive[e] && !el.active && !cpl.owned_by(e).is_empty() {
+                for &n in &el.nodes[..npe] {
+                    if dist[n as usize] != 0 {
+                        dist[n as usize] = 0;
+                        ring.push(n as usize);
+                    }
+                }
+            }
+        }
+        for d in 1..=cpl.layers {
+            let mut next = Vec::new();
+            for &n in &ring {
+                for &e in &node_elems[n] {
+                    let el = &fem.elems[e as usize];
+                    if !el.active || !cpl.adaptive[e as usize] {
+                        continue;
+                    }
+                    for &m in &el.nodes[..npe] {
+                        if dist[m as usize] == usize::MAX {
+                            dist[m as usize] = d;
+                            next.push(m as usize);
+                        }
+                    }
+                }
+            }
+            ring = next;
+        }
+        for n in 0..nn {
+            cpl.alpha[n] = if dist[n] == usize::MAX { 0.0 } else { (1.0 - dist[n] as f64 / cpl.layers as f64).max(0.0) };
+        }
+        converted_now = (0..ne)
+            .filter(|&e| {
+                fem.elems[e].active && cpl.adaptive[e] && fem.elems[e].nodes[..npe].iter().all(|&n| cpl.alpha[n as usize] >= 1.0)
+            })
+            .collect();
+        if converted_now.is_empty() {
+            break;
+        }
+    }
+    // 3. FEM weights and masses: stiffness (1 − α_c), mass ∫ρ(1 − α)N_J (elements without
+    //    particles keep their full mass on the nodes).
+    let cint = if fem.dim == 2 { 1.0 / 12.0 } else { 1.0 / 20.0 };
+    for m in fem.mass.iter_mut() {
+        *m = 0.0;
+    }
+    for e in 0..ne {
+        let el = &fem.elems[e];
+        if !el.active {
+            continue;
+        }
+        let rho_v = fem.materials[el.material as usize].density * el.volume;
+        let has_particles = !cpl.owned_by(e).is_empty();
+        let a: Vec<f64> = el.nodes[..npe].iter().map(|&n| if cpl.adaptive[e] && has_particles { cpl.alpha[n as usize] } else { 0.0 }).collect();
+        let ac = a.iter().sum::<f64>() / npe as f64;
+        let w = 1.0 - ac;
+        let nodes = el.nodes;
+        fem.elems[e].weight = if cpl.adaptive[e] { w } else { 1.0 };
+        for j in 0..npe {
+            // ∫(1 − α) N_J = Σ_I (1 − α_I) ∫N_I N_J, ∫N_I N_J = V (1 + δ_IJ)·cint.
+            let mut s = 0.0;
+            for i in 0..npe {
+                s += (1.0 - a[i]) * if i == j { 2.0 } else { 1.0 };
+            }
+            fem.mass[nodes[j] as usize] += rho_v * cint * s;
+        }
+    }
+    for n in 0..nn {
+        fem.mass[n] += cpl.point_mass[n];
+    }
+    fem.rebuild_gather();
+    // 4. Particles: weights, wake-up, masses.
+    let mut new_alpha = vec![0.0; dem.len()];
+    let mut awake = vec![false; dem.len()];
+    for &e in &elems_t {
+        for &p in cpl.owned_by(e) {
+            let p = p as usize;
+            let a = if !fem.elems[e].active {
+                1.0
+            } else {
+                let el = &fem.elems[e];
+                (0..npe).map(|k| cpl.bary[p][k] * cpl.alpha[el.nodes[k] as usize]).sum::<f64>().clamp(0.0, 1.0)
+            };
+            new_alpha[p] = a;
+            awake[p] = a >= cpl.alpha_min;
+        }
+    }
+    // Edge particles: dormant ones bonded to an awake bridge particle become slaves.
+    let mut slave = vec![false; dem.len()];
+    for b in &dem.bonds {
+        let (i, j) = (b.i as usize, b.j as usize);
+        for (a, c) in [(i, j), (j, i)] {
+            if part_t[a] && part_t[c] && awake[c] && !awake[a] && cpl.owner[a] != u32::MAX && fem.elems[cpl.owner[a] as usize].active {
+                slave[a] = true;
+            }
+        }
+    }
+    // Keep previous states outside the touched set.
+    for p in 0..dem.len() {
+        if !part_t[p] {
+            new_alpha[p] = cpl.palpha[p];
+            awake[p] = dem.active[p] && !dem.slave[p];
+            slave[p] = dem.slave[p];
+        }
+    }
+    let dim2 = fem.dim == 2;
+    let mut woken = 0;
+    for &p in &parts_t {
+        if cpl.owner[p] == u32::MAX {
+            continue;
+        }
+        let e = cpl.owner[p] as usize;
+        let now = awake[p] || slave[p];
+        if now && !was_active[p] {
+            woken += 1;
+            // Interpolate x, v and the element's rotation rate ½ curl v.
+            let el = &fem.elems[e];
+            let mut u = Vector3::zeros();
+            let mut v = Vector3::zeros();
+            let mut hv = Matrix3::zeros();
+            for k in 0..npe {
+                let n = el.nodes[k] as usize;
+                u += fem.u[n] * cpl.bary[p][k];
+                v += fem.v[n] * cpl.bary[p][k];
+                hv += fem.v[n] * el.grad[k].transpose();
+            }
+            dem.x[p] = dem.x_ref[p] + u;
+            dem.v[p] = v;
+            let curl = Vector3::new(hv[(2, 1)] - hv[(1, 2)], hv[(0, 2)] - hv[(2, 0)], hv[(1, 0)] - hv[(0, 1)]) * 0.5;
+            dem.w[p] = if dim2 { Vector3::new(0.0, 0.0, curl.z) } else { curl };
+            dem.active[p] = true;
+            dem.x_build.clear();
+        }
+        dem.slave[p] = slave[p] && !awake[p];
+        cpl.palpha[p] = if dem.slave[p] { 0.0 } else { new_alpha[p] };
+    }
+    // Masses: α m_p, rescaled per element so Σ_{p∈e} m̃_p = α_c m_e exactly.
+    for &e in &elems_t {
+        let ps = cpl.owned_by(e);
+        if ps.is_empty() {
+            continue;
+        }
+        let el = &fem.elems[e];
+        let me = fem.materials[el.material as usize].density * el.volume;
+        let ac = if !el.active { 1.0 } else { el.nodes[..npe].iter().map(|&n| cpl.alpha[n as usize]).sum::<f64>() / npe as f64 };
+        let raw: f64 = ps.iter().map(|&p| cpl.palpha[p as usize] * cpl.full_mass[p as usize]).sum();
+        let scale = if raw > 0.0 { ac * me / raw } else { 0.0 };
+        for &p in ps {
+            let p = p as usize;
+            let m = cpl.palpha[p] * cpl.full_mass[p] * scale;
+            let r = dem.radius[p];
+            dem.mass[p] = if dem.slave[p] { 0.0 } else { m };
+            dem.inertia[p] = if dim2 { 0.5 } else { 0.4 } * dem.mass[p] * r * r;
+        }
+    }
+    // Bond weights α at the midpoint; rescale the tangential history with the weight.
+    for &b in &bonds_t {
+        let bd = &mut dem.bonds[b];
+        let (i, j) = (bd.i as usize, bd.j as usize);
+        if cpl.owner[i] == u32::MAX && cpl.owner[j] == u32::MAX {
+            continue;
+        }
+        let wi = if cpl.owner[i] == u32::MAX { 1.0 } else { cpl.palpha[i] };
+        let wj = if cpl.owner[j] == u32::MAX { 1.0 } else { cpl.palpha[j] };
+        let w = 0.5 * (wi + wj);
+        if bd.weight > 0.0 {
+            bd.ft *= w / bd.weight;
+        }
+        bd.weight = w;
+    }
+    // 5. Ties for awake bridge particles (0 < α < 1), slaves list.
+    cpl.ties.clear();
+    cpl.slaves.clear();
+    let mut tie_row = vec![0.0; dem.len()];
+    for p in 0..dem.len() {
+        if cpl.owner[p] == u32::MAX || !dem.active[p] {
+            continue;
+        }
+        let e = cpl.owner[p] as usize;
+        if dem.slave[p] {
+            cpl.slaves.push((p as u32, e as u32));
+            continue;
+        }
+        if !fem.elems[e].active || cpl.palpha[p] >= 1.0 {
+            continue;
+        }
+        let el = &fem.elems[e];
+        let mut inv = 1.0 / dem.mass[p];
+        for k in 0..npe {
+            let mj = fem.mass[el.nodes[k] as usize];
+            if mj > 0.0 {
+                inv += cpl.bary[p][k].powi(2) / mj;
+            }
+        }
+        let mu = 1.0 / inv;
+        let wref2 = dem.kn[p] / cpl.full_mass[p];
+        let k = cpl.beta * mu * wref2;
+        let mut row = k / dem.mass[p];
+        for kk in 0..npe {
+            let mj = fem.mass[el.nodes[kk] as usize];
+            if mj > 0.0 {
+                row += k * cpl.bary[p][kk].abs() / (dem.mass[p] * mj).sqrt();
+            }
+        }
+        tie_row[p] = row;
+        cpl.ties.push(Tie { p: p as u32, elem: e as u32, n: cpl.bary[p], k });
+    }
+    dem.tie_row = tie_row;
+    // 6. Momentum: correct the particles whose state changed so Σ m v is unchanged.
+    let changed: Vec<usize> = parts_t.iter().copied().filter(|&p| dem.active[p] && !dem.slave[p] && dem.mass[p] > 0.0).collect();
+    let p_after: Vector3<f64> = nodes_t.iter().map(|&n| fem.mass[n] * fem.v[n]).sum::<Vector3<f64>>()
+        + changed.iter().map(|&p| dem.mass[p] * dem.v[p]).sum::<Vector3<f64>>();
+    let m_changed: f64 = changed.iter().map(|&p| dem.mass[p]).sum();
+    if m_changed > 0.0 {
+        let dv = (p_before - p_after) / m_changed;
+        for &p in &changed {
+            dem.v[p] += dv;
+        }
+    }
+    let m_after: f64 = nodes_t.iter().map(|&n| fem.mass[n]).sum::<f64>() + m_changed;
+    debug_assert!((m_after - m_before).abs() <= 1e-9 * m_before.max(1e-300), "mass {m_before} -> {m_after}");
+    let (k1, s1) = local_energy(fem, dem, cpl, &elems_t, &bonds_t, &nodes_t, &parts_t);
+    let jump = (k0 + s0) - (k1 + s1);
+    cpl.events.push(Event { time: world.time, elements: count, woken, energy_jump: jump, kinetic_jump: k0 - k1 });
+    world.energy.conversion += jump;
+    // The shadow kinetic energy of the next balance starts from the new masses.
+    dem.update_rotation_flag();
+    dem.rebuild();
+    count
+}
