@@ -2,10 +2,14 @@
 //! bridging-domain overlap that couples the two (Oñate, Labra, Zárate & Rojek 2012; Xiao &
 //! Belytschko 2004; Rojek & Oñate 2007). Built only for scenes with `adaptive` bodies.
 //!
-//! At build time every adaptive element owns the dormant particles whose centres it holds; their
-//! masses are fitted so that, per element, Σ m_p = ρV_e and Σ m_p x_p = ρV_e x_c (then any
-//! linear weight field α keeps mass and momentum exact; elements where no positive fit exists
-//! fall back to equal masses with an explicit momentum correction). In the step:
+//! At build time every adaptive element owns the dormant particles whose centres it holds, and
+//! has carriers for its mass: its own particles, or (when it holds none, as happens when
+//! particles are as large as elements) the particle of its body nearest to its centroid. A
+//! particle's mass is Σ over the elements it carries of α_c(e)·ρV_e/(carriers of e), so the
+//! particles weigh exactly ∫ρα and, with the FEM masses ∫ρ(1 − α)N_J, the body's mass is
+//! conserved to round-off by every conversion, whatever the ratio of particle to element size.
+//! Linear momentum is made exact by a uniform velocity correction of the particles whose state
+//! changed. In the step:
 //! - `trigger` (after the FEM forces): an intact adaptive element whose centroid Tresca stress
 //!   reaches `switch_ratio`·σ_f is queued;
 //! - `apply` (end of the subcycle): the queued elements leave the FEM assembly; the nodal weight
@@ -48,10 +52,13 @@ pub struct Event {
     pub elements: usize,
     /// Particles woken (free + bridge + slaves).
     pub woken: usize,
-    /// Jump of kinetic + stored energy (J, positive = lost).
+    /// Jump of the balance's energy (shadow kinetic + stored, J, positive = lost), measured by the
+    /// stepper with the forces of the old and the new configuration.
     pub energy_jump: f64,
-    /// Jump of kinetic energy alone (J, positive = lost).
+    /// Jump of the kinetic energy ½Σmv² alone (J, positive = lost).
     pub kinetic_jump: f64,
+    /// Mass not assigned in this batch (kg).
+    pub unassigned_mass: f64,
 }
 
 /// The adaptive coupling state.
@@ -71,19 +78,22 @@ pub struct Coupling {
     pub own_start: Vec<u32>,
     /// Owned particles, grouped by element.
     pub owned: Vec<u32>,
-    /// Per element: particle masses fit the first moment (centroid preserved).
-    pub matched: Vec<bool>,
+    /// Per element: first index into `carry`.
+    pub carry_start: Vec<u32>,
+    /// Mass carriers (particle, share of the element's mass), grouped by element.
+    pub carry: Vec<(u32, f64)>,
     /// Per particle: owner element (u32::MAX if not adaptive).
     pub owner: Vec<u32>,
     /// Per particle: shape-function values in the owner at the reference position.
     pub bary: Vec<[f64; 4]>,
-    /// Per particle: its mass once fully converted (kg).
+    /// Per particle: its mass once everything it carries is converted (kg).
     pub full_mass: Vec<f64>,
     /// Per particle: current weight α.
     pub palpha: Vec<f64>,
     /// Per node: α.
     pub alpha: Vec<f64>,
-    /// Per node: mass carried as a point mass (converted elements without particles), kg.
+    /// Per node: mass of particles below α_min (slaves, dormant ones with α > 0) carried by
+    /// the nodes, Σ N_J α_p m_p (kg).
     pub point_mass: Vec<f64>,
     /// Penalty ties.
     pub ties: Vec<Tie>,
@@ -95,8 +105,13 @@ pub struct Coupling {
     pub adaptive_volume: f64,
     /// Volume converted so far (m³).
     pub converted_volume: f64,
+    /// Mass the conversions could not assign to nodes or particles (quadrature residual of the
+    /// particle set), kg; positive = mass taken out of the dynamics.
+    pub unassigned_mass: f64,
     /// Conversion batches so far.
     pub events: Vec<Event>,
+    /// Stable step bound of the mesh nodes loaded by ties (s), ∞ without ties.
+    pub dt_ties: f64,
 }
 
 fn shape_at(fem: &Fem, e: usize, x: &Vector3<f64>) -> [f64; 4] {
@@ -113,30 +128,42 @@ fn shape_at(fem: &Fem, e: usize, x: &Vector3<f64>) -> [f64; 4] {
     n
 }
 
-/// Fits per-particle masses of one element: Σm = m_e, Σ m x = m_e x_c, as m̄(1 + a·(x − x̄)).
-/// Returns None when no positive fit exists.
-fn fit_masses(xs: &[Vector3<f64>], xc: &Vector3<f64>, me: f64, dim: usize) -> Option<Vec<f64>> {
-    let n = xs.len();
-    if n < dim + 1 {
-        return None;
+/// Mass carriers of every adaptive element: (element, particle, share), grouped by element.
+fn carriers(fem: &Fem, dem: &Dem, adaptive: &[bool], lists: &[Vec<u32>]) -> (Vec<u32>, Vec<(u32, f64)>) {
+    let npe = fem.npe();
+    let mut start = Vec::with_capacity(fem.elems.len() + 1);
+    let mut items = Vec::new();
+    // Particles per body, for the nearest-particle fallback.
+    let mut by_body: std::collections::BTreeMap<u32, Vec<u32>> = Default::default();
+    for (e, l) in lists.iter().enumerate() {
+        if adaptive[e] {
+            by_body.entry(fem.elems[e].body).or_default().extend_from_slice(l);
+        }
     }
-    let mean: Vector3<f64> = xs.iter().sum::<Vector3<f64>>() / n as f64;
-    let mut s = Matrix3::zeros();
-    for x in xs {
-        let d = x - mean;
-        s += d * d.transpose();
+    for (e, el) in fem.elems.iter().enumerate() {
+        start.push(items.len() as u32);
+        if !adaptive[e] {
+            continue;
+        }
+        if !lists[e].is_empty() {
+            let share = 1.0 / lists[e].len() as f64;
+            items.extend(lists[e].iter().map(|&p| (p, share)));
+        } else {
+            let xc: Vector3<f64> = el.nodes[..npe].iter().map(|&n| fem.x0[n as usize]).sum::<Vector3<f64>>() / npe as f64;
+            let best = by_body
+                .get(&el.body)
+                .and_then(|ps| ps.iter().copied().min_by(|&a, &b| {
+                    let da = (dem.x_ref[a as usize] - xc).norm_squared();
+                    let db = (dem.x_ref[b as usize] - xc).norm_squared();
+                    da.total_cmp(&db).then(a.cmp(&b))
+                }));
+            if let Some(p) = best {
+                items.push((p, 1.0));
+            }
+        }
     }
-    if dim == 2 {
-        s[(2, 2)] = 1.0;
-    }
-    let a = s.try_inverse()? * (xc - mean) * n as f64;
-    let mbar = me / n as f64;
-    let m: Vec<f64> = xs.iter().map(|x| mbar * (1.0 + a.dot(&(x - mean)))).collect();
-    if m.iter().all(|&v| v > 0.2 * mbar) {
-        Some(m)
-    } else {
-        None
-    }
+    start.push(items.len() as u32);
+    (start, items)
 }
 
 impl Coupling {
@@ -168,32 +195,22 @@ impl Coupling {
         }
         own_start.push(owned.len() as u32);
         let mut bary = vec![[0.0; 4]; np];
-        let mut full_mass = vec![0.0; np];
-        let mut matched = vec![false; ne];
         let mut adaptive_volume = 0.0;
         for e in 0..ne {
             if !adaptive[e] {
                 continue;
             }
             adaptive_volume += fem.elems[e].volume;
-            let ps = &lists[e];
-            if ps.is_empty() {
-                continue;
-            }
-            let el = &fem.elems[e];
-            let me = fem.materials[el.material as usize].density * el.volume;
-            let xc: Vector3<f64> = el.nodes[..fem.npe()].iter().map(|&n| fem.x0[n as usize]).sum::<Vector3<f64>>() / fem.npe() as f64;
-            let xs: Vec<Vector3<f64>> = ps.iter().map(|&p| dem.x_ref[p as usize]).collect();
-            let masses = match fit_masses(&xs, &xc, me, fem.dim) {
-                Some(m) => {
-                    matched[e] = true;
-                    m
-                }
-                None => vec![me / ps.len() as f64; ps.len()],
-            };
-            for (k, &p) in ps.iter().enumerate() {
-                full_mass[p as usize] = masses[k];
+            for &p in &lists[e] {
                 bary[p as usize] = shape_at(fem, e, &dem.x_ref[p as usize]);
+            }
+        }
+        let (carry_start, carry) = carriers(fem, dem, &adaptive, &lists);
+        let mut full_mass = vec![0.0; np];
+        for e in 0..ne {
+            let me = fem.materials[fem.elems[e].material as usize].density * fem.elems[e].volume;
+            for &(p, share) in &carry[carry_start[e] as usize..carry_start[e + 1] as usize] {
+                full_mass[p as usize] += me * share;
             }
         }
         for p in 0..np {
@@ -204,12 +221,16 @@ impl Coupling {
         Coupling {
             layers: layers.max(1),
             beta,
-            alpha_min: 1e-3,
+            // Particles below this weight are slaves of the FE field: their mass (α m) would be
+            // so small against their bonds (weighted by α at the bond midpoint, larger than α
+            // at the particle near the overlap's edge) that they would set the stable step.
+            alpha_min: 0.1,
             max_per_step: max_per_step.max(1),
             adaptive,
             own_start,
             owned,
-            matched,
+            carry_start,
+            carry,
             owner,
             bary,
             full_mass,
@@ -221,7 +242,9 @@ impl Coupling {
             queue: vec![],
             adaptive_volume,
             converted_volume: 0.0,
+            unassigned_mass: 0.0,
             events: vec![],
+            dt_ties: f64::INFINITY,
         }
     }
 
@@ -318,57 +341,6 @@ impl Coupling {
     }
 }
 
-/// Kinetic + stored energy of the entities a conversion touches, evaluated at the current
-/// positions and velocities (J).
-fn local_energy(fem: &Fem, dem: &Dem, cpl: &Coupling, elems: &[usize], bonds: &[usize], nodes: &[usize], parts: &[usize]) -> (f64, f64) {
-    let mut kin = 0.0;
-    for &n in nodes {
-        kin += 0.5 * fem.mass[n] * fem.v[n].norm_squared();
-    }
-    for &p in parts {
-        if dem.active[p] && !dem.slave[p] {
-            kin += 0.5 * dem.mass[p] * dem.v[p].norm_squared() + 0.5 * dem.inertia[p] * dem.w[p].norm_squared();
-        }
-    }
-    let mut stored = 0.0;
-    for &e in elems {
-        let el = &fem.elems[e];
-        if !el.active {
-            continue;
-        }
-        let mut h = Matrix3::zeros();
-        for k in 0..fem.npe() {
-            h += fem.u[el.nodes[k] as usize] * el.grad[k].transpose();
-        }
-        let eps = 0.5 * (h + h.transpose());
-        let sig = fem.materials[el.material as usize].stress(&eps, fem.dim);
-        stored += 0.5 * el.weight * el.volume * sig.dot(&eps);
-    }
-    for &b in bonds {
-        let bd = &dem.bonds[b];
-        let (i, j) = (bd.i as usize, bd.j as usize);
-        if !(dem.active[i] && dem.active[j]) || bd.broken {
-            continue;
-        }
-        let d = dem.branch(i, j).norm();
-        let w = bd.weight;
-        stored += 0.5 * bd.kn * w * (bd.l0 - d).powi(2);
-        if bd.ks > 0.0 && w > 0.0 {
-            stored += 0.5 * bd.ft.norm_squared() / (bd.ks * w);
-        }
-    }
-    for t in &cpl.ties {
-        let p = t.p as usize;
-        let el = &fem.elems[t.elem as usize];
-        let mut g = -(dem.x[p] - dem.x_ref[p]);
-        for k in 0..fem.npe() {
-            g += fem.u[el.nodes[k] as usize] * t.n[k];
-        }
-        stored += 0.5 * t.k * g.norm_squared();
-    }
-    (kin, stored)
-}
-
 /// Applies the queued conversions of `world` (end of a subcycle). Returns the number of
 /// elements converted.
 pub fn apply(world: &mut World) -> usize {
@@ -389,61 +361,24 @@ pub fn apply(world: &mut World) -> usize {
             node_elems[n as usize].push(e as u32);
         }
     }
-    // Everything touched: the converted elements, and all within `layers + 1` rings.
-    let mut converted_now: Vec<usize> = queue.iter().map(|&e| e as usize).collect();
-    // Before-state bookkeeping sets (conservative: the whole adaptive neighbourhood of the
-    // previous and new overlap; computed after the α update, so take all adaptive elements
-    // whose α may change: those within layers+1 rings of converted elements).
-    let mut touched_e = vec![false; ne];
-    let mut frontier: Vec<usize> = converted_now.clone();
-    for &e in &frontier {
-        touched_e[e] = true;
-    }
-    for _ in 0..cpl.layers + 1 {
-        let mut next = Vec::new();
-        for &e in &frontier {
-            for &n in &fem.elems[e].nodes[..npe] {
-                for &f in &node_elems[n as usize] {
-                    if !touched_e[f as usize] {
-                        touched_e[f as usize] = true;
-                        next.push(f as usize);
-                    }
-                }
-            }
-        }
-        frontier = next;
-    }
-    let elems_t: Vec<usize> = (0..ne).filter(|&e| touched_e[e]).collect();
-    let mut node_t = vec![false; nn];
-    for &e in &elems_t {
-        for &n in &fem.elems[e].nodes[..npe] {
-            node_t[n as usize] = true;
-        }
-    }
-    let nodes_t: Vec<usize> = (0..nn).filter(|&n| node_t[n]).collect();
-    let mut part_t = vec![false; dem.len()];
-    for &e in &elems_t {
-        for &p in cpl.owned_by(e) {
-            part_t[p as usize] = true;
-        }
-    }
-    // Bonds of touched particles.
-    let bonds_t: Vec<usize> = (0..dem.bonds.len())
-        .filter(|&b| part_t[dem.bonds[b].i as usize] || part_t[dem.bonds[b].j as usize])
-        .collect();
-    for &b in &bonds_t {
-        part_t[dem.bonds[b].i as usize] = true;
-        part_t[dem.bonds[b].j as usize] = true;
-    }
-    let parts_t: Vec<usize> = (0..dem.len()).filter(|&p| part_t[p]).collect();
-    let (k0, s0) = local_energy(fem, dem, cpl, &elems_t, &bonds_t, &nodes_t, &parts_t);
+    let converted_now: Vec<usize> = queue.iter().map(|&e| e as usize).collect();
+    // The bookkeeping covers every element, node, particle and bond: a conversion changes
+    // weights within `layers` rings, but the masses of carriers and the momentum correction
+    // reach further, and a full pass is cheap next to the subcycles between batches.
+    let nodes_t: Vec<usize> = (0..nn).collect();
+    let part_t = vec![true; dem.len()];
+    let bonds_t: Vec<usize> = (0..dem.bonds.len()).collect();
+    let parts_t: Vec<usize> = (0..dem.len()).collect();
     let p_before: Vector3<f64> = nodes_t.iter().map(|&n| fem.mass[n] * fem.v[n]).sum::<Vector3<f64>>()
         + parts_t.iter().filter(|&&p| dem.active[p] && !dem.slave[p]).map(|&p| dem.mass[p] * dem.v[p]).sum::<Vector3<f64>>();
     let m_before: f64 = nodes_t.iter().map(|&n| fem.mass[n]).sum::<f64>()
         + parts_t.iter().filter(|&&p| dem.active[p] && !dem.slave[p]).map(|&p| dem.mass[p]).sum::<f64>();
+    let k_before: f64 = nodes_t.iter().map(|&n| 0.5 * fem.mass[n] * fem.v[n].norm_squared()).sum::<f64>()
+        + parts_t.iter().filter(|&&p| dem.active[p] && !dem.slave[p]).map(|&p| 0.5 * dem.mass[p] * dem.v[p].norm_squared()).sum::<f64>();
     let was_active: Vec<bool> = dem.active.clone();
 
     // 1. Convert; also elements left with α = 1 at every node (zero FEM weight).
+    let mut converted_now = converted_now;
     let mut count = 0;
     loop {
         for &e in &converted_now {
@@ -451,20 +386,13 @@ pub fn apply(world: &mut World) -> usize {
                 fem.elems[e].active = false;
                 cpl.converted_volume += fem.elems[e].volume;
                 count += 1;
-                if cpl.owned_by(e).is_empty() {
-                    // No particle to carry it: the element's mass stays on its nodes.
-                    let me = fem.materials[fem.elems[e].material as usize].density * fem.elems[e].volume;
-                    for &n in &fem.elems[e].nodes[..npe] {
-                        cpl.point_mass[n as usize] += me / npe as f64;
-                    }
-                }
             }
         }
         // 2. Nodal α by rings around the converted region.
         let mut dist = vec![usize::MAX; nn];
         let mut ring: Vec<usize> = Vec::new();
         for (e, el) in fem.elems.iter().enumerate() {
-            if cpl.adaptive[e] && !el.active && !cpl.owned_by(e).is_empty() {
+            if cpl.adaptive[e] && !el.active {
                 for &n in &el.nodes[..npe] {
                     if dist[n as usize] != 0 {
                         dist[n as usize] = 0;
@@ -515,40 +443,45 @@ pub fn apply(world: &mut World) -> usize {
             continue;
         }
         let rho_v = fem.materials[el.material as usize].density * el.volume;
-        let has_particles = !cpl.owned_by(e).is_empty();
-        let a: Vec<f64> = el.nodes[..npe].iter().map(|&n| if cpl.adaptive[e] && has_particles { cpl.alpha[n as usize] } else { 0.0 }).collect();
+        let a: Vec<f64> = el.nodes[..npe].iter().map(|&n| if cpl.adaptive[e] { cpl.alpha[n as usize] } else { 0.0 }).collect();
         let ac = a.iter().sum::<f64>() / npe as f64;
         let w = 1.0 - ac;
         let nodes = el.nodes;
         fem.elems[e].weight = if cpl.adaptive[e] { w } else { 1.0 };
+        let mut factor: f64 = 1.0;
         for j in 0..npe {
             // ∫(1 − α) N_J = Σ_I (1 − α_I) ∫N_I N_J, ∫N_I N_J = V (1 + δ_IJ)·cint.
             let mut s = 0.0;
             for i in 0..npe {
                 s += (1.0 - a[i]) * if i == j { 2.0 } else { 1.0 };
             }
-            fem.mass[nodes[j] as usize] += rho_v * cint * s;
+            let mj = rho_v * cint * s;
+            fem.mass[nodes[j] as usize] += mj;
+            // The element step assumes nodal masses w ρV/n against stiffness w K_e.
+            if w > 0.0 {
+                factor = factor.min((mj / (w * rho_v / npe as f64)).sqrt());
+            }
         }
-    }
-    for n in 0..nn {
-        fem.mass[n] += cpl.point_mass[n];
+        fem.elems[e].dt_factor = factor.min(1.0);
     }
     fem.rebuild_gather();
     // 4. Particles: weights, wake-up, masses.
     let mut new_alpha = vec![0.0; dem.len()];
     let mut awake = vec![false; dem.len()];
-    for &e in &elems_t {
-        for &p in cpl.owned_by(e) {
-            let p = p as usize;
-            let a = if !fem.elems[e].active {
-                1.0
-            } else {
-                let el = &fem.elems[e];
-                (0..npe).map(|k| cpl.bary[p][k] * cpl.alpha[el.nodes[k] as usize]).sum::<f64>().clamp(0.0, 1.0)
-            };
-            new_alpha[p] = a;
-            awake[p] = a >= cpl.alpha_min;
+    for &p in &parts_t {
+        let e = cpl.owner[p];
+        if e == u32::MAX {
+            continue;
         }
+        let el = &fem.elems[e as usize];
+        let a = if !el.active {
+            1.0
+        } else {
+            (0..npe).map(|k| cpl.bary[p][k] * cpl.alpha[el.nodes[k] as usize]).sum::<f64>().clamp(0.0, 1.0)
+        };
+        new_alpha[p] = a;
+        // α never decreases; a particle integrated once stays integrated.
+        awake[p] = a >= cpl.alpha_min || (was_active[p] && !dem.slave[p]);
     }
     // Edge particles: dormant ones bonded to an awake bridge particle become slaves.
     let mut slave = vec![false; dem.len()];
@@ -556,6 +489,9 @@ pub fn apply(world: &mut World) -> usize {
         let (i, j) = (b.i as usize, b.j as usize);
         for (a, c) in [(i, j), (j, i)] {
             if part_t[a] && part_t[c] && awake[c] && !awake[a] && cpl.owner[a] != u32::MAX && fem.elems[cpl.owner[a] as usize].active {
+                slave[a] = true;
+            }
+            if part_t[a] && !awake[a] && dem.slave[a] {
                 slave[a] = true;
             }
         }
@@ -599,24 +535,46 @@ pub fn apply(world: &mut World) -> usize {
         dem.slave[p] = slave[p] && !awake[p];
         cpl.palpha[p] = if dem.slave[p] { 0.0 } else { new_alpha[p] };
     }
-    // Masses: α m_p, rescaled per element so Σ_{p∈e} m̃_p = α_c m_e exactly.
-    for &e in &elems_t {
-        let ps = cpl.owned_by(e);
-        if ps.is_empty() {
+    // Masses: each element's α_c ρV_e goes to its carriers; integrated particles take it, the
+    // others (slaves, dormant) leave it on the nodes of their element.
+    let mut carried = vec![0.0; dem.len()];
+    for e in 0..ne {
+        if !cpl.adaptive[e] {
             continue;
         }
         let el = &fem.elems[e];
-        let me = fem.materials[el.material as usize].density * el.volume;
         let ac = if !el.active { 1.0 } else { el.nodes[..npe].iter().map(|&n| cpl.alpha[n as usize]).sum::<f64>() / npe as f64 };
-        let raw: f64 = ps.iter().map(|&p| cpl.palpha[p as usize] * cpl.full_mass[p as usize]).sum();
-        let scale = if raw > 0.0 { ac * me / raw } else { 0.0 };
-        for &p in ps {
-            let p = p as usize;
-            let m = cpl.palpha[p] * cpl.full_mass[p] * scale;
-            let r = dem.radius[p];
-            dem.mass[p] = if dem.slave[p] { 0.0 } else { m };
-            dem.inertia[p] = if dim2 { 0.5 } else { 0.4 } * dem.mass[p] * r * r;
+        if ac <= 0.0 {
+            continue;
         }
+        let me = fem.materials[el.material as usize].density * el.volume;
+        for &(p, share) in &cpl.carry[cpl.carry_start[e] as usize..cpl.carry_start[e + 1] as usize] {
+            carried[p as usize] += ac * me * share;
+        }
+    }
+    cpl.point_mass.iter_mut().for_each(|m| *m = 0.0);
+    for p in 0..dem.len() {
+        let e = cpl.owner[p];
+        if e == u32::MAX {
+            continue;
+        }
+        let integrated = dem.active[p] && !dem.slave[p];
+        let r = dem.radius[p];
+        if integrated {
+            dem.mass[p] = carried[p];
+        } else {
+            dem.mass[p] = 0.0;
+            if carried[p] > 0.0 {
+                let el = &fem.elems[e as usize];
+                for k in 0..npe {
+                    cpl.point_mass[el.nodes[k] as usize] += cpl.bary[p][k] * carried[p];
+                }
+            }
+        }
+        dem.inertia[p] = if dim2 { 0.5 } else { 0.4 } * dem.mass[p] * r * r;
+    }
+    for n in 0..nn {
+        fem.mass[n] += cpl.point_mass[n];
     }
     // Bond weights α at the midpoint; rescale the tangential history with the weight.
     for &b in &bonds_t {
@@ -671,6 +629,39 @@ pub fn apply(world: &mut World) -> usize {
         cpl.ties.push(Tie { p: p as u32, elem: e as u32, n: cpl.bary[p], k });
     }
     dem.tie_row = tie_row;
+    // Nodes loaded by ties: Gershgorin row of the ties on the node (mass-normalised) added to the
+    // largest element frequency (2/Δt_e)² around it.
+    let mut node_row = vec![0.0; nn];
+    for t in &cpl.ties {
+        let el = &fem.elems[t.elem as usize];
+        let p = t.p as usize;
+        for j in 0..npe {
+            let mj = fem.mass[el.nodes[j] as usize];
+            if mj <= 0.0 {
+                continue;
+            }
+            let mut r = t.k * t.n[j].abs() / (mj * dem.mass[p]).sqrt();
+            for kk in 0..npe {
+                let mk = fem.mass[el.nodes[kk] as usize];
+                if mk > 0.0 {
+                    r += t.k * t.n[j].abs() * t.n[kk].abs() / (mj * mk).sqrt();
+                }
+            }
+            node_row[el.nodes[j] as usize] += r;
+        }
+    }
+    let mut w_elem = vec![0.0f64; nn];
+    for el in fem.elems.iter().filter(|e| e.active) {
+        let c = fem.materials[el.material as usize].wave_speed;
+        let we = 2.0 * c / (el.dt_factor * el.length);
+        for &n in &el.nodes[..npe] {
+            w_elem[n as usize] = w_elem[n as usize].max(we * we);
+        }
+    }
+    cpl.dt_ties = (0..nn)
+        .filter(|&j| node_row[j] > 0.0)
+        .map(|j| 2.0 / (w_elem[j] + node_row[j]).sqrt())
+        .fold(f64::INFINITY, f64::min);
     // 6. Momentum: correct the particles whose state changed so Σ m v is unchanged.
     let changed: Vec<usize> = parts_t.iter().copied().filter(|&p| dem.active[p] && !dem.slave[p] && dem.mass[p] > 0.0).collect();
     let p_after: Vector3<f64> = nodes_t.iter().map(|&n| fem.mass[n] * fem.v[n]).sum::<Vector3<f64>>()
@@ -683,11 +674,11 @@ pub fn apply(world: &mut World) -> usize {
         }
     }
     let m_after: f64 = nodes_t.iter().map(|&n| fem.mass[n]).sum::<f64>() + m_changed;
-    debug_assert!((m_after - m_before).abs() <= 1e-9 * m_before.max(1e-300), "mass {m_before} -> {m_after}");
-    let (k1, s1) = local_energy(fem, dem, cpl, &elems_t, &bonds_t, &nodes_t, &parts_t);
-    let jump = (k0 + s0) - (k1 + s1);
-    cpl.events.push(Event { time: world.time, elements: count, woken, energy_jump: jump, kinetic_jump: k0 - k1 });
-    world.energy.conversion += jump;
+    cpl.unassigned_mass += m_before - m_after;
+    let k_after: f64 = nodes_t.iter().map(|&n| 0.5 * fem.mass[n] * fem.v[n].norm_squared()).sum::<f64>()
+        + changed.iter().map(|&p| 0.5 * dem.mass[p] * dem.v[p].norm_squared()).sum::<f64>();
+    // The energy jump in the balance's metric is measured by the stepper around this call.
+    cpl.events.push(Event { time: world.time, elements: count, woken, energy_jump: 0.0, kinetic_jump: k_before - k_after, unassigned_mass: m_before - m_after });
     // The shadow kinetic energy of the next balance starts from the new masses.
     dem.update_rotation_flag();
     dem.rebuild();

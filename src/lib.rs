@@ -21,3 +21,5 @@ pub mod run;
 pub mod bench;
 pub mod coupling;
 pub mod metrics;
+pub mod fmi;
+pub mod package;

@@ -33,6 +33,52 @@ pub struct Timers {
     pub other: Duration,
 }
 
+/// What one force evaluation gives the energy account.
+#[derive(Default)]
+struct Eval {
+    visc: f64,
+    strain: f64,
+    damping: f64,
+    friction: f64,
+    breaks: Vec<(usize, u8)>,
+}
+
+/// Right-hand trapezoid term ½Σ Δd·f_ext of the step that led to tⁿ.
+fn work_right(world: &World, dt_prev: f64) -> f64 {
+    world.fem.as_ref().map_or(0.0, |f| f.work_right(dt_prev)) + world.dem.as_ref().map_or(0.0, |d| d.work_right(dt_prev))
+}
+
+/// Σ ½ m v·(v + h a) over the integrated degrees of freedom: the shadow kinetic energy the next
+/// update would book, for the current forces (h = ½(Δt₋ + Δt₊)).
+fn shadow_predict(world: &World, h: f64) -> f64 {
+    let mut e = 0.0;
+    if let Some(f) = &world.fem {
+        for i in 0..f.x0.len() {
+            let m = f.mass[i];
+            if f.fixed[i] || m <= 0.0 {
+                continue;
+            }
+            let a = (f.f_ext[i] - f.f_int[i]) / m;
+            e += 0.5 * m * f.v[i].dot(&(f.v[i] + a * h));
+        }
+    }
+    if let Some(d) = &world.dem {
+        for i in 0..d.len() {
+            let m = d.mass[i];
+            if !d.active[i] || d.slave[i] || d.fixed[i] || m <= 0.0 {
+                continue;
+            }
+            let a = (d.f[i] + d.f_ext[i]) / m;
+            e += 0.5 * m * d.v[i].dot(&(d.v[i] + a * h));
+            if d.rotation && !d.rot_fixed[i] && d.inertia[i] > 0.0 {
+                let al = d.t[i] / d.inertia[i];
+                e += 0.5 * d.inertia[i] * d.w[i].dot(&(d.w[i] + al * h));
+            }
+        }
+    }
+    e
+}
+
 /// Advances worlds; holds only per-stage timers.
 #[derive(Clone, Debug, Default)]
 pub struct Stepper {
@@ -125,59 +171,55 @@ impl Stepper {
 
     /// One central-difference subcycle of length `dt`.
     pub fn subcycle(&mut self, world: &mut World, dt: f64) -> Result<()> {
-        let par = world.settings.parallel;
         let dt_prev = world.dt_prev;
+        let half = 0.5 * (dt_prev + dt);
         let t0 = Instant::now();
         if let Some(d) = &mut world.dem {
             d.maybe_rebuild(false);
         }
-        let t1 = Instant::now();
-        self.timers.neighbours += t1 - t0;
-        if let (Some(c), Some(f), Some(d)) = (&world.coupling, &world.fem, &mut world.dem) {
-            c.prepare(f, d);
+        self.timers.neighbours += t0.elapsed();
+        // Conversions queued by the last subcycle. Their energy jump is measured in the metric
+        // of the balance: Σ½m v·(v + Δt a) + stored, with the forces of the old and of the new
+        // configuration at the same state (the contact history is restored in between).
+        let mut before: Option<(f64, f64, f64)> = None;
+        if world.coupling.as_ref().is_some_and(|c| !c.queue.is_empty()) {
+            let t5 = Instant::now();
+            let saved = world.dem.as_ref().map(|d| (d.bonds.clone(), d.pairs.clone(), d.walls.clone()));
+            let old = self.evaluate(world, dt);
+            let right = work_right(world, dt_prev);
+            let e_old = shadow_predict(world, half) + old.strain;
+            if let (Some(d), Some((b, p, w))) = (world.dem.as_mut(), saved) {
+                d.bonds = b;
+                d.pairs = p;
+                d.walls = w;
+            }
+            crate::coupling::apply(world);
+            before = Some((e_old, right, old.visc));
+            self.timers.conversion += t5.elapsed();
         }
-        world.external_forces(dt);
-        let t2 = Instant::now();
-        self.timers.other += t2 - t1;
-        let mut visc = 0.0;
-        let mut strain = 0.0;
-        if let Some(f) = &mut world.fem {
-            visc = f.internal_forces(par);
-            strain += f.strain_energy();
-        }
-        let t3 = Instant::now();
-        self.timers.fem += t3 - t2;
-        let mut breaks = Vec::new();
-        let (mut damp, mut fric) = (0.0, 0.0);
-        if let Some(d) = &mut world.dem {
-            let r = d.forces(dt_prev, par);
-            strain += r.stored;
-            damp += r.damping;
-            fric += r.friction;
-            breaks = r.breaks;
-        }
+        let ev = self.evaluate(world, dt);
         let t4 = Instant::now();
-        self.timers.dem += t4 - t3;
-        if let (Some(c), Some(f), Some(d)) = (&mut world.coupling, &mut world.fem, &mut world.dem) {
-            strain += c.forces(f, d);
+        if let (Some(c), Some(f)) = (&mut world.coupling, &world.fem) {
             c.trigger(f, &world.tresca_strength, world.settings.switch_ratio);
         }
-        let t4b = Instant::now();
-        self.timers.coupling += t4b - t4;
-        let t4 = t4b;
-        // Energy account at tⁿ.
+        // Energy account at tⁿ (the external work of the last step and the bulk viscosity work
+        // belong to the configuration before a conversion).
+        let (right, visc) = match before {
+            Some((_, r, v)) => (r, v),
+            None => (work_right(world, dt_prev), ev.visc),
+        };
+        if let Some((e_old, _, _)) = before {
+            let jump = e_old - (shadow_predict(world, half) + ev.strain);
+            world.energy.conversion += jump;
+            if let Some(last) = world.coupling.as_mut().and_then(|c| c.events.last_mut()) {
+                last.energy_jump = jump;
+            }
+        }
         let e = &mut world.energy;
-        let mut right = 0.0;
-        if let Some(f) = &world.fem {
-            right += f.work_right(dt_prev);
-        }
-        if let Some(d) = &world.dem {
-            right += d.work_right(dt_prev);
-        }
         e.external += e.pending + right;
-        e.damping += visc + damp;
-        e.friction += fric;
-        e.strain = strain;
+        e.damping += visc + ev.damping;
+        e.friction += ev.friction;
+        e.strain = ev.strain;
         // Update.
         let mut k = crate::fem::Kinetics::default();
         if let Some(f) = &mut world.fem {
@@ -194,23 +236,52 @@ impl Stepper {
             e.initial_shadow = e.kinetic_shadow + e.strain + e.dissipated() - e.external;
         }
         // Queued structural changes.
-        if !breaks.is_empty() {
+        if !ev.breaks.is_empty() {
             if let Some(d) = &mut world.dem {
-                world.energy.bonds += d.apply_breaks(&breaks);
+                world.energy.bonds += d.apply_breaks(&ev.breaks, dt);
             }
         }
         world.time += dt;
         world.steps += 1;
         world.dt_prev = dt;
-        if world.coupling.as_ref().is_some_and(|c| !c.queue.is_empty()) {
-            let t5 = Instant::now();
-            crate::coupling::apply(world);
-            self.timers.conversion += t5.elapsed();
-        }
         let r = self.guards(world);
         world.dt_next = world.step_size();
         self.timers.other += t4.elapsed();
         r
+    }
+
+    /// Slaves, external and internal forces of the current state (FEM, DEM, bridge ties).
+    fn evaluate(&mut self, world: &mut World, dt: f64) -> Eval {
+        let par = world.settings.parallel;
+        let dt_prev = world.dt_prev;
+        let t1 = Instant::now();
+        if let (Some(c), Some(f), Some(d)) = (&world.coupling, &world.fem, &mut world.dem) {
+            c.prepare(f, d);
+        }
+        world.external_forces(dt);
+        let t2 = Instant::now();
+        self.timers.other += t2 - t1;
+        let mut ev = Eval::default();
+        if let Some(f) = &mut world.fem {
+            ev.visc = f.internal_forces(par);
+            ev.strain += f.strain_energy();
+        }
+        let t3 = Instant::now();
+        self.timers.fem += t3 - t2;
+        if let Some(d) = &mut world.dem {
+            let r = d.forces(dt_prev, par);
+            ev.strain += r.stored;
+            ev.damping += r.damping;
+            ev.friction += r.friction;
+            ev.breaks = r.breaks;
+        }
+        let t4 = Instant::now();
+        self.timers.dem += t4 - t3;
+        if let (Some(c), Some(f), Some(d)) = (&world.coupling, &mut world.fem, &mut world.dem) {
+            ev.strain += c.forces(f, d);
+        }
+        self.timers.coupling += t4.elapsed();
+        ev
     }
 
     fn guards(&self, world: &World) -> Result<()> {

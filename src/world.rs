@@ -247,6 +247,9 @@ impl World {
         if let Some(d) = &self.dem {
             dt = dt.min(d.dt_stable);
         }
+        if let Some(c) = &self.coupling {
+            dt = dt.min(c.dt_ties);
+        }
         dt
     }
 
@@ -306,14 +309,13 @@ impl World {
             if let Some(f) = &mut self.fem {
                 for (k, (nodes, area)) in z.faces.iter().enumerate() {
                     // A converted face passes its load to the particles under it.
-                    if let Some((e, parts)) = z.face_particles.get(k) {
-                        if *e != u32::MAX && !f.elems[*e as usize].active {
-                            if let Some(d) = &mut self.dem {
-                                for (i, a) in parts {
-                                    if d.active[*i as usize] {
-                                        d.f_ext[*i as usize] -= p * a;
-                                    }
-                                }
+                    // (Only when all of them are integrated; until then the nodes keep it.)
+                    if let (Some((e, parts)), Some(d)) = (z.face_particles.get(k), self.dem.as_mut()) {
+                        let ready = !parts.is_empty()
+                            && parts.iter().all(|(i, _)| d.active[*i as usize] && !d.slave[*i as usize] && d.mass[*i as usize] > 0.0);
+                        if *e != u32::MAX && !f.elems[*e as usize].active && ready {
+                            for (i, a) in parts {
+                                d.f_ext[*i as usize] -= p * a;
                             }
                             continue;
                         }

@@ -1,4 +1,4 @@
-//! The `demfem` command line: `run` a scene, `check` it, and (later) `package` it as an FMU.
+//! The `demfem` command line: `run` a scene, `check` it, `package` it as an FMU.
 
 use clap::{Parser, Subcommand};
 use demfem::scene::Scene;
@@ -44,6 +44,17 @@ enum Command {
     Check {
         /// The scene file (TOML).
         scene: PathBuf,
+    },
+    /// Build the FMI 3.0 Co-Simulation FMU of a scene.
+    Package {
+        /// The scene file (TOML).
+        scene: PathBuf,
+        /// The FMU to write (default: fmu/build/<scene name>.fmu).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// The cdylib to ship (default: $DEMFEM_CDYLIB, else libdemfem.so next to this program).
+        #[arg(long)]
+        cdylib: Option<PathBuf>,
     },
 }
 
@@ -96,6 +107,45 @@ fn main() -> ExitCode {
                 println!("{:<30} {:>10} {:>8} {:>14.4e}", c.name, c.entities, c.steps, c.rate);
             }
             ExitCode::SUCCESS
+        }
+        Command::Package {
+            scene,
+            output,
+            cdylib,
+        } => {
+            let cdylib = match cdylib.map_or_else(demfem::package::find_cdylib, Ok) {
+                Ok(p) => p,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(2);
+                }
+            };
+            let output = match output {
+                Some(o) => o,
+                None => match Scene::load(&scene) {
+                    Ok(sc) => PathBuf::from("fmu/build").join(format!("{}.fmu", sc.scene.name)),
+                    Err(e) => {
+                        eprintln!("error: {e}");
+                        return ExitCode::from(2);
+                    }
+                },
+            };
+            match demfem::package::package(&scene, &output, &cdylib) {
+                Ok(p) => {
+                    println!(
+                        "{} -> {} ({} variables, token {})",
+                        scene.display(),
+                        p.path.display(),
+                        p.variables,
+                        p.token
+                    );
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(2)
+                }
+            }
         }
         Command::Check { scene } => {
             let sc = match Scene::load(&scene) {

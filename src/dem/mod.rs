@@ -305,9 +305,16 @@ pub fn pair_force(
     // Lever arms summing to the distance, so angular momentum is conserved exactly.
     let ai = len * ri / (ri + rj);
     let aj = len - ai;
-    let vrel = (vj + wj.cross(&(-aj * n))) - (vi + wi.cross(&(ai * n)));
-    let vn = vrel.dot(&n);
-    let vt = vrel - vn * n;
+    // Contact-point velocity: the half-step velocities belong to t^{n−½}, where the branch is
+    // d − ½Δt(v_j − v_i); the rolling terms ω × a n use that mid-step geometry. With the
+    // end-of-step normal they are first-order wrong, and a spinning bonded pair (spin along
+    // the bond, tilting) gains energy without bound at a quarter of the critical step.
+    let dm = d - (vj - vi) * (0.5 * dt_prev);
+    let lm = dm.norm();
+    let nm = if lm > 0.0 { dm / lm } else { n };
+    let (aim, ajm) = (lm * ri / (ri + rj), lm * rj / (ri + rj));
+    let vrel = (vj + wj.cross(&(-ajm * nm))) - (vi + wi.cross(&(aim * nm)));
+    let vt = rotate_between(vrel - vrel.dot(&nm) * nm, &nm, &n);
     // Normal: positive f_n repels (contact) — overlap δ > 0; for bonds δ = −elongation.
     let delta = overlap;
     let vn_now = (vel_now[2] - vel_now[0]).dot(&n);
@@ -325,23 +332,28 @@ pub fn pair_force(
         0.0
     };
     let mut fts = Vector3::zeros();
-    if law.ks > 0.0 && (law.tension || delta > 0.0) {
-        let mag = ft.norm();
-        let mut f = *ft - ft.dot(&n) * n;
-        let m2 = f.norm();
-        if m2 > 0.0 {
-            f *= mag / m2;
-        }
-        f += law.ks * vt * dt_prev;
-        if let Some(mu) = law.mu {
-            let lim = mu * fn_.max(0.0);
-            let fm = f.norm();
-            if fm > lim {
-                let slip = (fm - lim) / law.ks;
-                friction += lim * slip;
-                f *= if fm > 0.0 { lim / fm } else { 0.0 };
+    if law.ks > 0.0 {
+        // The history turns with the bond, from the previous normal (branch d − Δt(v_j − v_i))
+        // to the current one; then the elastic increment.
+        let dp = d - (vj - vi) * dt_prev;
+        let np = dp.norm();
+        let mut f_prev = if np > 0.0 { rotate_between(*ft, &(dp / np), &n) } else { *ft };
+        f_prev -= f_prev.dot(&n) * n;
+        let trial = f_prev + law.ks * vt * dt_prev;
+        // Coulomb limit (none for an intact bond; zero once a contact has let go).
+        let lim = match law.mu {
+            _ if !(law.tension || delta > 0.0) => Some(0.0),
+            Some(mu) => Some(mu * fn_.max(0.0)),
+            None => None,
+        };
+        let f = match lim {
+            Some(lim) if trial.norm() > lim => {
+                let f = trial * (lim / trial.norm());
+                friction += slip_work(&f_prev, &f, &trial, law.ks);
+                f
             }
-        }
+            _ => trial,
+        };
         *ft = f;
         fts = f;
         stored += 0.5 * f.norm_squared() / law.ks;
@@ -508,7 +520,8 @@ impl Dem {
         let n = self.x.len();
         let mut adj: Vec<Vec<u32>> = vec![Vec::new(); n];
         for b in &self.bonds {
-            adj[b.i as usize].push(b.j);
+            let (i, j) = (b.i.min(b.j), b.i.max(b.j));
+            adj[i as usize].push(j);
         }
         for a in adj.iter_mut() {
             a.sort_unstable();
@@ -647,6 +660,10 @@ impl Dem {
             .map(|i| {
                 if self.fixed[i] || !self.active[i] {
                     return [Vector3::zeros(), Vector3::zeros()];
+                }
+                if self.slave[i] || self.mass[i] <= 0.0 {
+                    // Slaves carry the FE motion already; they are not integrated.
+                    return [self.v[i], self.w[i]];
                 }
                 let mut v = self.v[i] + (self.f[i] + self.f_ext[i]) * (h / self.mass[i]);
                 let mut w = self.w[i];
@@ -849,6 +866,9 @@ impl Dem {
                 k.kinetic += 0.5 * ii * wm.norm_squared();
                 let w_back = if dt_prev == 0.0 { w_old - alpha * (0.5 * dt) } else { w_old };
                 k.shadow += 0.5 * ii * w_back.dot(&w_new);
+            } else if self.rot_fixed[i] {
+                // Locked rotation is held at zero (a spin left on it would drive its contacts).
+                self.w[i] = Vector3::zeros();
             }
         }
         k
@@ -865,27 +885,43 @@ impl Dem {
         w
     }
 
-    /// Applies the queued bond failures; returns the stored energy released (J).
-    pub fn apply_breaks(&mut self, breaks: &[(usize, u8)]) -> f64 {
+    /// Applies the queued bond failures at the end of a subcycle of length `dt` (positions at
+    /// tⁿ⁺¹, velocities v^{n+½}); returns the energy that leaves with the bonds (J). In the
+    /// trapezoidal account the bond's force at tⁿ still did work over the step, so the energy
+    /// released is its stored energy at tⁿ plus that half-step work:
+    /// S(tⁿ) + ½T Δl + ½F_T·Δu_T (T the tension, Δl the elongation over the step, Δu_T the
+    /// tangential increment at the contact point); a bond failing in compression keeps its
+    /// normal part in the contact that replaces it.
+    pub fn apply_breaks(&mut self, breaks: &[(usize, u8)], dt: f64) -> f64 {
         let mut released = 0.0;
         for &(k, mode) in breaks {
-            let b = &mut self.bonds[k];
-            if b.broken {
+            if self.bonds[k].broken {
                 continue;
             }
-            let el = b.kn * b.weight * b.gap * b.gap * 0.5
-                + if b.ks > 0.0 {
-                    0.5 * b.ft.norm_squared() / (b.ks * b.weight)
-                } else {
-                    0.0
-                };
+            let (i, j) = (self.bonds[k].i as usize, self.bonds[k].j as usize);
+            let d = min_image(self.x[j] - self.x[i], &self.period);
+            let len = d.norm();
+            let n = d / len;
+            let (ri, rj) = (self.radius[i], self.radius[j]);
+            let ai = len * ri / (ri + rj);
+            let vrel = (self.v[j] + self.w[j].cross(&(-(len - ai) * n))) - (self.v[i] + self.w[i].cross(&(ai * n)));
+            let vt = vrel - vrel.dot(&n) * n;
+            let b = &mut self.bonds[k];
+            let kw = b.kn * b.weight;
+            let tension = -kw * b.gap;
+            let dl = len - (b.l0 - b.gap);
+            // In compression the contact that replaces the bond keeps the normal spring energy
+            // (same stiffness, overlap = compression for touching lattice bonds).
+            let mut el = if b.gap > 0.0 { 0.0 } else { 0.5 * kw * b.gap * b.gap + 0.5 * tension * dl };
+            if b.ks > 0.0 && b.weight > 0.0 {
+                el += 0.5 * b.ft.norm_squared() / (b.ks * b.weight) + 0.5 * b.ft.dot(&(vt * dt));
+            }
             released += el;
             b.broken = true;
             b.ft = Vector3::zeros();
             b.fd = 0.0;
             // From now on the gap is the contact overlap r_i + r_j − L.
-            let len = min_image(self.x[b.j as usize] - self.x[b.i as usize], &self.period).norm();
-            b.gap = self.radius[b.i as usize] + self.radius[b.j as usize] - len;
+            b.gap = ri + rj - len;
             if mode == 1 {
                 self.bond_stats.tension += 1;
             } else {
@@ -938,11 +974,18 @@ impl Dem {
         // (held particles, locked or non-integrated rotation), which neither have a row nor
         // couple to their neighbours' rows.
         let sm: Vec<f64> = (0..n)
-            .map(|i| if self.fixed[i] { 0.0 } else { 1.0 / self.mass[i].sqrt() })
+            .map(|i| {
+                // Slaves move with the FE field: an infinitely heavy end for their neighbours.
+                if self.fixed[i] || self.slave[i] || self.mass[i] <= 0.0 {
+                    0.0
+                } else {
+                    1.0 / self.mass[i].sqrt()
+                }
+            })
             .collect();
         let si: Vec<f64> = (0..n)
             .map(|i| {
-                if self.fixed[i] || self.rot_fixed[i] || !self.rotation {
+                if self.fixed[i] || self.slave[i] || self.rot_fixed[i] || !self.rotation || self.inertia[i] <= 0.0 {
                     0.0
                 } else {
                     1.0 / self.inertia[i].sqrt()
@@ -950,7 +993,9 @@ impl Dem {
             })
             .collect();
         // `ri`, `rj` are the lever arms of the pair (radii for contacts, which act only while
-        // touching; for bonds the current arms l·r_i/(r_i + r_j) if longer). Blocks: trans–trans
+        // touching; for bonds the arms at the rest length, l0·r_i/(r_i + r_j), if longer: the
+        // elastic stretch is ignored so that the step does not follow the vibration, which
+        // pumps energy into bonded clusters through the variable step). Blocks: trans–trans
         // ‖k_n nnᵀ + k_T(I − nnᵀ)‖ = max(k_n, k_T), trans–rot k_T r, rot–rot k_T r_a r_b.
         let mut add = |i: usize, j: usize, kn: f64, ks: f64, ri: f64, rj: f64| {
             let k = kn.max(ks);
@@ -964,10 +1009,10 @@ impl Dem {
             let (i, j) = (b.i as usize, b.j as usize);
             if self.active[i] && self.active[j] {
                 let (ri, rj) = (self.radius[i], self.radius[j]);
-                let s = (self.branch(i, j).norm() / (ri + rj)).max(1.0);
+                let s = (b.l0 / (ri + rj)).max(1.0);
                 add(i, j, b.kn * b.weight, b.ks * b.weight, s * ri, s * rj);
                 let meff = self.mass[i] * self.mass[j] / (self.mass[i] + self.mass[j]);
-                if b.kn > 0.0 {
+                if b.kn > 0.0 && meff > 0.0 && !self.slave[i] && !self.slave[j] {
                     zeta_max = zeta_max.max(b.cn / (2.0 * (meff * b.kn).sqrt()));
                 }
             }
@@ -1156,6 +1201,29 @@ impl Dem {
     }
 }
 
+/// Work of the Coulomb slip in one step: the tangential force goes from `f_prev` (the history
+/// turned into the current plane) to `f` on the cone, the elastic trial being `trial`; the slip
+/// is (trial − f)/k_T and the force over it is taken as the mean ½(f_prev + f). This is the
+/// dissipation that closes the energy balance of central differences (whose work of the
+/// tangential force is the trapezoid of consecutive forces); in steady sliding it is exactly
+/// μ F_n × slip, and when a contact lets go it takes the energy left in the spring.
+#[inline]
+fn slip_work(f_prev: &Vector3<f64>, f: &Vector3<f64>, trial: &Vector3<f64>, ks: f64) -> f64 {
+    0.5 * (f_prev + f).dot(&(trial - f)) / ks
+}
+
+/// The vector `v` turned by the smallest rotation that takes the unit vector `a` to the unit
+/// vector `b` (Rodrigues with k = a × b, c = a·b: R v = c v + k × v + k (k·v)/(1 + c)).
+#[inline]
+fn rotate_between(v: Vector3<f64>, a: &Vector3<f64>, b: &Vector3<f64>) -> Vector3<f64> {
+    let c = a.dot(b);
+    if c <= -1.0 + 1e-12 {
+        return v;
+    }
+    let k = a.cross(b);
+    v * c + k.cross(&v) + k * (k.dot(&v) / (1.0 + c))
+}
+
 /// Series combination of two particle stiffnesses: 2 k_i k_j/(k_i + k_j) (= k for equal ones).
 #[inline]
 pub fn series(a: f64, b: f64) -> f64 {
@@ -1196,23 +1264,19 @@ fn wall_pair(
         0.0
     };
     let mut fts = Vector3::zeros();
-    if law.ks > 0.0 && overlap > 0.0 {
-        let mag = ft.norm();
-        let mut f = *ft - ft.dot(&n) * n;
-        let m2 = f.norm();
-        if m2 > 0.0 {
-            f *= mag / m2;
-        }
+    if law.ks > 0.0 {
+        let f_prev = *ft - ft.dot(&n) * n;
         // The force on the particle opposes its tangential motion.
-        f -= law.ks * vt * dt_prev;
-        if let Some(mu) = law.mu {
-            let lim = mu * fn_.max(0.0);
-            let fm = f.norm();
-            if fm > lim {
-                friction += lim * (fm - lim) / law.ks;
-                f *= if fm > 0.0 { lim / fm } else { 0.0 };
+        let trial = f_prev - law.ks * vt * dt_prev;
+        let lim = if overlap > 0.0 { law.mu.map(|mu| mu * fn_.max(0.0)) } else { Some(0.0) };
+        let f = match lim {
+            Some(lim) if trial.norm() > lim => {
+                let f = trial * (lim / trial.norm());
+                friction += slip_work(&f_prev, &f, &trial, law.ks);
+                f
             }
-        }
+            _ => trial,
+        };
         *ft = f;
         fts = f;
         stored += 0.5 * f.norm_squared() / law.ks;

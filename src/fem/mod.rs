@@ -127,6 +127,10 @@ pub struct Element {
     pub weight: f64,
     /// False once converted to particles: no force, no mass.
     pub active: bool,
+    /// Factor on the element's stable step (1, or less in a bridge zone where the lumped
+    /// masses ∫ρ(1 − α)N_J fall below the element's stiffness share).
+    #[serde(default = "one")]
+    pub dt_factor: f64,
 }
 
 /// Per-element results of the last force evaluation.
@@ -255,6 +259,7 @@ impl Fem {
                     body,
                     weight: 1.0,
                     active: true,
+                    dt_factor: 1.0,
                 }
             })
             .collect();
@@ -531,7 +536,7 @@ fn element_kernel(
         };
     }
     // Element stable step with bulk viscosity (LS-DYNA form): Δt = L/(Q + √(Q² + c²)).
-    st.dt = e.length / (qq + (qq * qq + c * c).sqrt());
+    st.dt = e.dt_factor * e.length / (qq + (qq * qq + c * c).sqrt());
     let ev = eps.trace();
     // Bulk viscosity work Δd·f_visc = −½(qⁿ + qⁿ⁺¹) w V Δε_v (trapezoidal in time).
     st.visc_work = -0.5 * (st.q + q) * wv * (ev - st.vol_strain);
@@ -539,4 +544,8 @@ fn element_kernel(
     st.vol_strain = ev;
     st.energy = 0.5 * wv * sig.dot(&eps);
     st.stress = sig;
+}
+
+fn one() -> f64 {
+    1.0
 }

@@ -456,16 +456,20 @@ fn resolve_zones(scene: &Scene, world: &mut World, built: &Built) -> Result<()> 
                     let dem = world.dem.as_ref().expect("adaptive bodies have particles");
                     let cpl = world.coupling.as_ref().expect("adaptive coupling");
                     let r = b.particle_radius.expect("validated");
-                    let mine: Vec<usize> = (0..dem.len()).filter(|&p| cpl.owner[p] != u32::MAX && (elems.start..elems.end).contains(&(cpl.owner[p] as usize))).collect();
-                    let near = Nearest::new(&dem.x_ref, mine.into_iter(), 2.0 * r);
+                    let _ = (r, elems.end);
                     for f in &faces {
+                        // The face's element carries its load once converted: its mass
+                        // carriers share the face's area vector, nearest sample points first.
+                        let e = f.cell + elems.start;
+                        let carriers: Vec<usize> = cpl.carry[cpl.carry_start[e] as usize..cpl.carry_start[e + 1] as usize].iter().map(|c| c.0 as usize).collect();
+                        let near = Nearest::new(&dem.x_ref, carriers.iter().copied(), 2.0 * r);
                         let mut share: BTreeMap<usize, Vector3<f64>> = BTreeMap::new();
                         for (p, w) in sample_face(mesh, f, 0.5 * r) {
                             if let Some((i, _)) = near.nearest(&p) {
                                 *share.entry(i).or_default() += f.normal * w * scale;
                             }
                         }
-                        zone.face_particles.push(((f.cell + elems.start) as u32, share.into_iter().map(|(i, a)| (i as u32, a)).collect()));
+                        zone.face_particles.push((e as u32, share.into_iter().map(|(i, a)| (i as u32, a)).collect()));
                     }
                 }
             }

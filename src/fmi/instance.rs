@@ -1,0 +1,957 @@
+//! The safe FMU instance between the C shell ([`super::api`]) and the model (scene, world,
+//! stepper): the Co-Simulation state machine, variable access through the [`Table`], loading
+//! the scene, communication steps with subcycling and intermediate update, FMU states.
+//!
+//! Modes: Instantiated → InitializationMode → StepMode (⇄ IntermediateUpdateMode inside
+//! `fmi3DoStep`) → Terminated, `fmi3Reset` back to Instantiated from any of them, and Error,
+//! entered by every call that returns fmi3Error (an illegal call included), from which only
+//! `fmi3SetFMUState`, `fmi3Reset` and `fmi3FreeInstance` lead on (FMI 3.0 §2.2.4). [`allowed`]
+//! is the table of modes per function.
+//!
+//! The instance is reached through shared references only: the importer may call back into it
+//! from the intermediate-update callback while `fmi3DoStep` runs, so the parts such a call may
+//! touch (mode, inputs, logger) sit in cells apart from the core that the step holds.
+
+use super::logging::{Category, Logger};
+use super::state::Snapshot;
+use super::variables::{Binding, Causality, Table, Type, Var};
+use crate::scene::{build, Scene};
+use crate::stepper::Stepper;
+use crate::world::World;
+use fmi_sys::fmi3::{
+    fmi3Boolean, fmi3Float64, fmi3InstanceEnvironment, fmi3IntermediateUpdateCallback,
+};
+use serde::{Deserialize, Serialize};
+use std::cell::{Cell, RefCell, RefMut};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// State of the FMI 3.0 Co-Simulation state machine (no event or configuration mode: the FMU
+/// declares `hasEventMode="false"` and has no structural parameters).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Mode {
+    /// After instantiation or reset: parameters and inputs may be set.
+    Instantiated,
+    /// Between fmi3EnterInitializationMode and fmi3ExitInitializationMode.
+    InitializationMode,
+    /// Communication steps.
+    StepMode,
+    /// Inside the intermediate-update callback of fmi3DoStep: inputs may be set.
+    IntermediateUpdateMode,
+    /// After fmi3Terminate: outputs may still be read.
+    Terminated,
+    /// After a call returned fmi3Error.
+    Error,
+}
+
+/// The functions the state machine rules, for [`allowed`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Call {
+    /// fmi3SetDebugLogging.
+    SetDebugLogging,
+    /// fmi3FreeInstance.
+    FreeInstance,
+    /// fmi3EnterInitializationMode.
+    EnterInitializationMode,
+    /// fmi3ExitInitializationMode.
+    ExitInitializationMode,
+    /// fmi3Terminate.
+    Terminate,
+    /// fmi3Reset.
+    Reset,
+    /// fmi3Get{Float64, UInt64, …}.
+    Get,
+    /// fmi3Set{Float64, UInt64, …} (each variable's causality narrows it further).
+    Set,
+    /// fmi3GetFMUState, fmi3SerializedFMUStateSize, fmi3SerializeFMUState.
+    GetFmuState,
+    /// fmi3SetFMUState, fmi3DeserializeFMUState.
+    SetFmuState,
+    /// fmi3FreeFMUState.
+    FreeFmuState,
+    /// fmi3DoStep.
+    DoStep,
+}
+
+/// The modes in which `call` is allowed.
+pub fn allowed(call: Call) -> &'static [Mode] {
+    use Mode::*;
+    match call {
+        Call::SetDebugLogging | Call::FreeFmuState => &[
+            Instantiated,
+            InitializationMode,
+            StepMode,
+            IntermediateUpdateMode,
+            Terminated,
+            Error,
+        ],
+        Call::FreeInstance | Call::Reset | Call::SetFmuState => &[
+            Instantiated,
+            InitializationMode,
+            StepMode,
+            Terminated,
+            Error,
+        ],
+        Call::EnterInitializationMode => &[Instantiated],
+        Call::ExitInitializationMode => &[InitializationMode],
+        Call::Terminate | Call::DoStep => &[StepMode],
+        Call::Get => &[InitializationMode, StepMode, Terminated],
+        Call::Set => &[
+            Instantiated,
+            InitializationMode,
+            StepMode,
+            IntermediateUpdateMode,
+        ],
+        Call::GetFmuState => &[Instantiated, InitializationMode, StepMode, Terminated],
+    }
+}
+
+/// Return status of the safe layer (mapped to `fmi3Status` by the shell).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Status {
+    /// fmi3OK.
+    Ok,
+    /// fmi3Warning.
+    Warning,
+    /// fmi3Discard.
+    Discard,
+    /// fmi3Error.
+    Error,
+    /// fmi3Fatal.
+    Fatal,
+}
+
+/// Why a call did not succeed; the shell logs `message` under the status's category.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Failure {
+    /// Discard, Error or Fatal.
+    pub status: Status,
+    /// What went wrong, for the importer's log.
+    pub message: String,
+}
+
+impl Failure {
+    /// An fmi3Error.
+    pub fn error(message: impl Into<String>) -> Self {
+        Failure {
+            status: Status::Error,
+            message: message.into(),
+        }
+    }
+
+    /// An fmi3Discard.
+    pub fn discard(message: impl Into<String>) -> Self {
+        Failure {
+            status: Status::Discard,
+            message: message.into(),
+        }
+    }
+
+    /// The log category of this failure.
+    pub fn category(&self) -> Category {
+        match self.status {
+            Status::Ok => Category::Events,
+            Status::Warning => Category::Warning,
+            Status::Discard => Category::Discard,
+            Status::Error => Category::Error,
+            Status::Fatal => Category::Fatal,
+        }
+    }
+}
+
+/// Result of the safe layer.
+pub type Res<T> = std::result::Result<T, Failure>;
+
+/// A parameter value.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Value {
+    /// Float64 parameter.
+    F64(f64),
+    /// UInt64 parameter.
+    U64(u64),
+}
+
+/// The importer's intermediate-update callback.
+pub struct Intermediate {
+    callback: unsafe extern "C" fn(
+        fmi3InstanceEnvironment,
+        fmi3Float64,
+        fmi3Boolean,
+        fmi3Boolean,
+        fmi3Boolean,
+        fmi3Boolean,
+        *mut fmi3Boolean,
+        *mut fmi3Float64,
+    ),
+    env: fmi3InstanceEnvironment,
+}
+
+impl Intermediate {
+    /// Wraps a callback; None for NULL.
+    pub fn new(
+        callback: fmi3IntermediateUpdateCallback,
+        env: fmi3InstanceEnvironment,
+    ) -> Option<Self> {
+        callback.map(|callback| Intermediate { callback, env })
+    }
+
+    /// Calls it at `t` (a subcycle boundary, before the next subcycle): inputs may be set, outputs
+    /// may not be read. Returns (earlyReturnRequested, earlyReturnTime).
+    fn call(&self, t: f64, can_return_early: bool) -> (bool, f64) {
+        let mut requested: fmi3Boolean = false;
+        let mut at: fmi3Float64 = t;
+        // SAFETY: the importer handed this callback and its environment to
+        // fmi3InstantiateCoSimulation, valid until fmi3FreeInstance (FMI 3.0 §4.2.1); the two
+        // out-pointers point to locals that live through the call.
+        unsafe {
+            (self.callback)(
+                self.env,
+                t,
+                true,
+                false,
+                true,
+                can_return_early,
+                &mut requested,
+                &mut at,
+            )
+        };
+        (requested, at)
+    }
+}
+
+/// What fmi3InstantiateCoSimulation hands the safe layer.
+pub struct Setup {
+    /// instanceName.
+    pub name: String,
+    /// instantiationToken.
+    pub token: String,
+    /// resourcePath, None when NULL.
+    pub resources: Option<PathBuf>,
+    /// eventModeUsed.
+    pub event_mode_used: bool,
+    /// earlyReturnAllowed.
+    pub early_return_allowed: bool,
+    /// requiredIntermediateVariables.
+    pub required_intermediate: Vec<u32>,
+    /// intermediateUpdate.
+    pub intermediate: Option<Intermediate>,
+}
+
+/// The solver proper: a built world and the stepper that advances it.
+struct Model {
+    world: World,
+    stepper: Stepper,
+}
+
+/// Everything a communication step holds.
+struct Core {
+    params: BTreeMap<u32, Value>,
+    model: Option<Model>,
+    outputs: Option<Vec<f64>>,
+    start_time: f64,
+    stop_time: Option<f64>,
+}
+
+/// What fmi3DoStep reports on success.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepOutcome {
+    /// The step ended before t + h (early return).
+    pub early_return: bool,
+    /// The time reached.
+    pub last_successful_time: f64,
+}
+
+/// Magic number of a live instance.
+const TAG: u64 = 0x6465_6d66_656d_4931;
+
+/// One FMU instance.
+pub struct Instance {
+    tag: u64,
+    name: String,
+    /// The importer's logger.
+    pub log: Logger,
+    token: String,
+    scene: Scene,
+    table: Table,
+    intermediate: Option<Intermediate>,
+    early_return_allowed: bool,
+    mode: Cell<Mode>,
+    inputs: RefCell<Vec<f64>>,
+    core: RefCell<Core>,
+}
+
+/// The path of the packaged scene under `resources`.
+pub fn scene_path(resources: &Path) -> PathBuf {
+    resources.join("scene.toml")
+}
+
+impl Instance {
+    /// fmi3InstantiateCoSimulation: reads the scene from `resources`, checks the token, builds
+    /// the variable table (the scene is built into a world later, on leaving initialization).
+    pub fn new(setup: Setup, log: Logger) -> Result<Instance, String> {
+        if setup.event_mode_used {
+            return Err(
+                "eventModeUsed = true, but this FMU has no event mode (hasEventMode=\"false\")"
+                    .into(),
+            );
+        }
+        let resources = setup.resources.ok_or(
+            "resourcePath is NULL: this FMU reads its scene from resources/scene.toml and needs the path of the extracted resources folder",
+        )?;
+        let path = scene_path(&resources);
+        let text = std::fs::read_to_string(&path)
+            .map_err(|e| format!("cannot read the scene {}: {e}", path.display()))?;
+        let token = super::token::token(&text);
+        if setup.token != token {
+            return Err(format!(
+                "the instantiation token {} does not match the scene {} (its token is {token}): modelDescription.xml and resources/ come from different packagings or solver versions",
+                setup.token,
+                path.display()
+            ));
+        }
+        let scene = Scene::parse(&text, &path).map_err(|e| e.to_string())?;
+        let table = Table::new(&scene);
+        table.check()?;
+        for vr in &setup.required_intermediate {
+            match table.get(*vr) {
+                Some(v) if v.causality == Causality::Input => {}
+                Some(v) => log.log(
+                    Category::Warning,
+                    &format!("requiredIntermediateVariables: {} is not an input; only inputs can be set during intermediate update, outputs are computed once per communication step", v.name),
+                ),
+                None => return Err(format!("requiredIntermediateVariables: no variable has value reference {vr}")),
+            }
+        }
+        let inputs = vec![0.0; scene.zones.len()];
+        let core = Core {
+            params: start_parameters(&table),
+            model: None,
+            outputs: None,
+            start_time: 0.0,
+            stop_time: None,
+        };
+        log.log(
+            Category::Events,
+            &format!(
+                "instantiated {} for scene \"{}\" ({} variables, intermediate update {})",
+                setup.name,
+                scene.scene.name,
+                table.vars.len(),
+                if setup.intermediate.is_some() {
+                    "on"
+                } else {
+                    "off"
+                }
+            ),
+        );
+        Ok(Instance {
+            tag: TAG,
+            name: setup.name,
+            log,
+            token,
+            scene,
+            table,
+            intermediate: setup.intermediate,
+            early_return_allowed: setup.early_return_allowed,
+            mode: Cell::new(Mode::Instantiated),
+            inputs: RefCell::new(inputs),
+            core: RefCell::new(core),
+        })
+    }
+
+    /// Whether this looks like a live instance (the shell checks pointers with it).
+    pub fn is_live(&self) -> bool {
+        self.tag == TAG
+    }
+
+    /// Marks the instance dead (just before it is freed).
+    pub fn kill(&mut self) {
+        self.tag = 0;
+    }
+
+    /// instanceName.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The instantiation token.
+    pub fn token(&self) -> &str {
+        &self.token
+    }
+
+    /// The variable table.
+    pub fn table(&self) -> &Table {
+        &self.table
+    }
+
+    /// The current mode.
+    pub fn mode(&self) -> Mode {
+        self.mode.get()
+    }
+
+    /// Enters the Error mode (the shell does so for every fmi3Error).
+    pub fn fail(&self) {
+        self.mode.set(Mode::Error);
+    }
+
+    /// Checks that `call` (named `f` in messages) is allowed in the current mode.
+    pub fn check(&self, call: Call) -> Res<()> {
+        let mode = self.mode.get();
+        if allowed(call).contains(&mode) {
+            Ok(())
+        } else {
+            let modes: Vec<String> = allowed(call).iter().map(|m| format!("{m:?}")).collect();
+            Err(Failure::error(format!(
+                "not allowed in {mode:?} (allowed in: {})",
+                modes.join(", ")
+            )))
+        }
+    }
+
+    fn core(&self) -> Res<RefMut<'_, Core>> {
+        self.core
+            .try_borrow_mut()
+            .map_err(|_| Failure::error("the instance is busy in fmi3DoStep (called from the intermediate-update callback?)"))
+    }
+
+    fn var(&self, vr: u32, ty: Type) -> Res<&Var> {
+        let v = self
+            .table
+            .get(vr)
+            .ok_or_else(|| Failure::error(format!("no variable has value reference {vr}")))?;
+        if v.ty != ty {
+            return Err(Failure::error(format!(
+                "{} (value reference {vr}) is of type {:?}, not {ty:?}",
+                v.name, v.ty
+            )));
+        }
+        Ok(v)
+    }
+
+    /// fmi3SetDebugLogging.
+    pub fn set_debug_logging(&self, on: bool, categories: &[String]) -> Res<()> {
+        self.check(Call::SetDebugLogging)?;
+        self.log
+            .set_debug_logging(on, categories)
+            .map_err(Failure::error)
+    }
+
+    /// fmi3EnterInitializationMode (the tolerance is not used: the solver is explicit).
+    pub fn enter_initialization_mode(&self, start_time: f64, stop_time: Option<f64>) -> Res<()> {
+        self.check(Call::EnterInitializationMode)?;
+        if !start_time.is_finite() {
+            return Err(Failure::error(format!(
+                "startTime must be finite, got {start_time}"
+            )));
+        }
+        if let Some(stop) = stop_time {
+            if !(stop.is_finite() && stop >= start_time) {
+                return Err(Failure::error(format!(
+                    "stopTime must be finite and ≥ startTime = {start_time}, got {stop}"
+                )));
+            }
+        }
+        let mut core = self.core()?;
+        core.start_time = start_time;
+        core.stop_time = stop_time;
+        if let Some(m) = &mut core.model {
+            m.world.time = start_time;
+        }
+        self.mode.set(Mode::InitializationMode);
+        Ok(())
+    }
+
+    /// fmi3ExitInitializationMode: builds the scene with the parameters applied.
+    pub fn exit_initialization_mode(&self) -> Res<()> {
+        self.check(Call::ExitInitializationMode)?;
+        let mut core = self.core()?;
+        self.load(&mut core)?;
+        self.mode.set(Mode::StepMode);
+        Ok(())
+    }
+
+    /// fmi3Terminate.
+    pub fn terminate(&self) -> Res<()> {
+        self.check(Call::Terminate)?;
+        self.mode.set(Mode::Terminated);
+        Ok(())
+    }
+
+    /// fmi3Reset: back to the state right after instantiation.
+    pub fn reset(&self) -> Res<()> {
+        self.check(Call::Reset)?;
+        let mut core = self.core()?;
+        *core = Core {
+            params: start_parameters(&self.table),
+            model: None,
+            outputs: None,
+            start_time: 0.0,
+            stop_time: None,
+        };
+        *self.inputs.borrow_mut() = vec![0.0; self.scene.zones.len()];
+        self.log.reset();
+        self.mode.set(Mode::Instantiated);
+        Ok(())
+    }
+
+    /// The scene with the importer's parameter values, validated.
+    fn scene_with_parameters(&self, params: &BTreeMap<u32, Value>) -> Res<Scene> {
+        let mut s = self.scene.clone();
+        let mut changed = Vec::new();
+        for (vr, val) in params {
+            let Some(v) = self.table.get(*vr) else {
+                continue;
+            };
+            if v.start != Some(value_f64(*val)) {
+                changed.push(format!("{} = {}", v.name, value_f64(*val)));
+            }
+            match (v.binding, *val) {
+                (Binding::DtSafety, Value::F64(x)) => s.solver.dt_safety = x,
+                (Binding::SwitchRatio, Value::F64(x)) => s.solver.switch_ratio = x,
+                (Binding::MinParticles, Value::U64(n)) => {
+                    s.fragments.min_particles = usize::try_from(n)
+                        .map_err(|_| Failure::error(format!("{} = {n} is too large", v.name)))?
+                }
+                (Binding::Strength { material, kind }, Value::F64(x)) => {
+                    kind.set(&mut s.materials[material], x)
+                }
+                _ => {
+                    return Err(Failure::error(format!(
+                        "internal: parameter {} has a value of the wrong type",
+                        v.name
+                    )))
+                }
+            }
+        }
+        s.validate().map_err(|e| {
+            let set = if changed.is_empty() {
+                String::new()
+            } else {
+                format!(" (parameters set by the importer: {})", changed.join(", "))
+            };
+            Failure::error(format!("{e}{set}"))
+        })?;
+        Ok(s)
+    }
+
+    /// Builds the world (once; again after a parameter changed).
+    fn load(&self, core: &mut Core) -> Res<()> {
+        if core.model.is_some() {
+            return Ok(());
+        }
+        let scene = self.scene_with_parameters(&core.params)?;
+        let (mut world, _) = build::build(&scene).map_err(|e| Failure::error(e.to_string()))?;
+        let names: Vec<String> = world.outputs().into_iter().map(|(n, _)| n).collect();
+        let expected = self.table.row_names();
+        if names != expected {
+            return Err(Failure::error(format!(
+                "internal: the world's output row {names:?} differs from the FMU's variable table {expected:?}"
+            )));
+        }
+        world.time = core.start_time;
+        self.apply_inputs(&mut world, &self.inputs.borrow())?;
+        core.outputs = Some(row(&world));
+        self.log.log(
+            Category::Events,
+            &format!(
+                "scene \"{}\" built from {}: dimension {}, {} elements, {} particles, {} load zones, stable step {:.4e} s",
+                scene.scene.name,
+                scene.path.display(),
+                world.dim,
+                world.elements(),
+                world.particles(),
+                world.zones.len(),
+                world.step_size()
+            ),
+        );
+        core.model = Some(Model {
+            world,
+            stepper: Stepper::new(),
+        });
+        Ok(())
+    }
+
+    fn apply_inputs(&self, world: &mut World, inputs: &[f64]) -> Res<()> {
+        for (z, p) in self.scene.zones.iter().zip(inputs) {
+            world
+                .set_pressure(&z.name, *p)
+                .map_err(|e| Failure::error(format!("internal: {e}")))?;
+        }
+        Ok(())
+    }
+
+    /// fmi3GetFloat64: `out` holds the values of `vrs` one after the other (arrays flattened).
+    pub fn get_f64(&self, vrs: &[u32], out: &mut [f64]) -> Res<()> {
+        self.check(Call::Get)?;
+        let vars: Vec<&Var> = vrs
+            .iter()
+            .map(|vr| self.var(*vr, Type::Float64))
+            .collect::<Res<_>>()?;
+        let need: usize = vars.iter().map(|v| v.len).sum();
+        if need != out.len() {
+            return Err(Failure::error(format!(
+                "nValues = {} but the value references hold {need} values",
+                out.len()
+            )));
+        }
+        let mut core = self.core()?;
+        if vars.iter().any(|v| v.causality == Causality::Output) {
+            // Outputs asked for in initialization mode: build the scene now.
+            self.load(&mut core)?;
+        }
+        let mut k = 0;
+        for v in vars {
+            match v.binding {
+                Binding::Time => {
+                    out[k] = core
+                        .model
+                        .as_ref()
+                        .map_or(core.start_time, |m| m.world.time)
+                }
+                Binding::Pressure { zone } => out[k] = self.inputs.borrow()[zone],
+                Binding::Output { column } => {
+                    let row = core
+                        .outputs
+                        .as_ref()
+                        .ok_or_else(|| Failure::error("internal: no outputs computed"))?;
+                    for j in 0..v.len {
+                        let x = row[column + j];
+                        if !x.is_finite() {
+                            return Err(Failure::error(format!(
+                                "internal: output {} is not finite ({x}) at t = {:e} s; refusing to hand it out",
+                                v.name,
+                                core.model.as_ref().map_or(core.start_time, |m| m.world.time)
+                            )));
+                        }
+                        out[k + j] = x;
+                    }
+                }
+                _ => match core.params.get(&v.vr) {
+                    Some(Value::F64(x)) => out[k] = *x,
+                    _ => return Err(Failure::error(format!("internal: no value for {}", v.name))),
+                },
+            }
+            k += v.len;
+        }
+        Ok(())
+    }
+
+    /// fmi3GetUInt64.
+    pub fn get_u64(&self, vrs: &[u32], out: &mut [u64]) -> Res<()> {
+        self.check(Call::Get)?;
+        let vars: Vec<&Var> = vrs
+            .iter()
+            .map(|vr| self.var(*vr, Type::UInt64))
+            .collect::<Res<_>>()?;
+        if vars.len() != out.len() {
+            return Err(Failure::error(format!(
+                "nValues = {} but the value references hold {} values",
+                out.len(),
+                vars.len()
+            )));
+        }
+        let core = self.core()?;
+        for (v, o) in vars.iter().zip(out.iter_mut()) {
+            match core.params.get(&v.vr) {
+                Some(Value::U64(n)) => *o = *n,
+                _ => return Err(Failure::error(format!("internal: no value for {}", v.name))),
+            }
+        }
+        Ok(())
+    }
+
+    /// Checks that variable `v` may be set now.
+    fn settable(&self, v: &Var) -> Res<()> {
+        let mode = self.mode.get();
+        let ok = match v.causality {
+            Causality::Parameter => matches!(mode, Mode::Instantiated | Mode::InitializationMode),
+            Causality::Input => true,
+            Causality::Output | Causality::Independent => false,
+        };
+        if ok {
+            Ok(())
+        } else {
+            Err(Failure::error(match v.causality {
+                Causality::Parameter => format!(
+                    "{} is a fixed parameter: it can be set before fmi3ExitInitializationMode only (the scene is built with it), not in {mode:?}",
+                    v.name
+                ),
+                c => format!("{} has causality {c:?} and cannot be set", v.name),
+            }))
+        }
+    }
+
+    /// fmi3SetFloat64: all values are checked first; on a bad one nothing is changed.
+    pub fn set_f64(&self, vrs: &[u32], values: &[f64]) -> Res<()> {
+        self.check(Call::Set)?;
+        let vars: Vec<&Var> = vrs
+            .iter()
+            .map(|vr| self.var(*vr, Type::Float64))
+            .collect::<Res<_>>()?;
+        if vars.iter().any(|v| v.array) || vars.len() != values.len() {
+            return Err(Failure::error(format!(
+                "nValues = {} but the value references hold {} values",
+                values.len(),
+                vars.len()
+            )));
+        }
+        for (v, x) in vars.iter().zip(values) {
+            self.settable(v)?;
+            match v.causality {
+                Causality::Input if !(x.is_finite() && *x >= 0.0) => {
+                    return Err(Failure::error(format!("{}: the pressure must be finite and ≥ 0 Pa, got {x}; the input keeps its value", v.name)))
+                }
+                Causality::Parameter => {
+                    let below = v.min.is_some_and(|m| *x < m);
+                    let above = v.max.is_some_and(|m| *x > m);
+                    if !x.is_finite() || below || above {
+                        return Err(Failure::error(format!(
+                            "{}: {x} is outside its range [{}, {}]; the parameter keeps its value",
+                            v.name,
+                            v.min.map_or("-inf".into(), |m| m.to_string()),
+                            v.max.map_or("inf".into(), |m| m.to_string())
+                        )));
+                    }
+                }
+                _ => {}
+            }
+        }
+        let params: Vec<(u32, f64)> = vars
+            .iter()
+            .zip(values)
+            .filter(|(v, _)| v.causality == Causality::Parameter)
+            .map(|(v, x)| (v.vr, *x))
+            .collect();
+        if !params.is_empty() {
+            let mut core = self.core()?;
+            for (vr, x) in params {
+                core.params.insert(vr, Value::F64(x));
+            }
+            // A world built early (outputs read in initialization mode) is rebuilt.
+            core.model = None;
+            core.outputs = None;
+        }
+        let mut inputs = self
+            .inputs
+            .try_borrow_mut()
+            .map_err(|_| Failure::error("internal: inputs busy"))?;
+        for (v, x) in vars.iter().zip(values) {
+            if let Binding::Pressure { zone } = v.binding {
+                inputs[zone] = *x;
+            }
+        }
+        Ok(())
+    }
+
+    /// fmi3SetUInt64.
+    pub fn set_u64(&self, vrs: &[u32], values: &[u64]) -> Res<()> {
+        self.check(Call::Set)?;
+        let vars: Vec<&Var> = vrs
+            .iter()
+            .map(|vr| self.var(*vr, Type::UInt64))
+            .collect::<Res<_>>()?;
+        if vars.len() != values.len() {
+            return Err(Failure::error(format!(
+                "nValues = {} but the value references hold {} values",
+                values.len(),
+                vars.len()
+            )));
+        }
+        for v in &vars {
+            self.settable(v)?;
+        }
+        let mut core = self.core()?;
+        for (v, n) in vars.iter().zip(values) {
+            core.params.insert(v.vr, Value::U64(*n));
+        }
+        core.model = None;
+        core.outputs = None;
+        Ok(())
+    }
+
+    /// Get or set of a type this FMU has no variable of: only an empty list succeeds.
+    pub fn no_variables_of(&self, call: Call, type_name: &str, vrs: &[u32]) -> Res<()> {
+        self.check(call)?;
+        match vrs.first() {
+            None => Ok(()),
+            Some(vr) => Err(Failure::error(match self.table.get(*vr) {
+                Some(v) => format!(
+                    "{} (value reference {vr}) is of type {:?}, not {type_name}",
+                    v.name, v.ty
+                ),
+                None => format!(
+                    "no variable has value reference {vr} (this FMU has no {type_name} variables)"
+                ),
+            })),
+        }
+    }
+
+    /// fmi3DoStep from `t` over `h`: subcycles with intermediate update; on a tripped guard
+    /// the world is restored and fmi3Discard returned.
+    pub fn do_step(&self, t: f64, h: f64) -> Res<StepOutcome> {
+        self.check(Call::DoStep)?;
+        let mut core = self.core()?;
+        let stop = core.stop_time;
+        let model = core
+            .model
+            .as_mut()
+            .ok_or_else(|| Failure::error("internal: no model in step mode"))?;
+        let now = model.world.time;
+        if !(h.is_finite() && h > 0.0) {
+            return Err(Failure::error(format!(
+                "communicationStepSize must be finite and > 0, got {h}"
+            )));
+        }
+        if !(t.is_finite() && (t - now).abs() <= 1e-12 * t.abs().max(now.abs()).max(h)) {
+            return Err(Failure::error(format!(
+                "currentCommunicationPoint = {t} s is not the time of the FMU, {now} s (the end of the last step)"
+            )));
+        }
+        if let Some(stop) = stop {
+            if now + h > stop + 1e-12 * stop.abs().max(h) {
+                return Err(Failure::error(format!(
+                    "the step to {} s goes beyond the stop time {stop} s",
+                    now + h
+                )));
+            }
+        }
+        let inputs = self.inputs.borrow().clone();
+        self.apply_inputs(&mut model.world, &inputs)?;
+        let backup = model.world.clone();
+        let t_end = now + h;
+        let (mut aborted, mut early) = (false, false);
+        let mut calls = 0u64;
+        let result = model
+            .stepper
+            .advance_with(&mut model.world, h, |world, tc| {
+                let Some(cb) = &self.intermediate else {
+                    return true;
+                };
+                calls += 1;
+                self.mode.set(Mode::IntermediateUpdateMode);
+                let (requested, at) = cb.call(tc, self.early_return_allowed);
+                if self.mode.get() == Mode::Error {
+                    aborted = true;
+                    return false;
+                }
+                self.mode.set(Mode::StepMode);
+                let ok = match self.inputs.try_borrow() {
+                    Ok(p) => self.apply_inputs(world, &p).is_ok(),
+                    Err(_) => false,
+                };
+                if !ok {
+                    aborted = true;
+                    return false;
+                }
+                if requested && self.early_return_allowed && at < t_end {
+                    early = true;
+                    return false;
+                }
+                true
+            });
+        if aborted {
+            model.world = backup;
+            return Err(Failure::error(format!(
+                "the step from t = {t} s was abandoned: a call inside the intermediate-update callback at subcycle {calls} failed; the state is that of t = {t} s"
+            )));
+        }
+        if let Err(e) = result {
+            model.world = backup;
+            return Err(Failure::discard(format!(
+                "{e}; the step from t = {t} s over h = {h} s is discarded and the FMU is back at t = {t} s (retry with a smaller step, or lower solver.dtSafety)"
+            )));
+        }
+        let reached = model.world.time;
+        let substeps = model.world.last_substeps;
+        core.outputs = Some(row(&core.model.as_ref().expect("present").world));
+        if early {
+            self.log.log(Category::Events, &format!("early return at t = {reached} s after {substeps} subcycles (requested by the importer)"));
+        }
+        if self.log.enabled(Category::Events) {
+            self.log.log(
+                Category::Events,
+                &format!("step t = {t} s, h = {h} s: {substeps} subcycles, now t = {reached} s"),
+            );
+        }
+        Ok(StepOutcome {
+            early_return: early || reached < t_end - 1e-12 * h,
+            last_successful_time: reached,
+        })
+    }
+
+    /// Copies the instance's state (fmi3GetFMUState).
+    pub fn snapshot(&self) -> Res<Snapshot> {
+        self.check(Call::GetFmuState)?;
+        let core = self.core()?;
+        Ok(Snapshot {
+            mode: self.mode.get(),
+            params: core.params.clone(),
+            inputs: self.inputs.borrow().clone(),
+            world: core.model.as_ref().map(|m| m.world.clone()),
+            outputs: core.outputs.clone(),
+            start_time: core.start_time,
+            stop_time: core.stop_time,
+        })
+    }
+
+    /// Restores a state (fmi3SetFMUState).
+    pub fn restore(&self, s: &Snapshot) -> Res<()> {
+        self.check(Call::SetFmuState)?;
+        if s.inputs.len() != self.scene.zones.len()
+            || s.outputs
+                .as_ref()
+                .is_some_and(|o| o.len() != self.table.row_len)
+        {
+            return Err(Failure::error(
+                "the FMU state does not belong to this scene",
+            ));
+        }
+        let mut core = self.core()?;
+        core.params = s.params.clone();
+        core.model = s.world.clone().map(|world| Model {
+            world,
+            stepper: Stepper::new(),
+        });
+        core.outputs = s.outputs.clone();
+        core.start_time = s.start_time;
+        core.stop_time = s.stop_time;
+        *self.inputs.borrow_mut() = s.inputs.clone();
+        self.mode.set(s.mode);
+        self.log.log(
+            Category::Events,
+            &format!("FMU state restored ({:?}, t = {} s)", s.mode, s.time()),
+        );
+        Ok(())
+    }
+}
+
+fn start_parameters(table: &Table) -> BTreeMap<u32, Value> {
+    table
+        .vars
+        .iter()
+        .filter(|v| v.causality == Causality::Parameter)
+        .map(|v| {
+            let s = v.start.unwrap_or(0.0);
+            (
+                v.vr,
+                if v.ty == Type::UInt64 {
+                    Value::U64(s as u64)
+                } else {
+                    Value::F64(s)
+                },
+            )
+        })
+        .collect()
+}
+
+fn value_f64(v: Value) -> f64 {
+    match v {
+        Value::F64(x) => x,
+        Value::U64(n) => n as f64,
+    }
+}
+
+/// The output row of `world`, values only.
+fn row(world: &World) -> Vec<f64> {
+    world.outputs().into_iter().map(|(_, v)| v).collect()
+}

@@ -1,0 +1,630 @@
+//! The FMU's variables: ONE table, built from a scene, from which both modelDescription.xml
+//! (the packager) and the C API (value references, types, causalities, what each variable is
+//! bound to) are derived, so the two cannot drift apart.
+//!
+//! Value references come in blocks, so that a variable every scene has keeps its value
+//! reference from scene to scene:
+//!
+//! | block  | variables                                                                  |
+//! |--------|----------------------------------------------------------------------------|
+//! | 0      | `time` (independent)                                                       |
+//! | 1–3    | `solver.dtSafety`, `solver.switchRatio`, `fragments.minParticles`          |
+//! | 10…    | `material.<name>.{trescaStrength,tensileStrength,shearStrength}`, 3 per material, for the strengths the material sets |
+//! | 1000…  | `load.<zone>.pressure`, one per zone                                       |
+//! | 2000…  | the 17 scalar outputs, in [`World::outputs`](crate::World::outputs) order   |
+//! | 2100…  | `monitor.<name>.displacement`, one array of the scene's dimension each      |
+//!
+//! Parameters have variability `fixed`: the scene (with them applied) is built when the
+//! importer leaves initialization mode, and a built world cannot take another strength or
+//! safety factor consistently (bonds and stable steps derive from them), so they are settable
+//! in Instantiated and InitializationMode only, which is what `fixed` means in FMI 3.0.
+
+use crate::scene::Scene;
+
+/// Value reference of `time`.
+pub const VR_TIME: u32 = 0;
+/// `solver.dtSafety`.
+pub const VR_DT_SAFETY: u32 = 1;
+/// `solver.switchRatio`.
+pub const VR_SWITCH_RATIO: u32 = 2;
+/// `fragments.minParticles`.
+pub const VR_MIN_PARTICLES: u32 = 3;
+/// First material strength parameter (material i, strength k: 10 + 3 i + k).
+pub const VR_MATERIALS: u32 = 10;
+/// First input (zone i: 1000 + i).
+pub const VR_INPUTS: u32 = 1000;
+/// First scalar output (column k of the output row: 2000 + k).
+pub const VR_OUTPUTS: u32 = 2000;
+/// First monitor array (monitor m: 2100 + m).
+pub const VR_MONITORS: u32 = 2100;
+
+/// Causality of a variable (the subset this FMU uses).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Causality {
+    /// The independent variable `time`.
+    Independent,
+    /// A parameter (variability fixed).
+    Parameter,
+    /// An input (continuous, held over a step unless refreshed by intermediate update).
+    Input,
+    /// An output (continuous, computed once per communication step).
+    Output,
+}
+
+/// FMI type of a variable.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Type {
+    /// `Float64`.
+    Float64,
+    /// `UInt64`.
+    UInt64,
+}
+
+/// Physical kind of a `Float64` variable: its declared type in modelDescription.xml, which
+/// carries the quantity and the unit.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Quantity {
+    /// s.
+    Time,
+    /// Pa (load).
+    Pressure,
+    /// Pa (strength).
+    Stress,
+    /// m.
+    Length,
+    /// m/s.
+    Velocity,
+    /// kg.
+    Mass,
+    /// J.
+    Energy,
+    /// 1, a part of a whole in [0, 1].
+    Fraction,
+    /// 1, a ratio of two like quantities.
+    Ratio,
+    /// 1, a number of things.
+    Count,
+}
+
+impl Quantity {
+    /// All of them, in declaration order.
+    pub const ALL: [Quantity; 10] = [
+        Quantity::Time,
+        Quantity::Pressure,
+        Quantity::Stress,
+        Quantity::Length,
+        Quantity::Velocity,
+        Quantity::Mass,
+        Quantity::Energy,
+        Quantity::Fraction,
+        Quantity::Ratio,
+        Quantity::Count,
+    ];
+
+    /// Name of the declared type (and of the quantity).
+    pub fn type_name(self) -> &'static str {
+        match self {
+            Quantity::Time => "Time",
+            Quantity::Pressure => "Pressure",
+            Quantity::Stress => "Stress",
+            Quantity::Length => "Length",
+            Quantity::Velocity => "Velocity",
+            Quantity::Mass => "Mass",
+            Quantity::Energy => "Energy",
+            Quantity::Fraction => "Fraction",
+            Quantity::Ratio => "Ratio",
+            Quantity::Count => "Count",
+        }
+    }
+
+    /// SI unit.
+    pub fn unit(self) -> &'static str {
+        match self {
+            Quantity::Time => "s",
+            Quantity::Pressure | Quantity::Stress => "Pa",
+            Quantity::Length => "m",
+            Quantity::Velocity => "m/s",
+            Quantity::Mass => "kg",
+            Quantity::Energy => "J",
+            Quantity::Fraction | Quantity::Ratio | Quantity::Count => "1",
+        }
+    }
+}
+
+/// Exponents of the SI base units (kg, m, s) of a unit name used by [`Quantity::unit`].
+pub fn base_unit(unit: &str) -> [i32; 3] {
+    match unit {
+        "s" => [0, 0, 1],
+        "Pa" => [1, -1, -2],
+        "m" => [0, 1, 0],
+        "m/s" => [0, 1, -1],
+        "kg" => [1, 0, 0],
+        "J" => [1, 2, -2],
+        _ => [0, 0, 0],
+    }
+}
+
+/// A material strength the FMU exposes as a parameter.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Strength {
+    /// `tresca_strength`.
+    Tresca,
+    /// `tensile_strength`.
+    Tensile,
+    /// `shear_strength`.
+    Shear,
+}
+
+impl Strength {
+    const ALL: [Strength; 3] = [Strength::Tresca, Strength::Tensile, Strength::Shear];
+
+    fn suffix(self) -> &'static str {
+        match self {
+            Strength::Tresca => "trescaStrength",
+            Strength::Tensile => "tensileStrength",
+            Strength::Shear => "shearStrength",
+        }
+    }
+
+    fn what(self) -> &'static str {
+        match self {
+            Strength::Tresca => "Tresca strength (conversion trigger and damage.maxTrescaRatio)",
+            Strength::Tensile => "tensile strength of the bonds of the particle packing",
+            Strength::Shear => "shear strength of the bonds of the particle packing",
+        }
+    }
+
+    /// The scene's value of this strength for `m`.
+    pub fn get(self, m: &crate::scene::Material) -> Option<f64> {
+        match self {
+            Strength::Tresca => m.tresca_strength,
+            Strength::Tensile => m.tensile_strength,
+            Strength::Shear => m.shear_strength,
+        }
+    }
+
+    /// Sets this strength of `m`.
+    pub fn set(self, m: &mut crate::scene::Material, v: f64) {
+        match self {
+            Strength::Tresca => m.tresca_strength = Some(v),
+            Strength::Tensile => m.tensile_strength = Some(v),
+            Strength::Shear => m.shear_strength = Some(v),
+        }
+    }
+}
+
+/// What a variable is bound to in the model.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Binding {
+    /// The simulation time.
+    Time,
+    /// `scene.solver.dt_safety`.
+    DtSafety,
+    /// `scene.solver.switch_ratio`.
+    SwitchRatio,
+    /// `scene.fragments.min_particles`.
+    MinParticles,
+    /// A strength of material `material`.
+    Strength {
+        /// Index into `scene.materials`.
+        material: usize,
+        /// Which strength.
+        kind: Strength,
+    },
+    /// The pressure on zone `zone`.
+    Pressure {
+        /// Index into `scene.zones` (and `World::zones`).
+        zone: usize,
+    },
+    /// Columns `column .. column + len` of [`World::outputs`](crate::World::outputs).
+    Output {
+        /// First column.
+        column: usize,
+    },
+}
+
+/// One variable.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Var {
+    /// Value reference.
+    pub vr: u32,
+    /// Name (structured naming convention).
+    pub name: String,
+    /// Description for modelDescription.xml.
+    pub description: String,
+    /// Causality.
+    pub causality: Causality,
+    /// FMI type.
+    pub ty: Type,
+    /// Declared type (Float64 only).
+    pub quantity: Option<Quantity>,
+    /// Start value (parameters, inputs).
+    pub start: Option<f64>,
+    /// Declared minimum.
+    pub min: Option<f64>,
+    /// Declared maximum.
+    pub max: Option<f64>,
+    /// Number of values: 1, or the dimension of an array variable.
+    pub len: usize,
+    /// An array variable (`<Dimension>`), even when `len` is 1.
+    pub array: bool,
+    /// What it is bound to.
+    pub binding: Binding,
+}
+
+/// Name, quantity, min, max and description of an output.
+pub type OutputSpec = (
+    &'static str,
+    Quantity,
+    Option<f64>,
+    Option<f64>,
+    &'static str,
+);
+
+/// The scalar outputs, in the order of [`World::outputs`](crate::World::outputs) (the FMU's
+/// output order).
+pub const SCALAR_OUTPUTS: [OutputSpec; 17] = [
+    (
+        "damage.convertedFraction",
+        Quantity::Fraction,
+        Some(0.0),
+        Some(1.0),
+        "Volume fraction of the adaptive structure now modelled by discrete elements",
+    ),
+    (
+        "damage.brokenBondFraction",
+        Quantity::Fraction,
+        Some(0.0),
+        Some(1.0),
+        "Fraction of the initial particle bonds that are broken",
+    ),
+    (
+        "damage.maxTrescaRatio",
+        Quantity::Ratio,
+        Some(0.0),
+        None,
+        "Largest Tresca stress over Tresca strength among the intact elements",
+    ),
+    (
+        "fragments.count",
+        Quantity::Count,
+        Some(0.0),
+        None,
+        "Detached pieces of at least fragments.minParticles particles",
+    ),
+    (
+        "fragments.largestMass",
+        Quantity::Mass,
+        Some(0.0),
+        None,
+        "Mass of the largest counted fragment",
+    ),
+    (
+        "fragments.ejectedMass",
+        Quantity::Mass,
+        Some(0.0),
+        None,
+        "Mass of all detached pieces, whatever their size",
+    ),
+    (
+        "fragments.maxSpeed",
+        Quantity::Velocity,
+        Some(0.0),
+        None,
+        "Largest centre-of-mass speed of the counted fragments",
+    ),
+    (
+        "fragments.kineticEnergy",
+        Quantity::Energy,
+        Some(0.0),
+        None,
+        "Kinetic energy of the counted fragments",
+    ),
+    (
+        "energy.kinetic",
+        Quantity::Energy,
+        Some(0.0),
+        None,
+        "Kinetic energy of the whole model",
+    ),
+    (
+        "energy.strain",
+        Quantity::Energy,
+        Some(0.0),
+        None,
+        "Stored elastic energy: elements, bonds and contact springs",
+    ),
+    (
+        "energy.externalWork",
+        Quantity::Energy,
+        None,
+        None,
+        "Work done by the loads since the start",
+    ),
+    (
+        "energy.dissipated",
+        Quantity::Energy,
+        None,
+        None,
+        "Energy dissipated by damping, bulk viscosity, friction, broken bonds and conversions",
+    ),
+    (
+        "energy.balanceError",
+        Quantity::Ratio,
+        None,
+        None,
+        "Relative energy balance error (kinetic + stored + dissipated - input) / input",
+    ),
+    (
+        "solver.substeps",
+        Quantity::Count,
+        Some(0.0),
+        None,
+        "Subcycles taken in the last communication step",
+    ),
+    (
+        "solver.dt",
+        Quantity::Time,
+        Some(0.0),
+        None,
+        "Length of the last subcycle",
+    ),
+    (
+        "solver.particles",
+        Quantity::Count,
+        Some(0.0),
+        None,
+        "Active particles",
+    ),
+    (
+        "solver.elements",
+        Quantity::Count,
+        Some(0.0),
+        None,
+        "Active finite elements",
+    ),
+];
+
+/// The variable table of one scene.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Table {
+    /// The variables, in increasing value reference.
+    pub vars: Vec<Var>,
+    /// Length of the output row of [`World::outputs`](crate::World::outputs).
+    pub row_len: usize,
+}
+
+/// A name element in the structured naming convention: the name itself when it is an
+/// identifier, else quoted (`'…'`, with `'` and `\` escaped).
+fn element(name: &str) -> String {
+    let ident = name
+        .chars()
+        .next()
+        .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+        && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+    if ident {
+        name.to_string()
+    } else {
+        format!("'{}'", name.replace('\\', "\\\\").replace('\'', "\\'"))
+    }
+}
+
+impl Table {
+    /// The table of a (validated) scene.
+    pub fn new(scene: &Scene) -> Table {
+        let mut vars = vec![Var {
+            vr: VR_TIME,
+            name: "time".into(),
+            description: "Simulation time".into(),
+            causality: Causality::Independent,
+            ty: Type::Float64,
+            quantity: Some(Quantity::Time),
+            start: None,
+            min: None,
+            max: None,
+            len: 1,
+            array: false,
+            binding: Binding::Time,
+        }];
+        let param =
+            |vr, name: String, description: String, ty, quantity, start, min, max, binding| Var {
+                vr,
+                name,
+                description,
+                causality: Causality::Parameter,
+                ty,
+                quantity,
+                start: Some(start),
+                min,
+                max,
+                len: 1,
+                array: false,
+                binding,
+            };
+        vars.push(param(
+            VR_DT_SAFETY,
+            "solver.dtSafety".into(),
+            "Fraction of the stable step the solver takes, in (0, 1]".into(),
+            Type::Float64,
+            Some(Quantity::Ratio),
+            scene.solver.dt_safety,
+            Some(0.0),
+            Some(1.0),
+            Binding::DtSafety,
+        ));
+        vars.push(param(
+            VR_SWITCH_RATIO,
+            "solver.switchRatio".into(),
+            "Conversion trigger of adaptive bodies: fraction of the Tresca strength, in (0, 1]"
+                .into(),
+            Type::Float64,
+            Some(Quantity::Ratio),
+            scene.solver.switch_ratio,
+            Some(0.0),
+            Some(1.0),
+            Binding::SwitchRatio,
+        ));
+        vars.push(param(
+            VR_MIN_PARTICLES,
+            "fragments.minParticles".into(),
+            "Smallest detached piece counted as a fragment, in particles".into(),
+            Type::UInt64,
+            None,
+            scene.fragments.min_particles as f64,
+            None,
+            None,
+            Binding::MinParticles,
+        ));
+        for (i, m) in scene.materials.iter().enumerate() {
+            for (k, s) in Strength::ALL.iter().enumerate() {
+                if let Some(v) = s.get(m) {
+                    vars.push(param(
+                        VR_MATERIALS + 3 * i as u32 + k as u32,
+                        format!("material.{}.{}", element(&m.name), s.suffix()),
+                        format!("{} of material {}", capitalise(s.what()), m.name),
+                        Type::Float64,
+                        Some(Quantity::Stress),
+                        v,
+                        Some(0.0),
+                        None,
+                        Binding::Strength {
+                            material: i,
+                            kind: *s,
+                        },
+                    ));
+                }
+            }
+        }
+        for (i, z) in scene.zones.iter().enumerate() {
+            vars.push(Var {
+                vr: VR_INPUTS + i as u32,
+                name: format!("load.{}.pressure", element(&z.name)),
+                description: format!(
+                    "Pressure on the faces of load zone {} (body {}), >= 0",
+                    z.name, z.body
+                ),
+                causality: Causality::Input,
+                ty: Type::Float64,
+                quantity: Some(Quantity::Pressure),
+                start: Some(0.0),
+                min: Some(0.0),
+                max: None,
+                len: 1,
+                array: false,
+                binding: Binding::Pressure { zone: i },
+            });
+        }
+        for (k, (name, q, min, max, d)) in SCALAR_OUTPUTS.iter().enumerate() {
+            vars.push(Var {
+                vr: VR_OUTPUTS + k as u32,
+                name: name.to_string(),
+                description: d.to_string(),
+                causality: Causality::Output,
+                ty: Type::Float64,
+                quantity: Some(*q),
+                start: None,
+                min: *min,
+                max: *max,
+                len: 1,
+                array: false,
+                binding: Binding::Output { column: k },
+            });
+        }
+        let dim = scene.scene.dimension;
+        for (m, mon) in scene.monitors.iter().enumerate() {
+            vars.push(Var {
+                vr: VR_MONITORS + m as u32,
+                name: format!("monitor.{}.displacement", element(&mon.name)),
+                description: format!(
+                    "Displacement of monitor point {} at {:?} ({} components)",
+                    mon.name, mon.point, dim
+                ),
+                causality: Causality::Output,
+                ty: Type::Float64,
+                quantity: Some(Quantity::Length),
+                start: None,
+                min: None,
+                max: None,
+                len: dim,
+                array: true,
+                binding: Binding::Output {
+                    column: SCALAR_OUTPUTS.len() + m * dim,
+                },
+            });
+        }
+        vars.sort_by_key(|v| v.vr);
+        let row_len = SCALAR_OUTPUTS.len() + scene.monitors.len() * dim;
+        Table { vars, row_len }
+    }
+
+    /// Checks that the value-reference blocks did not overflow into each other (more than 330
+    /// materials or 1000 zones).
+    pub fn check(&self) -> Result<(), String> {
+        match self.vars.windows(2).find(|w| w[0].vr == w[1].vr) {
+            Some(w) => Err(format!(
+                "{} and {} would share value reference {}: the scene has too many materials or load zones for the FMU's value-reference blocks",
+                w[0].name, w[1].name, w[0].vr
+            )),
+            None => Ok(()),
+        }
+    }
+
+    /// The variable with value reference `vr`.
+    pub fn get(&self, vr: u32) -> Option<&Var> {
+        self.vars
+            .binary_search_by_key(&vr, |v| v.vr)
+            .ok()
+            .map(|i| &self.vars[i])
+    }
+
+    /// Position of `vr` in [`Table::vars`].
+    pub fn index(&self, vr: u32) -> Option<usize> {
+        self.vars.binary_search_by_key(&vr, |v| v.vr).ok()
+    }
+
+    /// The variable called `name`.
+    pub fn by_name(&self, name: &str) -> Option<&Var> {
+        self.vars.iter().find(|v| v.name == name)
+    }
+
+    /// The output column names the table expects from
+    /// [`World::outputs`](crate::World::outputs), in order.
+    pub fn row_names(&self) -> Vec<String> {
+        let mut names = vec![String::new(); self.row_len];
+        for v in self
+            .vars
+            .iter()
+            .filter(|v| v.causality == Causality::Output)
+        {
+            let Binding::Output { column } = v.binding else {
+                continue;
+            };
+            if v.array {
+                // World::outputs flattens arrays as name[1..len] with the raw monitor name.
+                let raw = v.name.trim_end_matches(".displacement");
+                for k in 0..v.len {
+                    names[column + k] = format!("{raw}.displacement[{}]", k + 1);
+                }
+            } else {
+                names[column] = v.name.clone();
+            }
+        }
+        names
+    }
+
+    /// The quantities the variables use, in declaration order.
+    pub fn quantities(&self) -> Vec<Quantity> {
+        let mut q: Vec<Quantity> = self.vars.iter().filter_map(|v| v.quantity).collect();
+        q.sort();
+        q.dedup();
+        q
+    }
+}
+
+fn capitalise(s: &str) -> String {
+    let mut c = s.chars();
+    match c.next() {
+        Some(f) => f.to_uppercase().chain(c).collect(),
+        None => String::new(),
+    }
+}
