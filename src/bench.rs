@@ -99,13 +99,24 @@ faces = {{ below = 0.0 }}
     let granular = lattice
         .replace("bench_dem_bonded", "bench_dem_granular")
         .replace("method = \"dem\"", "method = \"dem\"\nbonded = false")
-        .replace("initial_velocity = [0.0, 0.0, -1.0]", "initial_velocity = [0.0, 0.0, -0.1]");
-    vec![("tet4 element-cycles", tet), ("tri3 element-cycles", tri), ("DEM bonded particle-steps", lattice), ("DEM granular particle-steps", granular)]
+        .replace(
+            "initial_velocity = [0.0, 0.0, -1.0]",
+            "initial_velocity = [0.0, 0.0, -0.1]",
+        );
+    vec![
+        ("tet4 element-cycles", tet),
+        ("tri3 element-cycles", tri),
+        ("DEM bonded particle-steps", lattice),
+        ("DEM granular particle-steps", granular),
+    ]
 }
 
 /// Runs the benchmark cases at linear resolution `size` with `threads` threads.
 pub fn run(size: usize, threads: usize, steps: usize, repeats: usize) -> Vec<Case> {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("thread pool");
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("thread pool");
     let mut out = Vec::new();
     for (name, text) in texts(size) {
         let mut sc = scene(&text);
@@ -128,7 +139,12 @@ pub fn run(size: usize, threads: usize, steps: usize, repeats: usize) -> Vec<Cas
             });
         }
         rates.sort_by(f64::total_cmp);
-        out.push(Case { name: name.to_string(), entities, steps, rate: rates[rates.len() / 2] });
+        out.push(Case {
+            name: name.to_string(),
+            entities,
+            steps,
+            rate: rates[rates.len() / 2],
+        });
     }
     out
 }

@@ -129,7 +129,12 @@ fn shape_at(fem: &Fem, e: usize, x: &Vector3<f64>) -> [f64; 4] {
 }
 
 /// Mass carriers of every adaptive element: (element, particle, share), grouped by element.
-fn carriers(fem: &Fem, dem: &Dem, adaptive: &[bool], lists: &[Vec<u32>]) -> (Vec<u32>, Vec<(u32, f64)>) {
+fn carriers(
+    fem: &Fem,
+    dem: &Dem,
+    adaptive: &[bool],
+    lists: &[Vec<u32>],
+) -> (Vec<u32>, Vec<(u32, f64)>) {
     let npe = fem.npe();
     let mut start = Vec::with_capacity(fem.elems.len() + 1);
     let mut items = Vec::new();
@@ -137,7 +142,10 @@ fn carriers(fem: &Fem, dem: &Dem, adaptive: &[bool], lists: &[Vec<u32>]) -> (Vec
     let mut by_body: std::collections::BTreeMap<u32, Vec<u32>> = Default::default();
     for (e, l) in lists.iter().enumerate() {
         if adaptive[e] {
-            by_body.entry(fem.elems[e].body).or_default().extend_from_slice(l);
+            by_body
+                .entry(fem.elems[e].body)
+                .or_default()
+                .extend_from_slice(l);
         }
     }
     for (e, el) in fem.elems.iter().enumerate() {
@@ -149,14 +157,18 @@ fn carriers(fem: &Fem, dem: &Dem, adaptive: &[bool], lists: &[Vec<u32>]) -> (Vec
             let share = 1.0 / lists[e].len() as f64;
             items.extend(lists[e].iter().map(|&p| (p, share)));
         } else {
-            let xc: Vector3<f64> = el.nodes[..npe].iter().map(|&n| fem.x0[n as usize]).sum::<Vector3<f64>>() / npe as f64;
-            let best = by_body
-                .get(&el.body)
-                .and_then(|ps| ps.iter().copied().min_by(|&a, &b| {
+            let xc: Vector3<f64> = el.nodes[..npe]
+                .iter()
+                .map(|&n| fem.x0[n as usize])
+                .sum::<Vector3<f64>>()
+                / npe as f64;
+            let best = by_body.get(&el.body).and_then(|ps| {
+                ps.iter().copied().min_by(|&a, &b| {
                     let da = (dem.x_ref[a as usize] - xc).norm_squared();
                     let db = (dem.x_ref[b as usize] - xc).norm_squared();
                     da.total_cmp(&db).then(a.cmp(&b))
-                }));
+                })
+            });
             if let Some(p) = best {
                 items.push((p, 1.0));
             }
@@ -344,7 +356,11 @@ impl Coupling {
 /// Applies the queued conversions of `world` (end of a subcycle). Returns the number of
 /// elements converted.
 pub fn apply(world: &mut World) -> usize {
-    let (Some(cpl), Some(fem), Some(dem)) = (world.coupling.as_mut(), world.fem.as_mut(), world.dem.as_mut()) else {
+    let (Some(cpl), Some(fem), Some(dem)) = (
+        world.coupling.as_mut(),
+        world.fem.as_mut(),
+        world.dem.as_mut(),
+    ) else {
         return 0;
     };
     if cpl.queue.is_empty() {
@@ -369,12 +385,30 @@ pub fn apply(world: &mut World) -> usize {
     let part_t = vec![true; dem.len()];
     let bonds_t: Vec<usize> = (0..dem.bonds.len()).collect();
     let parts_t: Vec<usize> = (0..dem.len()).collect();
-    let p_before: Vector3<f64> = nodes_t.iter().map(|&n| fem.mass[n] * fem.v[n]).sum::<Vector3<f64>>()
-        + parts_t.iter().filter(|&&p| dem.active[p] && !dem.slave[p]).map(|&p| dem.mass[p] * dem.v[p]).sum::<Vector3<f64>>();
+    let p_before: Vector3<f64> = nodes_t
+        .iter()
+        .map(|&n| fem.mass[n] * fem.v[n])
+        .sum::<Vector3<f64>>()
+        + parts_t
+            .iter()
+            .filter(|&&p| dem.active[p] && !dem.slave[p])
+            .map(|&p| dem.mass[p] * dem.v[p])
+            .sum::<Vector3<f64>>();
     let m_before: f64 = nodes_t.iter().map(|&n| fem.mass[n]).sum::<f64>()
-        + parts_t.iter().filter(|&&p| dem.active[p] && !dem.slave[p]).map(|&p| dem.mass[p]).sum::<f64>();
-    let k_before: f64 = nodes_t.iter().map(|&n| 0.5 * fem.mass[n] * fem.v[n].norm_squared()).sum::<f64>()
-        + parts_t.iter().filter(|&&p| dem.active[p] && !dem.slave[p]).map(|&p| 0.5 * dem.mass[p] * dem.v[p].norm_squared()).sum::<f64>();
+        + parts_t
+            .iter()
+            .filter(|&&p| dem.active[p] && !dem.slave[p])
+            .map(|&p| dem.mass[p])
+            .sum::<f64>();
+    let k_before: f64 = nodes_t
+        .iter()
+        .map(|&n| 0.5 * fem.mass[n] * fem.v[n].norm_squared())
+        .sum::<f64>()
+        + parts_t
+            .iter()
+            .filter(|&&p| dem.active[p] && !dem.slave[p])
+            .map(|&p| 0.5 * dem.mass[p] * dem.v[p].norm_squared())
+            .sum::<f64>();
     let was_active: Vec<bool> = dem.active.clone();
 
     // 1. Convert; also elements left with α = 1 at every node (zero FEM weight).
@@ -420,11 +454,19 @@ pub fn apply(world: &mut World) -> usize {
             ring = next;
         }
         for n in 0..nn {
-            cpl.alpha[n] = if dist[n] == usize::MAX { 0.0 } else { (1.0 - dist[n] as f64 / cpl.layers as f64).max(0.0) };
+            cpl.alpha[n] = if dist[n] == usize::MAX {
+                0.0
+            } else {
+                (1.0 - dist[n] as f64 / cpl.layers as f64).max(0.0)
+            };
         }
         converted_now = (0..ne)
             .filter(|&e| {
-                fem.elems[e].active && cpl.adaptive[e] && fem.elems[e].nodes[..npe].iter().all(|&n| cpl.alpha[n as usize] >= 1.0)
+                fem.elems[e].active
+                    && cpl.adaptive[e]
+                    && fem.elems[e].nodes[..npe]
+                        .iter()
+                        .all(|&n| cpl.alpha[n as usize] >= 1.0)
             })
             .collect();
         if converted_now.is_empty() {
@@ -443,7 +485,16 @@ pub fn apply(world: &mut World) -> usize {
             continue;
         }
         let rho_v = fem.materials[el.material as usize].density * el.volume;
-        let a: Vec<f64> = el.nodes[..npe].iter().map(|&n| if cpl.adaptive[e] { cpl.alpha[n as usize] } else { 0.0 }).collect();
+        let a: Vec<f64> = el.nodes[..npe]
+            .iter()
+            .map(|&n| {
+                if cpl.adaptive[e] {
+                    cpl.alpha[n as usize]
+                } else {
+                    0.0
+                }
+            })
+            .collect();
         let ac = a.iter().sum::<f64>() / npe as f64;
         let w = 1.0 - ac;
         let nodes = el.nodes;
@@ -477,7 +528,10 @@ pub fn apply(world: &mut World) -> usize {
         let a = if !el.active {
             1.0
         } else {
-            (0..npe).map(|k| cpl.bary[p][k] * cpl.alpha[el.nodes[k] as usize]).sum::<f64>().clamp(0.0, 1.0)
+            (0..npe)
+                .map(|k| cpl.bary[p][k] * cpl.alpha[el.nodes[k] as usize])
+                .sum::<f64>()
+                .clamp(0.0, 1.0)
         };
         new_alpha[p] = a;
         // α never decreases; a particle integrated once stays integrated.
@@ -488,7 +542,13 @@ pub fn apply(world: &mut World) -> usize {
     for b in &dem.bonds {
         let (i, j) = (b.i as usize, b.j as usize);
         for (a, c) in [(i, j), (j, i)] {
-            if part_t[a] && part_t[c] && awake[c] && !awake[a] && cpl.owner[a] != u32::MAX && fem.elems[cpl.owner[a] as usize].active {
+            if part_t[a]
+                && part_t[c]
+                && awake[c]
+                && !awake[a]
+                && cpl.owner[a] != u32::MAX
+                && fem.elems[cpl.owner[a] as usize].active
+            {
                 slave[a] = true;
             }
             if part_t[a] && !awake[a] && dem.slave[a] {
@@ -527,8 +587,16 @@ pub fn apply(world: &mut World) -> usize {
             }
             dem.x[p] = dem.x_ref[p] + u;
             dem.v[p] = v;
-            let curl = Vector3::new(hv[(2, 1)] - hv[(1, 2)], hv[(0, 2)] - hv[(2, 0)], hv[(1, 0)] - hv[(0, 1)]) * 0.5;
-            dem.w[p] = if dim2 { Vector3::new(0.0, 0.0, curl.z) } else { curl };
+            let curl = Vector3::new(
+                hv[(2, 1)] - hv[(1, 2)],
+                hv[(0, 2)] - hv[(2, 0)],
+                hv[(1, 0)] - hv[(0, 1)],
+            ) * 0.5;
+            dem.w[p] = if dim2 {
+                Vector3::new(0.0, 0.0, curl.z)
+            } else {
+                curl
+            };
             dem.active[p] = true;
             dem.x_build.clear();
         }
@@ -543,12 +611,21 @@ pub fn apply(world: &mut World) -> usize {
             continue;
         }
         let el = &fem.elems[e];
-        let ac = if !el.active { 1.0 } else { el.nodes[..npe].iter().map(|&n| cpl.alpha[n as usize]).sum::<f64>() / npe as f64 };
+        let ac = if !el.active {
+            1.0
+        } else {
+            el.nodes[..npe]
+                .iter()
+                .map(|&n| cpl.alpha[n as usize])
+                .sum::<f64>()
+                / npe as f64
+        };
         if ac <= 0.0 {
             continue;
         }
         let me = fem.materials[el.material as usize].density * el.volume;
-        for &(p, share) in &cpl.carry[cpl.carry_start[e] as usize..cpl.carry_start[e + 1] as usize] {
+        for &(p, share) in &cpl.carry[cpl.carry_start[e] as usize..cpl.carry_start[e + 1] as usize]
+        {
             carried[p as usize] += ac * me * share;
         }
     }
@@ -583,8 +660,16 @@ pub fn apply(world: &mut World) -> usize {
         if cpl.owner[i] == u32::MAX && cpl.owner[j] == u32::MAX {
             continue;
         }
-        let wi = if cpl.owner[i] == u32::MAX { 1.0 } else { cpl.palpha[i] };
-        let wj = if cpl.owner[j] == u32::MAX { 1.0 } else { cpl.palpha[j] };
+        let wi = if cpl.owner[i] == u32::MAX {
+            1.0
+        } else {
+            cpl.palpha[i]
+        };
+        let wj = if cpl.owner[j] == u32::MAX {
+            1.0
+        } else {
+            cpl.palpha[j]
+        };
         let w = 0.5 * (wi + wj);
         if bd.weight > 0.0 {
             bd.ft *= w / bd.weight;
@@ -626,7 +711,12 @@ pub fn apply(world: &mut World) -> usize {
             }
         }
         tie_row[p] = row;
-        cpl.ties.push(Tie { p: p as u32, elem: e as u32, n: cpl.bary[p], k });
+        cpl.ties.push(Tie {
+            p: p as u32,
+            elem: e as u32,
+            n: cpl.bary[p],
+            k,
+        });
     }
     dem.tie_row = tie_row;
     // Nodes loaded by ties: Gershgorin row of the ties on the node (mass-normalised) added to the
@@ -663,9 +753,19 @@ pub fn apply(world: &mut World) -> usize {
         .map(|j| 2.0 / (w_elem[j] + node_row[j]).sqrt())
         .fold(f64::INFINITY, f64::min);
     // 6. Momentum: correct the particles whose state changed so Σ m v is unchanged.
-    let changed: Vec<usize> = parts_t.iter().copied().filter(|&p| dem.active[p] && !dem.slave[p] && dem.mass[p] > 0.0).collect();
-    let p_after: Vector3<f64> = nodes_t.iter().map(|&n| fem.mass[n] * fem.v[n]).sum::<Vector3<f64>>()
-        + changed.iter().map(|&p| dem.mass[p] * dem.v[p]).sum::<Vector3<f64>>();
+    let changed: Vec<usize> = parts_t
+        .iter()
+        .copied()
+        .filter(|&p| dem.active[p] && !dem.slave[p] && dem.mass[p] > 0.0)
+        .collect();
+    let p_after: Vector3<f64> = nodes_t
+        .iter()
+        .map(|&n| fem.mass[n] * fem.v[n])
+        .sum::<Vector3<f64>>()
+        + changed
+            .iter()
+            .map(|&p| dem.mass[p] * dem.v[p])
+            .sum::<Vector3<f64>>();
     let m_changed: f64 = changed.iter().map(|&p| dem.mass[p]).sum();
     if m_changed > 0.0 {
         let dv = (p_before - p_after) / m_changed;
@@ -675,10 +775,23 @@ pub fn apply(world: &mut World) -> usize {
     }
     let m_after: f64 = nodes_t.iter().map(|&n| fem.mass[n]).sum::<f64>() + m_changed;
     cpl.unassigned_mass += m_before - m_after;
-    let k_after: f64 = nodes_t.iter().map(|&n| 0.5 * fem.mass[n] * fem.v[n].norm_squared()).sum::<f64>()
-        + changed.iter().map(|&p| 0.5 * dem.mass[p] * dem.v[p].norm_squared()).sum::<f64>();
+    let k_after: f64 = nodes_t
+        .iter()
+        .map(|&n| 0.5 * fem.mass[n] * fem.v[n].norm_squared())
+        .sum::<f64>()
+        + changed
+            .iter()
+            .map(|&p| 0.5 * dem.mass[p] * dem.v[p].norm_squared())
+            .sum::<f64>();
     // The energy jump in the balance's metric is measured by the stepper around this call.
-    cpl.events.push(Event { time: world.time, elements: count, woken, energy_jump: 0.0, kinetic_jump: k_before - k_after, unassigned_mass: m_before - m_after });
+    cpl.events.push(Event {
+        time: world.time,
+        elements: count,
+        woken,
+        energy_jump: 0.0,
+        kinetic_jump: k_before - k_after,
+        unassigned_mass: m_before - m_after,
+    });
     // The shadow kinetic energy of the next balance starts from the new masses.
     dem.update_rotation_flag();
     dem.rebuild();

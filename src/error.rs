@@ -57,7 +57,11 @@ pub type Result<T> = std::result::Result<T, Error>;
 
 impl Error {
     /// A scene error at `key` of `file`.
-    pub fn scene(file: impl Into<PathBuf>, key: impl Into<String>, message: impl Into<String>) -> Self {
+    pub fn scene(
+        file: impl Into<PathBuf>,
+        key: impl Into<String>,
+        message: impl Into<String>,
+    ) -> Self {
         Error::Scene {
             file: file.into(),
             key: key.into(),

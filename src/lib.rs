@@ -3,6 +3,12 @@
 //! triangles/tetrahedra (lumped mass) and bonded discs/spheres; scenes in TOML; a CLI; an FMI
 //! 3.0 Co-Simulation FMU (see DESIGN.md).
 
+// Numerical kernels index several parallel arrays (positions, velocities, masses) with one
+// loop variable; iterator chains over zipped slices would hide that, so this lint is off.
+#![allow(clippy::needless_range_loop)]
+// `unsafe` lives only in the FMI layer (DESIGN.md).
+#![deny(unsafe_code)]
+
 pub mod dem;
 pub mod error;
 pub mod fem;
@@ -15,11 +21,12 @@ pub mod world;
 pub use error::{Error, Result};
 pub use stepper::Stepper;
 pub use world::World;
-pub mod scene;
-pub mod output;
-pub mod run;
 pub mod bench;
 pub mod coupling;
-pub mod metrics;
+#[allow(unsafe_code)]
 pub mod fmi;
+pub mod metrics;
+pub mod output;
 pub mod package;
+pub mod run;
+pub mod scene;

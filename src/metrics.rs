@@ -17,7 +17,10 @@ pub struct UnionFind {
 impl UnionFind {
     /// `n` singletons.
     pub fn new(n: usize) -> Self {
-        UnionFind { parent: (0..n as u32).collect(), size: vec![1; n] }
+        UnionFind {
+            parent: (0..n as u32).collect(),
+            size: vec![1; n],
+        }
     }
 
     /// Representative of `i`'s set (path halving).
@@ -99,7 +102,14 @@ pub fn pieces(dem: &Dem, attached: Option<&[bool]>) -> Vec<Piece> {
         let r = uf.find(i);
         if index[r] == u32::MAX {
             index[r] = out.len() as u32;
-            out.push(Piece { particles: 0, mass: 0.0, velocity: Vector3::zeros(), kinetic: 0.0, body: dem.body[i], main: false });
+            out.push(Piece {
+                particles: 0,
+                mass: 0.0,
+                velocity: Vector3::zeros(),
+                kinetic: 0.0,
+                body: dem.body[i],
+                main: false,
+            });
             momentum.push(Vector3::zeros());
             supported.push(false);
         }
@@ -107,7 +117,8 @@ pub fn pieces(dem: &Dem, attached: Option<&[bool]>) -> Vec<Piece> {
         let p = &mut out[k];
         p.particles += 1;
         p.mass += dem.mass[i];
-        p.kinetic += 0.5 * dem.mass[i] * dem.v[i].norm_squared() + 0.5 * dem.inertia[i] * dem.w[i].norm_squared();
+        p.kinetic += 0.5 * dem.mass[i] * dem.v[i].norm_squared()
+            + 0.5 * dem.inertia[i] * dem.w[i].norm_squared();
         momentum[k] += dem.mass[i] * dem.v[i];
         supported[k] |= dem.fixed[i] || attached.is_some_and(|a| a[i]);
     }

@@ -24,8 +24,15 @@ impl Series {
         let path = dir.join("series.csv");
         let f = File::create(&path).map_err(|e| Error::io(&path, e))?;
         let columns: Vec<String> = world.outputs().into_iter().map(|(n, _)| n).collect();
-        let mut s = Series { out: BufWriter::new(f), path, columns };
-        let header = std::iter::once("time".to_string()).chain(s.columns.iter().cloned()).collect::<Vec<_>>().join(",");
+        let mut s = Series {
+            out: BufWriter::new(f),
+            path,
+            columns,
+        };
+        let header = std::iter::once("time".to_string())
+            .chain(s.columns.iter().cloned())
+            .collect::<Vec<_>>()
+            .join(",");
         writeln!(s.out, "{header}").map_err(|e| Error::io(&s.path, e))?;
         Ok(s)
     }
@@ -53,7 +60,11 @@ pub struct Frames {
 impl Frames {
     /// Frames go to `dir`.
     pub fn new(dir: &Path) -> Self {
-        Frames { dir: dir.to_path_buf(), entries: vec![], count: 0 }
+        Frames {
+            dir: dir.to_path_buf(),
+            entries: vec![],
+            count: 0,
+        }
     }
 
     /// Writes the frames of `world` at its current time and rewrites `frames.pvd`.
@@ -73,7 +84,10 @@ impl Frames {
         let mut pvd = String::from("<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n<Collection>\n");
         for (t, name) in &self.entries {
             let part = if name.starts_with("fem") { 0 } else { 1 };
-            let _ = writeln!(pvd, "<DataSet timestep=\"{t}\" part=\"{part}\" file=\"{name}\"/>");
+            let _ = writeln!(
+                pvd,
+                "<DataSet timestep=\"{t}\" part=\"{part}\" file=\"{name}\"/>"
+            );
         }
         pvd.push_str("</Collection>\n</VTKFile>\n");
         write_file(&self.dir.join("frames.pvd"), &pvd)
@@ -102,21 +116,67 @@ fn fem_vtu(world: &World) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">\n<UnstructuredGrid>\n<Piece NumberOfPoints=\"{}\" NumberOfCells=\"{}\">", f.x0.len(), active.len());
     s.push_str("<Points>\n");
-    array(&mut s, "Points", 3, f.x0.iter().zip(&f.u).flat_map(|(x, u)| {
-        let p = x + u;
-        [p.x, p.y, p.z]
-    }));
+    array(
+        &mut s,
+        "Points",
+        3,
+        f.x0.iter().zip(&f.u).flat_map(|(x, u)| {
+            let p = x + u;
+            [p.x, p.y, p.z]
+        }),
+    );
     s.push_str("</Points>\n<PointData>\n");
-    array(&mut s, "displacement", 3, f.u.iter().flat_map(|u| [u.x, u.y, u.z]));
-    array(&mut s, "velocity", 3, f.v.iter().flat_map(|u| [u.x, u.y, u.z]));
+    array(
+        &mut s,
+        "displacement",
+        3,
+        f.u.iter().flat_map(|u| [u.x, u.y, u.z]),
+    );
+    array(
+        &mut s,
+        "velocity",
+        3,
+        f.v.iter().flat_map(|u| [u.x, u.y, u.z]),
+    );
     s.push_str("</PointData>\n<CellData>\n");
-    array(&mut s, "stress", 9, active.iter().flat_map(|&e| f.state[e].stress.iter().copied().collect::<Vec<_>>()));
-    array(&mut s, "tresca", 1, active.iter().map(|&e| crate::fem::tresca(&f.state[e].stress)));
-    array(&mut s, "tresca_ratio", 1, active.iter().map(|&e| {
-        crate::fem::tresca(&f.state[e].stress) / world.tresca_strength.get(f.elems[e].material as usize).copied().unwrap_or(f64::INFINITY)
-    }));
-    array(&mut s, "weight", 1, active.iter().map(|&e| f.elems[e].weight));
-    s.push_str("</CellData>\n<Cells>\n<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n");
+    array(
+        &mut s,
+        "stress",
+        9,
+        active
+            .iter()
+            .flat_map(|&e| f.state[e].stress.iter().copied().collect::<Vec<_>>()),
+    );
+    array(
+        &mut s,
+        "tresca",
+        1,
+        active
+            .iter()
+            .map(|&e| crate::fem::tresca(&f.state[e].stress)),
+    );
+    array(
+        &mut s,
+        "tresca_ratio",
+        1,
+        active.iter().map(|&e| {
+            crate::fem::tresca(&f.state[e].stress)
+                / world
+                    .tresca_strength
+                    .get(f.elems[e].material as usize)
+                    .copied()
+                    .unwrap_or(f64::INFINITY)
+        }),
+    );
+    array(
+        &mut s,
+        "weight",
+        1,
+        active.iter().map(|&e| f.elems[e].weight),
+    );
+    s.push_str(
+        "</CellData>\n<Cells>\n<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n",
+    );
     for &e in &active {
         for k in 0..npe {
             let _ = write!(s, "{} ", f.elems[e].nodes[k]);
@@ -152,16 +212,42 @@ fn dem_vtu(world: &World) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">\n<UnstructuredGrid>\n<Piece NumberOfPoints=\"{}\" NumberOfCells=\"{}\">", ids.len(), ids.len());
     s.push_str("<Points>\n");
-    array(&mut s, "Points", 3, ids.iter().flat_map(|&i| [d.x[i].x, d.x[i].y, d.x[i].z]));
+    array(
+        &mut s,
+        "Points",
+        3,
+        ids.iter().flat_map(|&i| [d.x[i].x, d.x[i].y, d.x[i].z]),
+    );
     s.push_str("</Points>\n<PointData>\n");
     array(&mut s, "radius", 1, ids.iter().map(|&i| d.radius[i]));
-    array(&mut s, "velocity", 3, ids.iter().flat_map(|&i| [d.v[i].x, d.v[i].y, d.v[i].z]));
+    array(
+        &mut s,
+        "velocity",
+        3,
+        ids.iter().flat_map(|&i| [d.v[i].x, d.v[i].y, d.v[i].z]),
+    );
     array(&mut s, "speed", 1, ids.iter().map(|&i| d.v[i].norm()));
-    array(&mut s, "displacement", 3, ids.iter().flat_map(|&i| {
-        let u = d.x[i] - d.x_ref[i];
-        [u.x, u.y, u.z]
-    }));
-    array(&mut s, "bond_damage", 1, ids.iter().map(|&i| if total[i] > 0 { broken[i] as f64 / total[i] as f64 } else { 0.0 }));
+    array(
+        &mut s,
+        "displacement",
+        3,
+        ids.iter().flat_map(|&i| {
+            let u = d.x[i] - d.x_ref[i];
+            [u.x, u.y, u.z]
+        }),
+    );
+    array(
+        &mut s,
+        "bond_damage",
+        1,
+        ids.iter().map(|&i| {
+            if total[i] > 0 {
+                broken[i] as f64 / total[i] as f64
+            } else {
+                0.0
+            }
+        }),
+    );
     array(&mut s, "body", 1, ids.iter().map(|&i| d.body[i] as f64));
     s.push_str("</PointData>\n<Cells>\n<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n");
     for k in 0..ids.len() {

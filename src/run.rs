@@ -39,7 +39,11 @@ impl std::fmt::Display for Summary {
         writeln!(f, "substeps         {}", self.substeps)?;
         writeln!(f, "particles        {}", self.particles)?;
         writeln!(f, "elements         {}", self.elements)?;
-        writeln!(f, "energy balance   final {:.3e}, worst {:.3e}", self.final_balance, self.worst_balance)?;
+        writeln!(
+            f,
+            "energy balance   final {:.3e}, worst {:.3e}",
+            self.final_balance, self.worst_balance
+        )?;
         let t = &self.timers;
         write!(
             f,

@@ -45,7 +45,8 @@ struct Eval {
 
 /// Right-hand trapezoid term ½Σ Δd·f_ext of the step that led to tⁿ.
 fn work_right(world: &World, dt_prev: f64) -> f64 {
-    world.fem.as_ref().map_or(0.0, |f| f.work_right(dt_prev)) + world.dem.as_ref().map_or(0.0, |d| d.work_right(dt_prev))
+    world.fem.as_ref().map_or(0.0, |f| f.work_right(dt_prev))
+        + world.dem.as_ref().map_or(0.0, |d| d.work_right(dt_prev))
 }
 
 /// Σ ½ m v·(v + h a) over the integrated degrees of freedom: the shadow kinetic energy the next
@@ -106,7 +107,8 @@ pub fn prime(world: &mut World) {
     if let Some(d) = &world.dem {
         for i in 0..d.len() {
             if d.active[i] {
-                e0 += 0.5 * d.mass[i] * d.v[i].norm_squared() + 0.5 * d.inertia[i] * d.w[i].norm_squared();
+                e0 += 0.5 * d.mass[i] * d.v[i].norm_squared()
+                    + 0.5 * d.inertia[i] * d.w[i].norm_squared();
             }
         }
     }
@@ -150,7 +152,7 @@ impl Stepper {
             }
             let rem = t_end - world.time;
             let dt_s = world.step_size();
-            if !(dt_s > 0.0) {
+            if dt_s.is_nan() || dt_s <= 0.0 {
                 return Err(Error::Unstable {
                     time: world.time,
                     entity: "solver".into(),
@@ -184,7 +186,10 @@ impl Stepper {
         let mut before: Option<(f64, f64, f64)> = None;
         if world.coupling.as_ref().is_some_and(|c| !c.queue.is_empty()) {
             let t5 = Instant::now();
-            let saved = world.dem.as_ref().map(|d| (d.bonds.clone(), d.pairs.clone(), d.walls.clone()));
+            let saved = world
+                .dem
+                .as_ref()
+                .map(|d| (d.bonds.clone(), d.pairs.clone(), d.walls.clone()));
             let old = self.evaluate(world, dt);
             let right = work_right(world, dt_prev);
             let e_old = shadow_predict(world, half) + old.strain;
@@ -313,7 +318,10 @@ impl Stepper {
                 quantity: "non-finite energy".into(),
             });
         }
-        if world.steps > 10 && scale > world.settings.energy_floor && err.abs() > world.settings.energy_guard {
+        if world.steps > 10
+            && scale > world.settings.energy_floor
+            && err.abs() > world.settings.energy_guard
+        {
             return Err(Error::Unstable {
                 time: world.time,
                 entity: "energy".into(),

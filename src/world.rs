@@ -52,6 +52,9 @@ pub enum Source {
     History(History),
 }
 
+/// A particle and its share of a loaded area (area vector, m²).
+pub type AreaShare = (u32, Vector3<f64>);
+
 /// A load zone: faces of the mesh and/or surface particles, each with an area vector A·n
 /// (outward normal), pressed by −p A n.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -62,7 +65,7 @@ pub struct Zone {
     pub faces: Vec<([u32; 3], Vector3<f64>)>,
     /// Per face of an adaptive body: the element owning it (u32::MAX otherwise) and the
     /// particles under it with their area shares, which carry the load once it converts.
-    pub face_particles: Vec<(u32, Vec<(u32, Vector3<f64>)>)>,
+    pub face_particles: Vec<(u32, Vec<AreaShare>)>,
     /// Surface particles and their area vectors (m²).
     pub particles: Vec<(u32, Vector3<f64>)>,
     /// Pressure source.
@@ -142,12 +145,18 @@ impl Energy {
         if scale <= 0.0 {
             return 0.0;
         }
-        (self.kinetic_shadow + self.strain + self.dissipated() - self.external - self.initial_shadow) / scale
+        (self.kinetic_shadow + self.strain + self.dissipated()
+            - self.external
+            - self.initial_shadow)
+            / scale
     }
 
     /// The normalisation of the balance error: max(W_ext + E0, W_int, W_kin) (J).
     pub fn scale(&self) -> f64 {
-        (self.external + self.initial).abs().max(self.strain.abs()).max(self.kinetic)
+        (self.external + self.initial)
+            .abs()
+            .max(self.strain.abs())
+            .max(self.kinetic)
     }
 }
 
@@ -294,7 +303,11 @@ impl World {
         }
         if let Some(d) = &mut self.dem {
             for i in 0..d.len() {
-                d.f_ext[i] = if d.active[i] { g * d.mass[i] } else { Vector3::zeros() };
+                d.f_ext[i] = if d.active[i] {
+                    g * d.mass[i]
+                } else {
+                    Vector3::zeros()
+                };
             }
         }
         for z in &mut self.zones {
@@ -310,9 +323,15 @@ impl World {
                 for (k, (nodes, area)) in z.faces.iter().enumerate() {
                     // A converted face passes its load to the particles under it.
                     // (Only when all of them are integrated; until then the nodes keep it.)
-                    if let (Some((e, parts)), Some(d)) = (z.face_particles.get(k), self.dem.as_mut()) {
+                    if let (Some((e, parts)), Some(d)) =
+                        (z.face_particles.get(k), self.dem.as_mut())
+                    {
                         let ready = !parts.is_empty()
-                            && parts.iter().all(|(i, _)| d.active[*i as usize] && !d.slave[*i as usize] && d.mass[*i as usize] > 0.0);
+                            && parts.iter().all(|(i, _)| {
+                                d.active[*i as usize]
+                                    && !d.slave[*i as usize]
+                                    && d.mass[*i as usize] > 0.0
+                            });
                         if *e != u32::MAX && !f.elems[*e as usize].active && ready {
                             for (i, a) in parts {
                                 d.f_ext[*i as usize] -= p * a;
@@ -356,7 +375,11 @@ impl World {
             .zip(&f.state)
             .filter(|(e, _)| e.active)
             .map(|(e, s)| {
-                let st = self.tresca_strength.get(e.material as usize).copied().unwrap_or(f64::INFINITY);
+                let st = self
+                    .tresca_strength
+                    .get(e.material as usize)
+                    .copied()
+                    .unwrap_or(f64::INFINITY);
                 crate::fem::tresca(&s.stress) / st
             })
             .fold(0.0, f64::max)
@@ -376,7 +399,9 @@ impl World {
     /// Volume fraction of the structure now modelled by particles: converted elements'
     /// volume over the volume of all adaptive elements (0 without adaptive bodies).
     pub fn converted_fraction(&self) -> f64 {
-        self.coupling.as_ref().map_or(0.0, |c| c.converted_fraction())
+        self.coupling
+            .as_ref()
+            .map_or(0.0, |c| c.converted_fraction())
     }
 
     /// The output row at the current time (names of DESIGN.md's public contract; the order is
@@ -393,7 +418,10 @@ impl World {
             .unwrap_or_default();
         let mut o: Outputs = vec![
             ("damage.convertedFraction".into(), self.converted_fraction()),
-            ("damage.brokenBondFraction".into(), self.broken_bond_fraction()),
+            (
+                "damage.brokenBondFraction".into(),
+                self.broken_bond_fraction(),
+            ),
             ("damage.maxTrescaRatio".into(), self.max_tresca_ratio()),
             ("fragments.count".into(), fr.count as f64),
             ("fragments.largestMass".into(), fr.largest_mass),

@@ -15,11 +15,16 @@ fn world(path: &str, parallel: bool) -> World {
 }
 
 fn bits(v: &[nalgebra::Vector3<f64>]) -> Vec<u64> {
-    v.iter().flat_map(|x| x.iter().map(|c| c.to_bits()).collect::<Vec<_>>()).collect()
+    v.iter()
+        .flat_map(|x| x.iter().map(|c| c.to_bits()).collect::<Vec<_>>())
+        .collect()
 }
 
 fn run(path: &str, parallel: bool, threads: usize, h: f64) -> World {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("pool");
     pool.install(|| {
         let mut w = world(path, parallel);
         Stepper::new().advance(&mut w, h).expect("runs");
@@ -47,7 +52,16 @@ fn assert_same(a: &World, b: &World) {
 fn parallel_equals_serial_fem_tets() {
     let p = "examples/scenes/verify/box_pulse.toml";
     let serial = run(p, false, 1, 4e-4);
-    assert!(serial.fem.as_ref().unwrap().u.iter().any(|u| u.norm() > 0.0), "the load moved nothing");
+    assert!(
+        serial
+            .fem
+            .as_ref()
+            .unwrap()
+            .u
+            .iter()
+            .any(|u| u.norm() > 0.0),
+        "the load moved nothing"
+    );
     assert_same(&serial, &run(p, true, 2, 4e-4));
     assert_same(&serial, &run(p, true, 5, 4e-4));
 }
@@ -56,7 +70,16 @@ fn parallel_equals_serial_fem_tets() {
 fn parallel_equals_serial_bonded_dem() {
     let p = "examples/scenes/verify/lattice_wave.toml";
     let serial = run(p, false, 1, 1e-4);
-    assert!(serial.dem.as_ref().unwrap().v.iter().any(|v| v.norm() > 0.0), "the load moved nothing");
+    assert!(
+        serial
+            .dem
+            .as_ref()
+            .unwrap()
+            .v
+            .iter()
+            .any(|v| v.norm() > 0.0),
+        "the load moved nothing"
+    );
     assert_same(&serial, &run(p, true, 2, 1e-4));
     assert_same(&serial, &run(p, true, 7, 1e-4));
 }

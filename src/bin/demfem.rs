@@ -6,7 +6,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "demfem", version, about = "Adaptive DEM/FEM blast fragmentation solver")]
+#[command(
+    name = "demfem",
+    version,
+    about = "Adaptive DEM/FEM blast fragmentation solver"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -75,8 +79,10 @@ fn main() -> ExitCode {
             } else {
                 let b = indicatif::ProgressBar::new(1000);
                 b.set_style(
-                    indicatif::ProgressStyle::with_template("{bar:40} {percent:>3}% t = {msg} [{elapsed_precise} < {eta_precise}]")
-                        .expect("valid template"),
+                    indicatif::ProgressStyle::with_template(
+                        "{bar:40} {percent:>3}% t = {msg} [{elapsed_precise} < {eta_precise}]",
+                    )
+                    .expect("valid template"),
                 );
                 b
             };
@@ -87,7 +93,12 @@ fn main() -> ExitCode {
             bar.finish_and_clear();
             match res {
                 Ok(summary) => {
-                    println!("{}: {} -> {}", sc.scene.name, scene.display(), out.join("series.csv").display());
+                    println!(
+                        "{}: {} -> {}",
+                        sc.scene.name,
+                        scene.display(),
+                        out.join("series.csv").display()
+                    );
                     println!("{summary}");
                     if summary.stopped.is_some() {
                         ExitCode::from(1)
@@ -101,10 +112,21 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Command::Bench { threads, size, steps, repeats } => {
-            println!("{:<30} {:>10} {:>8} {:>14}", "case", "entities", "steps", "per second");
+        Command::Bench {
+            threads,
+            size,
+            steps,
+            repeats,
+        } => {
+            println!(
+                "{:<30} {:>10} {:>8} {:>14}",
+                "case", "entities", "steps", "per second"
+            );
             for c in demfem::bench::run(size, threads, steps, repeats) {
-                println!("{:<30} {:>10} {:>8} {:>14.4e}", c.name, c.entities, c.steps, c.rate);
+                println!(
+                    "{:<30} {:>10} {:>8} {:>14.4e}",
+                    c.name, c.entities, c.steps, c.rate
+                );
             }
             ExitCode::SUCCESS
         }

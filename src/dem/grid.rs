@@ -21,6 +21,7 @@ pub fn min_image(mut d: Vector3<f64>, period: &Vector3<f64>) -> Vector3<f64> {
 /// All pairs (i < j) with |x_j − x_i| < r_i + r_j + skin, excluding those for which
 /// `exclude(i, j)` holds, sorted by (i, j). `period` has the box lengths of periodic axes
 /// (0 for free ones), the box starting at `origin`.
+#[allow(clippy::too_many_arguments)]
 pub fn find_pairs(
     x: &[Vector3<f64>],
     r: &[f64],

@@ -128,6 +128,10 @@ pub fn strengths(
     } else {
         f64::INFINITY
     };
-    let rt = if ftmax > 0.0 { shear * ftmax } else { f64::INFINITY };
+    let rt = if ftmax > 0.0 {
+        shear * ftmax
+    } else {
+        f64::INFINITY
+    };
     (rn, rt)
 }

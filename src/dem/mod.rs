@@ -337,7 +337,11 @@ pub fn pair_force(
         // to the current one; then the elastic increment.
         let dp = d - (vj - vi) * dt_prev;
         let np = dp.norm();
-        let mut f_prev = if np > 0.0 { rotate_between(*ft, &(dp / np), &n) } else { *ft };
+        let mut f_prev = if np > 0.0 {
+            rotate_between(*ft, &(dp / np), &n)
+        } else {
+            *ft
+        };
         f_prev -= f_prev.dot(&n) * n;
         let trial = f_prev + law.ks * vt * dt_prev;
         // Coulomb limit (none for an intact bond; zero once a contact has let go).
@@ -473,7 +477,10 @@ impl Dem {
     pub fn contact_law(&self, i: usize, j: usize) -> Law {
         let kn = series(self.kn[i], self.kn[j]);
         let ks = series(self.ks[i], self.ks[j]);
-        let (mi, mj) = (&self.materials[self.material[i] as usize], &self.materials[self.material[j] as usize]);
+        let (mi, mj) = (
+            &self.materials[self.material[i] as usize],
+            &self.materials[self.material[j] as usize],
+        );
         let zeta = 0.5 * (mi.damping_ratio + mj.damping_ratio);
         let meff = self.mass[i] * self.mass[j] / (self.mass[i] + self.mass[j]);
         Law {
@@ -487,8 +494,7 @@ impl Dem {
 
     /// Decides whether rotation must be integrated: some tangential spring or friction acts.
     pub fn update_rotation_flag(&mut self) {
-        let tangential = self.ks.iter().any(|&k| k > 0.0)
-            || self.bonds.iter().any(|b| b.ks > 0.0);
+        let tangential = self.ks.iter().any(|&k| k > 0.0) || self.bonds.iter().any(|b| b.ks > 0.0);
         self.rotation = tangential;
     }
 
@@ -743,7 +749,7 @@ impl Dem {
             return PairOut::default();
         }
         let law = self.contact_law(i, j);
-        let res = pair_force(
+        pair_force(
             &law,
             d,
             ri,
@@ -756,8 +762,7 @@ impl Dem {
             &mut p.ft,
             &mut p.gap,
             &mut p.fd,
-        );
-        res
+        )
     }
 
     /// Particle–wall forces, added to `f` and `t` and to the energy terms of `r`.
@@ -846,7 +851,11 @@ impl Dem {
             let vm = v_old + a * (0.5 * dt_prev);
             k.kinetic += 0.5 * m * vm.norm_squared();
             // At the start the consistent v^{−½} is v⁰ − ½Δt a⁰ (half-step start).
-            let v_back = if dt_prev == 0.0 { v_old - a * (0.5 * dt) } else { v_old };
+            let v_back = if dt_prev == 0.0 {
+                v_old - a * (0.5 * dt)
+            } else {
+                v_old
+            };
             k.shadow += 0.5 * m * v_back.dot(&v_new);
             if self.rotation && !self.rot_fixed[i] {
                 let ii = self.inertia[i];
@@ -864,7 +873,11 @@ impl Dem {
                     wm.y = 0.0;
                 }
                 k.kinetic += 0.5 * ii * wm.norm_squared();
-                let w_back = if dt_prev == 0.0 { w_old - alpha * (0.5 * dt) } else { w_old };
+                let w_back = if dt_prev == 0.0 {
+                    w_old - alpha * (0.5 * dt)
+                } else {
+                    w_old
+                };
                 k.shadow += 0.5 * ii * w_back.dot(&w_new);
             } else if self.rot_fixed[i] {
                 // Locked rotation is held at zero (a spin left on it would drive its contacts).
@@ -904,7 +917,8 @@ impl Dem {
             let n = d / len;
             let (ri, rj) = (self.radius[i], self.radius[j]);
             let ai = len * ri / (ri + rj);
-            let vrel = (self.v[j] + self.w[j].cross(&(-(len - ai) * n))) - (self.v[i] + self.w[i].cross(&(ai * n)));
+            let vrel = (self.v[j] + self.w[j].cross(&(-(len - ai) * n)))
+                - (self.v[i] + self.w[i].cross(&(ai * n)));
             let vt = vrel - vrel.dot(&n) * n;
             let b = &mut self.bonds[k];
             let kw = b.kn * b.weight;
@@ -912,7 +926,11 @@ impl Dem {
             let dl = len - (b.l0 - b.gap);
             // In compression the contact that replaces the bond keeps the normal spring energy
             // (same stiffness, overlap = compression for touching lattice bonds).
-            let mut el = if b.gap > 0.0 { 0.0 } else { 0.5 * kw * b.gap * b.gap + 0.5 * tension * dl };
+            let mut el = if b.gap > 0.0 {
+                0.0
+            } else {
+                0.5 * kw * b.gap * b.gap + 0.5 * tension * dl
+            };
             if b.ks > 0.0 && b.weight > 0.0 {
                 el += 0.5 * b.ft.norm_squared() / (b.ks * b.weight) + 0.5 * b.ft.dot(&(vt * dt));
             }
@@ -985,7 +1003,12 @@ impl Dem {
             .collect();
         let si: Vec<f64> = (0..n)
             .map(|i| {
-                if self.fixed[i] || self.slave[i] || self.rot_fixed[i] || !self.rotation || self.inertia[i] <= 0.0 {
+                if self.fixed[i]
+                    || self.slave[i]
+                    || self.rot_fixed[i]
+                    || !self.rotation
+                    || self.inertia[i] <= 0.0
+                {
                     0.0
                 } else {
                     1.0 / self.inertia[i].sqrt()
@@ -1021,7 +1044,14 @@ impl Dem {
             let (i, j) = (p.i as usize, p.j as usize);
             if self.active[i] && self.active[j] {
                 let (ri, rj) = (self.radius[i], self.radius[j]);
-                add(i, j, series(self.kn[i], self.kn[j]), series(self.ks[i], self.ks[j]), ri, rj);
+                add(
+                    i,
+                    j,
+                    series(self.kn[i], self.kn[j]),
+                    series(self.ks[i], self.ks[j]),
+                    ri,
+                    rj,
+                );
             }
         }
         for m in &self.materials {
@@ -1096,7 +1126,12 @@ impl Dem {
             if self.active[i] && self.active[j] {
                 let d = self.branch(i, j);
                 if d.norm() < self.radius[i] + self.radius[j] {
-                    act(i, j, series(self.kn[i], self.kn[j]), series(self.ks[i], self.ks[j]));
+                    act(
+                        i,
+                        j,
+                        series(self.kn[i], self.kn[j]),
+                        series(self.ks[i], self.ks[j]),
+                    );
                 }
             }
         }
@@ -1150,7 +1185,11 @@ impl Dem {
                 if dims == 2 {
                     v.z = 0.0;
                 }
-                if free(i) { v } else { Vector3::zeros() }
+                if free(i) {
+                    v
+                } else {
+                    Vector3::zeros()
+                }
             })
             .collect();
         let use_rot = self.rotation;
@@ -1161,7 +1200,11 @@ impl Dem {
                     v.x = 0.0;
                     v.y = 0.0;
                 }
-                if free(i) && use_rot && !self.rot_fixed[i] { v } else { Vector3::zeros() }
+                if free(i) && use_rot && !self.rot_fixed[i] {
+                    v
+                } else {
+                    Vector3::zeros()
+                }
             })
             .collect();
         let mut lam = 0.0;
@@ -1173,14 +1216,19 @@ impl Dem {
                 return 0.0;
             }
             // q = M^{-½} y
-            let qu: Vec<Vector3<f64>> = (0..n).map(|i| yu[i] / norm / self.mass[i].sqrt()).collect();
+            let qu: Vec<Vector3<f64>> =
+                (0..n).map(|i| yu[i] / norm / self.mass[i].sqrt()).collect();
             let qt: Vec<Vector3<f64>> = (0..n)
                 .map(|i| yt[i] / norm / self.inertia[i].sqrt())
                 .collect();
             let (fu, ftq) = self.apply_stiffness(&qu, &qt);
             let mut dot = 0.0;
             for i in 0..n {
-                let mut a = if free(i) { fu[i] / self.mass[i].sqrt() } else { Vector3::zeros() };
+                let mut a = if free(i) {
+                    fu[i] / self.mass[i].sqrt()
+                } else {
+                    Vector3::zeros()
+                };
                 let mut b = if free(i) && use_rot && !self.rot_fixed[i] {
                     ftq[i] / self.inertia[i].sqrt()
                 } else {
@@ -1268,7 +1316,11 @@ fn wall_pair(
         let f_prev = *ft - ft.dot(&n) * n;
         // The force on the particle opposes its tangential motion.
         let trial = f_prev - law.ks * vt * dt_prev;
-        let lim = if overlap > 0.0 { law.mu.map(|mu| mu * fn_.max(0.0)) } else { Some(0.0) };
+        let lim = if overlap > 0.0 {
+            law.mu.map(|mu| mu * fn_.max(0.0))
+        } else {
+            Some(0.0)
+        };
         let f = match lim {
             Some(lim) if trial.norm() > lim => {
                 let f = trial * (lim / trial.norm());

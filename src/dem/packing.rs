@@ -54,7 +54,9 @@ pub fn lattice_points(dim: usize, r: f64, lo: Vector3<f64>, hi: Vector3<f64>) ->
             for j in 0..n[1] {
                 for i in 0..n[0] {
                     for b in &basis {
-                        let p = lo + Vector3::repeat(r) + (Vector3::new(i as f64, j as f64, k as f64) + b) * a;
+                        let p = lo
+                            + Vector3::repeat(r)
+                            + (Vector3::new(i as f64, j as f64, k as f64) + b) * a;
                         if (0..3).all(|c| p[c] <= hi[c] - r + 1e-9 * a) {
                             pts.push(p);
                         }

@@ -60,17 +60,107 @@ pub enum History {
     },
 }
 
-/// Impulse factor of the Friedlander pulse: I/(p_s t_d) = (b − 1 + e^{−b})/b².
+/// Impulse factor of the Friedlander pulse: I/(p_s t_d) = (b − 1 + e^{−b})/b²
+/// (VERIFICATION.md §4.1), decreasing from ½ (b = 0, the triangle) towards 1/b.
 pub fn friedlander_impulse_factor(b: f64) -> f64 {
     if b.abs() < 1e-4 {
         // Series of (b − 1 + e^{−b})/b² = 1/2 − b/6 + b²/24 − …, exact to f64 here.
         0.5 - b / 6.0 + b * b / 24.0 - b * b * b / 120.0
     } else {
-        (b - 1.0 + (-b).exp()) / (b * b)
+        // b + expm1(−b) keeps the cancellation to a relative 2ε/b (e^{−b} − 1 + b would lose
+        // ε/b², 1e-8 at b = 1e-4).
+        (b + (-b).exp_m1()) / (b * b)
     }
 }
 
+/// (1 − e^{−x})/x, stable for small x.
+fn g1(x: f64) -> f64 {
+    if x == 0.0 {
+        1.0
+    } else {
+        -(-x).exp_m1() / x
+    }
+}
+
+/// (1 − (1 + x)e^{−x})/x² = ∫₀¹ σ e^{−xσ} dσ, stable for small x.
+fn g2(x: f64) -> f64 {
+    if x.abs() < 0.5 {
+        // Σ (−x)^k / (k! (k + 2)): 24 terms are exact to f64 for |x| < 0.5.
+        let (mut term, mut sum) = (1.0, 0.0);
+        for k in 0..24 {
+            sum += term / (k as f64 + 2.0);
+            term *= -x / (k as f64 + 1.0);
+        }
+        sum
+    } else {
+        (g1(x) - (-x).exp()) / x
+    }
+}
+
+/// The decay coefficient b of a Friedlander pulse with peak `peak`, positive impulse `impulse`
+/// and duration `duration`: the root of (b − 1 + e^{−b})/b² = I/(p t_d) (VERIFICATION.md
+/// §4.1; CONWEP / LS-DYNA *LOAD_BLAST logic). None when p t_d/I ≤ 2 (no positive root: a
+/// triangle of duration 2I/p carries that impulse) or for non-positive or non-finite input.
+pub fn friedlander_decay(peak: f64, impulse: f64, duration: f64) -> Option<f64> {
+    if !(peak > 0.0 && impulse > 0.0 && duration > 0.0) || !(peak * duration / impulse).is_finite() {
+        return None;
+    }
+    let r = impulse / (peak * duration);
+    if r >= 0.5 {
+        return None;
+    }
+    // φ(b) = (b − 1 + e^{−b})/b² falls monotonically from ½ to 0 and φ(1/r) < r: the root lies
+    // in (0, 1/r). Newton from b0 = p t_d/I − 1, kept inside the bracket by bisection.
+    let phi = friedlander_impulse_factor;
+    let dphi = |b: f64| {
+        if b.abs() < 1e-3 {
+            -1.0 / 6.0 + b / 12.0 - b * b / 40.0
+        } else {
+            (g1(b) - 2.0 * phi(b)) / b
+        }
+    };
+    let (mut lo, mut hi) = (0.0, 1.0 / r);
+    let mut b = (1.0 / r - 1.0).clamp(0.0, hi);
+    for _ in 0..200 {
+        let h = phi(b) - r;
+        if h > 0.0 {
+            lo = b;
+        } else {
+            hi = b;
+        }
+        let mut next = b - h / dphi(b);
+        if !(next > lo && next < hi) {
+            next = 0.5 * (lo + hi);
+        }
+        if (next - b).abs() <= 1e-15 * b.max(1e-300) {
+            return Some(next);
+        }
+        b = next;
+    }
+    Some(b)
+}
+
 impl History {
+    /// The Friedlander pulse of peak `peak` (Pa), positive impulse `impulse` (Pa·s) and
+    /// duration `duration` (s) arriving at `arrival`, its decay from [`friedlander_decay`]; a
+    /// triangle of duration 2I/p when no Friedlander pulse fits (p t_d/I ≤ 2).
+    pub fn from_peak_impulse(peak: f64, impulse: f64, duration: f64, arrival: f64) -> History {
+        match friedlander_decay(peak, impulse, duration) {
+            Some(decay) => History::Friedlander {
+                peak,
+                duration,
+                decay,
+                arrival,
+            },
+            None => History::Triangle {
+                peak,
+                duration: 2.0 * impulse / peak,
+                arrival,
+                rise: 0.0,
+            },
+        }
+    }
+
     /// Pressure at time `t` (Pa).
     pub fn pressure(&self, t: f64) -> f64 {
         match *self {
@@ -142,14 +232,10 @@ impl History {
                     return 0.0;
                 }
                 let s = tau / duration;
-                let b = decay;
-                // ∫₀ˢ (1 − σ) e^{−bσ} dσ = [e^{−bσ}(σ b − b + 1)/b²]₀ˢ ... written stably.
-                let f = if b.abs() < 1e-8 {
-                    s - 0.5 * s * s
-                } else {
-                    ((-b * s).exp() * (b * s - b + 1.0) - (1.0 - b)) / (b * b)
-                };
-                peak * duration * f
+                // ∫₀ˢ (1 − σ) e^{−bσ} dσ = s g1(bs) − s² g2(bs), both terms without the
+                // cancellation of the closed form [e^{−bσ}(σb − b + 1)/b²]₀ˢ (which loses ε/b²).
+                let x = decay * s;
+                peak * duration * (s * g1(x) - s * s * g2(x))
             }
             History::Triangle {
                 peak,
@@ -270,7 +356,9 @@ fn table_value(points: &[[f64; 2]], t: f64) -> f64 {
     if points.len() == 1 {
         return first[1];
     }
-    let k = points.partition_point(|p| p[0] <= t).clamp(1, points.len() - 1);
+    let k = points
+        .partition_point(|p| p[0] <= t)
+        .clamp(1, points.len() - 1);
     let (a, b) = (points[k - 1], points[k]);
     a[1] + (b[1] - a[1]) * (t - a[0]) / (b[0] - a[0])
 }

@@ -188,7 +188,7 @@ impl Mesh {
                 return Err((c, f64::NAN));
             }
             let m = self.cell_measure(c);
-            if !(m > tiny) {
+            if m.is_nan() || m <= tiny {
                 return Err((c, m));
             }
         }

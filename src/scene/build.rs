@@ -46,7 +46,13 @@ fn vec3(v: &[f64]) -> Vector3<f64> {
 pub fn body_mesh(scene: &Scene, i: usize, b: &Body) -> Result<Mesh> {
     let dim = scene.scene.dimension;
     let mesh = match &b.mesh {
-        MeshCfg::Rectangle { origin, size, cells, diagonal, hole } => generators::rectangle(
+        MeshCfg::Rectangle {
+            origin,
+            size,
+            cells,
+            diagonal,
+            hole,
+        } => generators::rectangle(
             *origin,
             *size,
             *cells,
@@ -56,10 +62,17 @@ pub fn body_mesh(scene: &Scene, i: usize, b: &Body) -> Result<Mesh> {
             },
             hole.map(|[o, s]| (o, s)),
         ),
-        MeshCfg::Annulus { centre, inner_radius, outer_radius, cells } => {
-            generators::annulus(*centre, *inner_radius, *outer_radius, *cells)
-        }
-        MeshCfg::Box { origin, size, cells } => generators::cuboid(*origin, *size, *cells),
+        MeshCfg::Annulus {
+            centre,
+            inner_radius,
+            outer_radius,
+            cells,
+        } => generators::annulus(*centre, *inner_radius, *outer_radius, *cells),
+        MeshCfg::Box {
+            origin,
+            size,
+            cells,
+        } => generators::cuboid(*origin, *size, *cells),
         MeshCfg::ArchDam {
             height,
             crest_length,
@@ -79,17 +92,23 @@ pub fn body_mesh(scene: &Scene, i: usize, b: &Body) -> Result<Mesh> {
             radius_base: *radius_base,
             cells: *cells,
         }),
-        MeshCfg::File { path } => gmsh::read_msh(&scene.resolve(path), dim).map_err(|e| match e {
-            Error::Mesh { file, message } => Error::scene(
-                &scene.path,
-                format!("body[{i}].mesh.path"),
-                format!("cannot use mesh file {}: {message}", file.display()),
-            ),
-            other => other,
-        })?,
+        MeshCfg::File { path } => {
+            gmsh::read_msh(&scene.resolve(path), dim).map_err(|e| match e {
+                Error::Mesh { file, message } => Error::scene(
+                    &scene.path,
+                    format!("body[{i}].mesh.path"),
+                    format!("cannot use mesh file {}: {message}", file.display()),
+                ),
+                other => other,
+            })?
+        }
     };
     if mesh.cells.is_empty() {
-        return Err(Error::scene(&scene.path, format!("body[{i}].mesh"), "the mesh has no cells"));
+        return Err(Error::scene(
+            &scene.path,
+            format!("body[{i}].mesh"),
+            "the mesh has no cells",
+        ));
     }
     if let Err((c, m)) = mesh.check_cells() {
         return Err(Error::scene(
@@ -116,12 +135,20 @@ fn in_region(r: &Region, p: &Vector3<f64>, dim: usize) -> bool {
         Region::Circle { centre, radius } | Region::Sphere { centre, radius } => {
             (p - vec3(centre)).norm() <= *radius * (1.0 + 1e-12)
         }
-        Region::Box { min, max } => (0..dim).all(|k| p[k] >= min[k] - 1e-12 * min[k].abs().max(1.0) && p[k] <= max[k] + 1e-12 * max[k].abs().max(1.0)),
+        Region::Box { min, max } => (0..dim).all(|k| {
+            p[k] >= min[k] - 1e-12 * min[k].abs().max(1.0)
+                && p[k] <= max[k] + 1e-12 * max[k].abs().max(1.0)
+        }),
     }
 }
 
 /// The boundary faces of `mesh` selected by `faces`.
-pub fn select_faces(scene: &Scene, key: &str, mesh: &Mesh, faces: &Faces) -> Result<Vec<BoundaryFace>> {
+pub fn select_faces(
+    scene: &Scene,
+    key: &str,
+    mesh: &Mesh,
+    faces: &Faces,
+) -> Result<Vec<BoundaryFace>> {
     let dim = mesh.dim;
     let all = mesh.boundary_faces();
     let key_of = |n: &[usize; 3]| {
@@ -132,9 +159,14 @@ pub fn select_faces(scene: &Scene, key: &str, mesh: &Mesh, faces: &Faces) -> Res
     let sel: Vec<BoundaryFace> = if let Some(g) = &faces.group {
         let Some(list) = mesh.face_groups.get(g) else {
             let avail: Vec<&String> = mesh.face_groups.keys().collect();
-            return Err(Error::scene(&scene.path, format!("{key}.group"), format!("the mesh has no face group \"{g}\" (it has: {avail:?})")));
+            return Err(Error::scene(
+                &scene.path,
+                format!("{key}.group"),
+                format!("the mesh has no face group \"{g}\" (it has: {avail:?})"),
+            ));
         };
-        let map: BTreeMap<Vec<usize>, &BoundaryFace> = all.iter().map(|f| (key_of(&f.nodes), f)).collect();
+        let map: BTreeMap<Vec<usize>, &BoundaryFace> =
+            all.iter().map(|f| (key_of(&f.nodes), f)).collect();
         list.iter()
             .filter_map(|f| map.get(&key_of(f)).map(|b| (*b).clone()))
             .collect()
@@ -152,7 +184,12 @@ pub fn select_faces(scene: &Scene, key: &str, mesh: &Mesh, faces: &Faces) -> Res
             }
         };
         all.into_iter()
-            .filter(|f| f.nodes.iter().filter(|&&n| n != NONE).all(|&n| pred(&mesh.nodes[n])))
+            .filter(|f| {
+                f.nodes
+                    .iter()
+                    .filter(|&&n| n != NONE)
+                    .all(|&n| pred(&mesh.nodes[n]))
+            })
             .collect()
     };
     if sel.is_empty() {
@@ -178,10 +215,19 @@ fn sample_face(mesh: &Mesh, f: &BoundaryFace, h: f64) -> Vec<(Vector3<f64>, f64)
         let (a, b) = (mesh.nodes[f.nodes[0]], mesh.nodes[f.nodes[1]]);
         let k = ((f.measure / h).ceil() as usize).max(1);
         (0..k)
-            .map(|i| (a + (b - a) * ((i as f64 + 0.5) / k as f64), f.measure / k as f64))
+            .map(|i| {
+                (
+                    a + (b - a) * ((i as f64 + 0.5) / k as f64),
+                    f.measure / k as f64,
+                )
+            })
             .collect()
     } else {
-        let (a, b, c) = (mesh.nodes[f.nodes[0]], mesh.nodes[f.nodes[1]], mesh.nodes[f.nodes[2]]);
+        let (a, b, c) = (
+            mesh.nodes[f.nodes[0]],
+            mesh.nodes[f.nodes[1]],
+            mesh.nodes[f.nodes[2]],
+        );
         let lmax = (b - a).norm().max((c - b).norm()).max((a - c).norm());
         let k = ((lmax / h).ceil() as usize).max(1);
         // k² sub-triangles, sampled at their centroids.
@@ -193,7 +239,10 @@ fn sample_face(mesh: &Mesh, f: &BoundaryFace, h: f64) -> Vec<(Vector3<f64>, f64)
                 let (u, v) = (i as f64, j as f64);
                 pts.push(((p(u, v) + p(u + 1.0, v) + p(u, v + 1.0)) / 3.0, w));
                 if i + j + 1 < k {
-                    pts.push(((p(u + 1.0, v) + p(u + 1.0, v + 1.0) + p(u, v + 1.0)) / 3.0, w));
+                    pts.push((
+                        (p(u + 1.0, v) + p(u + 1.0, v + 1.0) + p(u, v + 1.0)) / 3.0,
+                        w,
+                    ));
                 }
             }
         }
@@ -217,7 +266,11 @@ impl<'a> Nearest<'a> {
         Nearest { x, h, cells }
     }
     fn key(p: &Vector3<f64>, h: f64) -> [i64; 3] {
-        [(p.x / h).floor() as i64, (p.y / h).floor() as i64, (p.z / h).floor() as i64]
+        [
+            (p.x / h).floor() as i64,
+            (p.y / h).floor() as i64,
+            (p.z / h).floor() as i64,
+        ]
     }
     fn nearest(&self, p: &Vector3<f64>) -> Option<(usize, f64)> {
         let k = Self::key(p, self.h);
@@ -246,8 +299,21 @@ impl<'a> Nearest<'a> {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn stiffness(scene: &Scene, mi: usize, dim: usize, e: &Elastic, young: f64, poisson: f64, d: f64, t: f64) -> Result<lattice::Stiffness> {
-    let k = if dim == 2 { lattice::hex_2d(e.lambda, e.mu, t) } else { lattice::fcc_3d(young, poisson, d) };
+fn stiffness(
+    scene: &Scene,
+    mi: usize,
+    dim: usize,
+    e: &Elastic,
+    young: f64,
+    poisson: f64,
+    d: f64,
+    t: f64,
+) -> Result<lattice::Stiffness> {
+    let k = if dim == 2 {
+        lattice::hex_2d(e.lambda, e.mu, t)
+    } else {
+        lattice::fcc_3d(young, poisson, d)
+    };
     k.map_err(|msg| Error::scene(&scene.path, format!("material[{mi}].poisson"), msg))
 }
 
@@ -294,7 +360,10 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
     dem.materials = scene
         .materials
         .iter()
-        .map(|m| ContactMaterial { friction: m.friction, damping_ratio: m.damping_ratio })
+        .map(|m| ContactMaterial {
+            friction: m.friction,
+            damping_ratio: m.damping_ratio,
+        })
         .collect();
     let mut owner: Vec<u32> = Vec::new();
     let mut dormant: Vec<(usize, std::ops::Range<usize>)> = Vec::new();
@@ -312,7 +381,10 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
                     }
                     cells.push((g, mi as u32, bi as u32));
                 }
-                placement.push(Placement::Fem { node0, elems: e0..cells.len() });
+                placement.push(Placement::Fem {
+                    node0,
+                    elems: e0..cells.len(),
+                });
                 if b.method == Method::Adaptive {
                     // The dormant packing: generated once, bonded, each particle owned by the
                     // element holding its centre; woken by conversion.
@@ -327,10 +399,33 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
                         owner.push((e0 + site.cell) as u32);
                     }
                     if dem.len() == p0 {
-                        return Err(Error::scene(&scene.path, format!("body[{bi}].particle_radius"), format!("no particle of radius {r} m fits in the body's mesh")));
+                        return Err(Error::scene(
+                            &scene.path,
+                            format!("body[{bi}].particle_radius"),
+                            format!("no particle of radius {r} m fits in the body's mesh"),
+                        ));
                     }
-                    let (rn, rt) = lattice::strengths(dim, e.lambda, e.mu, k, d, m.tensile_strength.expect("validated"), m.shear_strength.expect("validated"));
-                    dem.bond_body(bi as u32, 1e-6, BondSpec { kn: k.kn, ks: k.ks, damping_ratio: m.damping_ratio, friction: m.friction, rn, rt });
+                    let (rn, rt) = lattice::strengths(
+                        dim,
+                        e.lambda,
+                        e.mu,
+                        k,
+                        d,
+                        m.tensile_strength.expect("validated"),
+                        m.shear_strength.expect("validated"),
+                    );
+                    dem.bond_body(
+                        bi as u32,
+                        1e-6,
+                        BondSpec {
+                            kn: k.kn,
+                            ks: k.ks,
+                            damping_ratio: m.damping_ratio,
+                            friction: m.friction,
+                            rn,
+                            rt,
+                        },
+                    );
                     dormant.push((bi, p0..dem.len()));
                 }
             }
@@ -348,7 +443,11 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
                     owner.push(u32::MAX);
                 }
                 if dem.len() == p0 {
-                    return Err(Error::scene(&scene.path, format!("body[{bi}].particle_radius"), format!("no particle of radius {r} m fits in the body's mesh")));
+                    return Err(Error::scene(
+                        &scene.path,
+                        format!("body[{bi}].particle_radius"),
+                        format!("no particle of radius {r} m fits in the body's mesh"),
+                    ));
                 }
                 if b.bonded {
                     let (rn, rt) = lattice::strengths(
@@ -363,15 +462,31 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
                     dem.bond_body(
                         bi as u32,
                         1e-6,
-                        BondSpec { kn: k.kn, ks: k.ks, damping_ratio: m.damping_ratio, friction: m.friction, rn, rt },
+                        BondSpec {
+                            kn: k.kn,
+                            ks: k.ks,
+                            damping_ratio: m.damping_ratio,
+                            friction: m.friction,
+                            rn,
+                            rt,
+                        },
                     );
                 }
-                placement.push(Placement::Dem { particles: p0..dem.len() });
+                placement.push(Placement::Dem {
+                    particles: p0..dem.len(),
+                });
             }
         }
     }
     if !cells.is_empty() {
-        let mut fem = Fem::new(dim, nodes, &cells, elastic.clone(), t, scene.solver.bulk_viscosity);
+        let mut fem = Fem::new(
+            dim,
+            nodes,
+            &cells,
+            elastic.clone(),
+            t,
+            scene.solver.bulk_viscosity,
+        );
         for (bi, (b, pl)) in scene.bodies.iter().zip(&placement).enumerate() {
             if let (Placement::Fem { node0, .. }, Some(v)) = (pl, &b.initial_velocity) {
                 for i in *node0..*node0 + meshes[bi].nodes.len() {
@@ -388,14 +503,18 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
             let fem = world.fem.as_ref().expect("adaptive bodies have elements");
             let mut adaptive = vec![false; fem.elems.len()];
             for (bi, pl) in placement.iter().enumerate() {
-                if let (Placement::Fem { elems, .. }, Method::Adaptive) = (pl, scene.bodies[bi].method) {
+                if let (Placement::Fem { elems, .. }, Method::Adaptive) =
+                    (pl, scene.bodies[bi].method)
+                {
                     for e in elems.clone() {
                         adaptive[e] = true;
                     }
                 }
             }
             let n_adaptive = adaptive.iter().filter(|&&a| a).count();
-            let burst = ((n_adaptive as f64 * scene.solver.max_conversion_fraction).floor() as usize).max(1);
+            let burst = ((n_adaptive as f64 * scene.solver.max_conversion_fraction).floor()
+                as usize)
+                .max(1);
             world.coupling = Some(crate::coupling::Coupling::new(
                 fem,
                 &mut dem,
@@ -461,7 +580,11 @@ fn resolve_zones(scene: &Scene, world: &mut World, built: &Built) -> Result<()> 
                         // The face's element carries its load once converted: its mass
                         // carriers share the face's area vector, nearest sample points first.
                         let e = f.cell + elems.start;
-                        let carriers: Vec<usize> = cpl.carry[cpl.carry_start[e] as usize..cpl.carry_start[e + 1] as usize].iter().map(|c| c.0 as usize).collect();
+                        let carriers: Vec<usize> = cpl.carry
+                            [cpl.carry_start[e] as usize..cpl.carry_start[e + 1] as usize]
+                            .iter()
+                            .map(|c| c.0 as usize)
+                            .collect();
                         let near = Nearest::new(&dem.x_ref, carriers.iter().copied(), 2.0 * r);
                         let mut share: BTreeMap<usize, Vector3<f64>> = BTreeMap::new();
                         for (p, w) in sample_face(mesh, f, 0.5 * r) {
@@ -469,7 +592,10 @@ fn resolve_zones(scene: &Scene, world: &mut World, built: &Built) -> Result<()> 
                                 *share.entry(i).or_default() += f.normal * w * scale;
                             }
                         }
-                        zone.face_particles.push((e as u32, share.into_iter().map(|(i, a)| (i as u32, a)).collect()));
+                        zone.face_particles.push((
+                            e as u32,
+                            share.into_iter().map(|(i, a)| (i as u32, a)).collect(),
+                        ));
                     }
                 }
             }
@@ -507,7 +633,9 @@ fn resolve_supports(scene: &Scene, world: &mut World, built: &Built) -> Result<(
                         nodes.extend(face.nodes.iter().filter(|&&n| n != NONE));
                     }
                 } else if let Some(r) = &s.region {
-                    nodes.extend((0..mesh.nodes.len()).filter(|&n| in_region(r, &mesh.nodes[n], mesh.dim)));
+                    nodes.extend(
+                        (0..mesh.nodes.len()).filter(|&n| in_region(r, &mesh.nodes[n], mesh.dim)),
+                    );
                 }
                 for n in nodes {
                     if !fem.fixed[n + node0] {
@@ -521,7 +649,11 @@ fn resolve_supports(scene: &Scene, world: &mut World, built: &Built) -> Result<(
                 let r = b.particle_radius.expect("validated");
                 let ids: Vec<usize> = if let Some(f) = &s.faces {
                     let faces = select_faces(scene, &format!("support[{si}].faces"), mesh, f)?;
-                    let pts: Vec<Vector3<f64>> = faces.iter().flat_map(|f| sample_face(mesh, f, 0.5 * r)).map(|p| p.0).collect();
+                    let pts: Vec<Vector3<f64>> = faces
+                        .iter()
+                        .flat_map(|f| sample_face(mesh, f, 0.5 * r))
+                        .map(|p| p.0)
+                        .collect();
                     let near = Nearest::new(&pts, 0..pts.len(), 2.0 * r);
                     particles
                         .clone()
@@ -529,7 +661,10 @@ fn resolve_supports(scene: &Scene, world: &mut World, built: &Built) -> Result<(
                         .collect()
                 } else {
                     let reg = s.region.as_ref().expect("validated");
-                    particles.clone().filter(|&i| in_region(reg, &dem.x[i], dem.dim)).collect()
+                    particles
+                        .clone()
+                        .filter(|&i| in_region(reg, &dem.x[i], dem.dim))
+                        .collect()
                 };
                 for i in ids {
                     dem.fixed[i] = true;
@@ -579,7 +714,10 @@ fn resolve_monitors(scene: &Scene, world: &mut World, built: &Built) -> Result<(
             }
         }
         let (target, _) = best.expect("bodies exist");
-        world.monitors.push(Monitor { name: m.name.clone(), target });
+        world.monitors.push(Monitor {
+            name: m.name.clone(),
+            target,
+        });
     }
     Ok(())
 }
@@ -589,7 +727,11 @@ fn resolve_walls(scene: &Scene, world: &mut World) -> Result<()> {
         return Ok(());
     }
     let Some(dem) = world.dem.as_mut() else {
-        return Err(Error::scene(&scene.path, "wall[0]", "walls act on particles, and the scene has none"));
+        return Err(Error::scene(
+            &scene.path,
+            "wall[0]",
+            "walls act on particles, and the scene has none",
+        ));
     };
     for w in &scene.walls {
         let (_, m) = scene.material(&w.material).expect("validated");

@@ -448,7 +448,11 @@ impl Scene {
         let de = toml::Deserializer::new(text);
         let mut scene: Scene = serde_path_to_error::deserialize(de).map_err(|e| {
             let key = e.path().to_string();
-            let key = if key == "." || key.is_empty() { "(top level)".to_string() } else { key };
+            let key = if key == "." || key.is_empty() {
+                "(top level)".to_string()
+            } else {
+                key
+            };
             Error::scene(path, key, e.inner().to_string().trim_end())
         })?;
         scene.path = path.to_path_buf();
@@ -462,7 +466,10 @@ impl Scene {
 
     /// The material called `name`.
     pub fn material(&self, name: &str) -> Option<(usize, &Material)> {
-        self.materials.iter().enumerate().find(|(_, m)| m.name == name)
+        self.materials
+            .iter()
+            .enumerate()
+            .find(|(_, m)| m.name == name)
     }
 
     /// The body called `name`.
@@ -474,7 +481,10 @@ impl Scene {
     pub fn validate(&self) -> Result<()> {
         let h = &self.scene;
         if h.dimension != 2 && h.dimension != 3 {
-            return Err(self.err("scene.dimension", format!("expected 2 or 3, got {}", h.dimension)));
+            return Err(self.err(
+                "scene.dimension",
+                format!("expected 2 or 3, got {}", h.dimension),
+            ));
         }
         let dim = h.dimension;
         positive(self, "scene.thickness", h.thickness)?;
@@ -482,7 +492,10 @@ impl Scene {
         positive(self, "scene.output_interval", h.output_interval)?;
         if let Some(v) = h.vtk_interval {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(self.err("scene.vtk_interval", format!("expected a finite number ≥ 0 (0 = no frames), got {v}")));
+                return Err(self.err(
+                    "scene.vtk_interval",
+                    format!("expected a finite number ≥ 0 (0 = no frames), got {v}"),
+                ));
             }
         }
         if let Some(g) = &h.gravity {
@@ -490,28 +503,51 @@ impl Scene {
         }
         let s = &self.solver;
         if !(s.dt_safety > 0.0 && s.dt_safety <= 1.0) {
-            return Err(self.err("solver.dt_safety", format!("expected a fraction in (0, 1], got {}", s.dt_safety)));
+            return Err(self.err(
+                "solver.dt_safety",
+                format!("expected a fraction in (0, 1], got {}", s.dt_safety),
+            ));
         }
         if let Some(dt) = s.dt {
             positive(self, "solver.dt", dt)?;
         }
         if !(s.switch_ratio > 0.0 && s.switch_ratio <= 1.0) {
-            return Err(self.err("solver.switch_ratio", format!("expected a fraction in (0, 1], got {}", s.switch_ratio)));
+            return Err(self.err(
+                "solver.switch_ratio",
+                format!("expected a fraction in (0, 1], got {}", s.switch_ratio),
+            ));
         }
         positive(self, "solver.energy_guard", s.energy_guard)?;
         positive(self, "solver.verlet_skin", s.verlet_skin)?;
-        if !(s.max_radius_ratio >= 1.0) {
-            return Err(self.err("solver.max_radius_ratio", format!("expected a number ≥ 1, got {}", s.max_radius_ratio)));
+        if s.max_radius_ratio.is_nan() || s.max_radius_ratio < 1.0 {
+            return Err(self.err(
+                "solver.max_radius_ratio",
+                format!("expected a number ≥ 1, got {}", s.max_radius_ratio),
+            ));
         }
         if s.bridge_layers < 1 {
             return Err(self.err("solver.bridge_layers", "expected at least 1 layer"));
         }
         positive(self, "solver.penalty_beta", s.penalty_beta)?;
         if !(s.max_conversion_fraction > 0.0 && s.max_conversion_fraction <= 1.0) {
-            return Err(self.err("solver.max_conversion_fraction", format!("expected a fraction in (0, 1], got {}", s.max_conversion_fraction)));
+            return Err(self.err(
+                "solver.max_conversion_fraction",
+                format!(
+                    "expected a fraction in (0, 1], got {}",
+                    s.max_conversion_fraction
+                ),
+            ));
         }
-        nonneg(self, "solver.bulk_viscosity.linear", s.bulk_viscosity.linear)?;
-        nonneg(self, "solver.bulk_viscosity.quadratic", s.bulk_viscosity.quadratic)?;
+        nonneg(
+            self,
+            "solver.bulk_viscosity.linear",
+            s.bulk_viscosity.linear,
+        )?;
+        nonneg(
+            self,
+            "solver.bulk_viscosity.quadratic",
+            s.bulk_viscosity.quadratic,
+        )?;
         if self.fragments.min_particles < 1 {
             return Err(self.err("fragments.min_particles", "expected at least 1"));
         }
@@ -521,12 +557,18 @@ impl Scene {
         for (i, m) in self.materials.iter().enumerate() {
             let k = |f: &str| format!("material[{i}].{f}");
             if self.materials[..i].iter().any(|o| o.name == m.name) {
-                return Err(self.err(k("name"), format!("material \"{}\" is defined twice", m.name)));
+                return Err(self.err(
+                    k("name"),
+                    format!("material \"{}\" is defined twice", m.name),
+                ));
             }
             positive(self, &k("density"), m.density)?;
             positive(self, &k("young"), m.young)?;
             if !(m.poisson > -1.0 && m.poisson < 0.5) {
-                return Err(self.err(k("poisson"), format!("expected −1 < ν < 0.5, got {}", m.poisson)));
+                return Err(self.err(
+                    k("poisson"),
+                    format!("expected −1 < ν < 0.5, got {}", m.poisson),
+                ));
             }
             for (f, v) in [
                 ("tresca_strength", m.tresca_strength),
@@ -539,7 +581,10 @@ impl Scene {
             }
             nonneg(self, &k("friction"), m.friction)?;
             if !(m.damping_ratio >= 0.0 && m.damping_ratio < 1.0) {
-                return Err(self.err(k("damping_ratio"), format!("expected 0 ≤ ζ < 1, got {}", m.damping_ratio)));
+                return Err(self.err(
+                    k("damping_ratio"),
+                    format!("expected 0 ≤ ζ < 1, got {}", m.damping_ratio),
+                ));
             }
         }
         let mut radii = Vec::new();
@@ -551,7 +596,11 @@ impl Scene {
             let Some((_, m)) = self.material(&b.material) else {
                 return Err(self.err(
                     k("material"),
-                    format!("no material named \"{}\" (defined: {})", b.material, names(self.materials.iter().map(|m| &m.name))),
+                    format!(
+                        "no material named \"{}\" (defined: {})",
+                        b.material,
+                        names(self.materials.iter().map(|m| &m.name))
+                    ),
                 ));
             };
             match (&b.mesh, dim) {
@@ -575,7 +624,17 @@ impl Scene {
                 }
                 Method::Dem | Method::Adaptive => {
                     let Some(r) = b.particle_radius else {
-                        return Err(self.err(k("particle_radius"), format!("a `{}` body needs particle_radius (m)", if b.method == Method::Dem { "dem" } else { "adaptive" })));
+                        return Err(self.err(
+                            k("particle_radius"),
+                            format!(
+                                "a `{}` body needs particle_radius (m)",
+                                if b.method == Method::Dem {
+                                    "dem"
+                                } else {
+                                    "adaptive"
+                                }
+                            ),
+                        ));
                     };
                     positive(self, &k("particle_radius"), r)?;
                     radii.push((i, r));
@@ -589,12 +648,24 @@ impl Scene {
                         crate::dem::lattice::fcc_3d(m.young, m.poisson, 2.0 * r).map(|_| ())
                     };
                     if let Err(msg) = lat {
-                        return Err(self.err(format!("material[{}].poisson", self.material(&b.material).unwrap().0), msg));
+                        return Err(self.err(
+                            format!(
+                                "material[{}].poisson",
+                                self.material(&b.material).unwrap().0
+                            ),
+                            msg,
+                        ));
                     }
                 }
             }
             if b.method == Method::Adaptive && m.tresca_strength.is_none() {
-                return Err(self.err(k("material"), format!("an adaptive body needs tresca_strength in material \"{}\"", m.name)));
+                return Err(self.err(
+                    k("material"),
+                    format!(
+                        "an adaptive body needs tresca_strength in material \"{}\"",
+                        m.name
+                    ),
+                ));
             }
         }
         if let (Some(lo), Some(hi)) = (
@@ -631,14 +702,22 @@ impl Scene {
             match (&s.faces, &s.region) {
                 (Some(f), None) => self.validate_faces(&k("faces"), f)?,
                 (None, Some(r)) => self.validate_region(&k("region"), r)?,
-                _ => return Err(self.err(format!("support[{i}]"), "expected exactly one of `faces` or `region`")),
+                _ => {
+                    return Err(self.err(
+                        format!("support[{i}]"),
+                        "expected exactly one of `faces` or `region`",
+                    ))
+                }
             }
         }
         for (i, m) in self.monitors.iter().enumerate() {
             let k = |f: &str| format!("monitor[{i}].{f}");
             identifier(self, &k("name"), &m.name)?;
             if self.monitors[..i].iter().any(|o| o.name == m.name) {
-                return Err(self.err(k("name"), format!("monitor \"{}\" is defined twice", m.name)));
+                return Err(self.err(
+                    k("name"),
+                    format!("monitor \"{}\" is defined twice", m.name),
+                ));
             }
             vector(self, &k("point"), &m.point, dim)?;
             if let Some(b) = &m.body {
@@ -653,7 +732,10 @@ impl Scene {
                 return Err(self.err(k("normal"), "the normal must not be zero"));
             }
             if self.material(&w.material).is_none() {
-                return Err(self.err(k("material"), format!("no material named \"{}\"", w.material)));
+                return Err(self.err(
+                    k("material"),
+                    format!("no material named \"{}\"", w.material),
+                ));
             }
         }
         Ok(())
@@ -661,7 +743,13 @@ impl Scene {
 
     fn body_ref(&self, key: &str, name: &str) -> Result<()> {
         if self.body(name).is_none() {
-            return Err(self.err(key, format!("no body named \"{name}\" (defined: {})", names(self.bodies.iter().map(|b| &b.name)))));
+            return Err(self.err(
+                key,
+                format!(
+                    "no body named \"{name}\" (defined: {})",
+                    names(self.bodies.iter().map(|b| &b.name))
+                ),
+            ));
         }
         Ok(())
     }
@@ -676,7 +764,13 @@ impl Scene {
             }
         };
         match m {
-            MeshCfg::Rectangle { origin, size, cells, hole, .. } => {
+            MeshCfg::Rectangle {
+                origin,
+                size,
+                cells,
+                hole,
+                ..
+            } => {
                 finite(&k("origin"), origin)?;
                 if let Some([ho, _]) = hole {
                     finite(&k("hole"), ho)?;
@@ -691,25 +785,51 @@ impl Scene {
                     }
                 }
             }
-            MeshCfg::Annulus { centre, inner_radius, outer_radius, cells } => {
+            MeshCfg::Annulus {
+                centre,
+                inner_radius,
+                outer_radius,
+                cells,
+            } => {
                 finite(&k("centre"), centre)?;
                 positive(self, &k("inner_radius"), *inner_radius)?;
-                if !(outer_radius > inner_radius) || !outer_radius.is_finite() {
-                    return Err(self.err(k("outer_radius"), format!("expected a radius > inner_radius = {inner_radius}, got {outer_radius}")));
+                if outer_radius.is_nan()
+                    || outer_radius <= inner_radius
+                    || !outer_radius.is_finite()
+                {
+                    return Err(self.err(
+                        k("outer_radius"),
+                        format!(
+                            "expected a radius > inner_radius = {inner_radius}, got {outer_radius}"
+                        ),
+                    ));
                 }
                 cells_ok(self, &k("cells"), cells)?;
                 if cells[1] < 3 {
                     return Err(self.err(k("cells"), "expected at least 3 cells around"));
                 }
             }
-            MeshCfg::Box { origin, size, cells } => {
+            MeshCfg::Box {
+                origin,
+                size,
+                cells,
+            } => {
                 finite(&k("origin"), origin)?;
                 for (c, v) in size.iter().enumerate() {
                     positive(self, &format!("{}[{c}]", k("size")), *v)?;
                 }
                 cells_ok(self, &k("cells"), cells)?;
             }
-            MeshCfg::ArchDam { height, crest_length, crest_thickness, base_thickness, radius_crest, radius_base, cells, upstream_overhang } => {
+            MeshCfg::ArchDam {
+                height,
+                crest_length,
+                crest_thickness,
+                base_thickness,
+                radius_crest,
+                radius_base,
+                cells,
+                upstream_overhang,
+            } => {
                 for (f, v) in [
                     ("height", *height),
                     ("crest_length", *crest_length),
@@ -741,7 +861,10 @@ impl Scene {
             MeshCfg::File { path } => {
                 let full = self.resolve(path);
                 if !full.exists() {
-                    return Err(self.err(k("path"), format!("mesh file {} does not exist", full.display())));
+                    return Err(self.err(
+                        k("path"),
+                        format!("mesh file {} does not exist", full.display()),
+                    ));
                 }
             }
         }
@@ -749,12 +872,21 @@ impl Scene {
     }
 
     fn validate_faces(&self, key: &str, f: &Faces) -> Result<()> {
-        let n = [f.group.is_some(), f.below.is_some(), f.above.is_some(), f.inside.is_some(), f.all.is_some()]
-            .iter()
-            .filter(|&&b| b)
-            .count();
+        let n = [
+            f.group.is_some(),
+            f.below.is_some(),
+            f.above.is_some(),
+            f.inside.is_some(),
+            f.all.is_some(),
+        ]
+        .iter()
+        .filter(|&&b| b)
+        .count();
         if n != 1 {
-            return Err(self.err(key, "expected exactly one of `group`, `below`, `above`, `inside`, `all`"));
+            return Err(self.err(
+                key,
+                "expected exactly one of `group`, `below`, `above`, `inside`, `all`",
+            ));
         }
         for (s, v) in [("below", f.below), ("above", f.above)] {
             if let Some(v) = v {
@@ -774,14 +906,20 @@ impl Scene {
         match r {
             Region::Circle { centre, radius } => {
                 if dim != 2 {
-                    return Err(self.err(format!("{key}.circle"), "a circle is a 2D region: use sphere in 3D"));
+                    return Err(self.err(
+                        format!("{key}.circle"),
+                        "a circle is a 2D region: use sphere in 3D",
+                    ));
                 }
                 vector(self, &format!("{key}.circle.centre"), centre, 2)?;
                 positive(self, &format!("{key}.circle.radius"), *radius)?;
             }
             Region::Sphere { centre, radius } => {
                 if dim != 3 {
-                    return Err(self.err(format!("{key}.sphere"), "a sphere is a 3D region: use circle in 2D"));
+                    return Err(self.err(
+                        format!("{key}.sphere"),
+                        "a sphere is a 3D region: use circle in 2D",
+                    ));
                 }
                 vector(self, &format!("{key}.sphere.centre"), centre, 3)?;
                 positive(self, &format!("{key}.sphere.radius"), *radius)?;
@@ -790,7 +928,10 @@ impl Scene {
                 vector(self, &format!("{key}.box.min"), min, dim)?;
                 vector(self, &format!("{key}.box.max"), max, dim)?;
                 if min.iter().zip(max).any(|(a, b)| a > b) {
-                    return Err(self.err(format!("{key}.box"), "expected min ≤ max in every coordinate"));
+                    return Err(self.err(
+                        format!("{key}.box"),
+                        "expected min ≤ max in every coordinate",
+                    ));
                 }
             }
         }
@@ -825,7 +966,13 @@ fn nonneg(s: &Scene, key: &str, v: f64) -> Result<()> {
 
 fn vector(s: &Scene, key: &str, v: &[f64], dim: usize) -> Result<()> {
     if v.len() != dim {
-        return Err(s.err(key, format!("expected {dim} components (the scene's dimension), got {}", v.len())));
+        return Err(s.err(
+            key,
+            format!(
+                "expected {dim} components (the scene's dimension), got {}",
+                v.len()
+            ),
+        ));
     }
     if v.iter().any(|c| !c.is_finite()) {
         return Err(s.err(key, "expected finite components"));
@@ -835,7 +982,10 @@ fn vector(s: &Scene, key: &str, v: &[f64], dim: usize) -> Result<()> {
 
 fn cells_ok<const N: usize>(s: &Scene, key: &str, c: &[usize; N]) -> Result<()> {
     if c.contains(&0) {
-        return Err(s.err(key, format!("expected at least 1 cell in every direction, got {c:?}")));
+        return Err(s.err(
+            key,
+            format!("expected at least 1 cell in every direction, got {c:?}"),
+        ));
     }
     if c.iter().product::<usize>() > 50_000_000 {
         return Err(s.err(key, format!("{c:?} makes more than 5·10⁷ cells")));
@@ -845,7 +995,10 @@ fn cells_ok<const N: usize>(s: &Scene, key: &str, c: &[usize; N]) -> Result<()> 
 
 fn identifier(s: &Scene, key: &str, name: &str) -> Result<()> {
     let ok = !name.is_empty()
-        && name.chars().next().is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+        && name
+            .chars()
+            .next()
+            .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
         && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
     if ok {
         Ok(())

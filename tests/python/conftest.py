@@ -1,0 +1,32 @@
+"""Session fixtures: the example scenes packaged once with `target/release/demfem package`."""
+
+from pathlib import Path
+
+import pytest
+
+from helpers import DEMFEM, ROOT, VERIFY_SCENES, package
+
+
+def pytest_configure(config):
+    if not DEMFEM.exists():
+        pytest.exit(f"{DEMFEM} is missing: run `cargo build --release` first (or set DEMFEM_BIN)", returncode=2)
+
+
+@pytest.fixture(scope="session")
+def fmus(tmp_path_factory) -> dict[str, Path]:
+    """FMU of every verification scene, by scene file stem."""
+    d = tmp_path_factory.mktemp("fmus")
+    return {s.stem: package(s, d / f"{s.stem}.fmu") for s in VERIFY_SCENES}
+
+
+@pytest.fixture(scope="session")
+def broken_fmu(tmp_path_factory) -> Path:
+    """box_pulse with a load zone that selects no face: valid to the packager (it checks keys,
+    values and references), but the FMU cannot build it."""
+    d = tmp_path_factory.mktemp("broken")
+    text = (ROOT / "examples/scenes/verify/box_pulse.toml").read_text()
+    broken = text.replace('faces = { group = "zmax" }', "faces = { above = 5.0 }")
+    assert broken != text
+    scene = d / "box_pulse_broken.toml"
+    scene.write_text(broken)
+    return package(scene, d / "broken.fmu")
