@@ -190,6 +190,7 @@ impl Stepper {
                 .dem
                 .as_ref()
                 .map(|d| (d.bonds.clone(), d.pairs.clone(), d.walls.clone()));
+            let saved_contact = world.contact.clone();
             let old = self.evaluate(world, dt);
             let right = work_right(world, dt_prev);
             let e_old = shadow_predict(world, half) + old.strain;
@@ -198,7 +199,11 @@ impl Stepper {
                 d.pairs = p;
                 d.walls = w;
             }
+            world.contact = saved_contact;
             crate::coupling::apply(world);
+            if let (Some(c), Some(f)) = (&mut world.contact, &world.fem) {
+                c.rebuild_faces(f);
+            }
             before = Some((e_old, right, old.visc));
             self.timers.conversion += t5.elapsed();
         }
@@ -284,6 +289,13 @@ impl Stepper {
         self.timers.dem += t4 - t3;
         if let (Some(c), Some(f), Some(d)) = (&world.coupling, &mut world.fem, &mut world.dem) {
             ev.strain += c.forces(f, d);
+        }
+        if let (Some(c), Some(f), Some(d)) = (&mut world.contact, &mut world.fem, &mut world.dem) {
+            c.maybe_rebuild(f, d);
+            let (s, dd, fr) = c.forces(f, d, dt_prev);
+            ev.strain += s;
+            ev.damping += dd;
+            ev.friction += fr;
         }
         self.timers.coupling += t4.elapsed();
         ev

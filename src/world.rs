@@ -183,6 +183,8 @@ pub struct World {
     pub dem: Option<Dem>,
     /// Adaptive conversion and bridge coupling, if the scene has adaptive bodies.
     pub coupling: Option<crate::coupling::Coupling>,
+    /// Particle–face contact, if the scene has particles and elements of different bodies.
+    pub contact: Option<crate::contact::FaceContact>,
     /// Load zones.
     pub zones: Vec<Zone>,
     /// Monitor points.
@@ -214,6 +216,7 @@ impl World {
             fem: None,
             dem: None,
             coupling: None,
+            contact: None,
             zones: vec![],
             monitors: vec![],
             gravity: Vector3::zeros(),
@@ -258,6 +261,9 @@ impl World {
         }
         if let Some(c) = &self.coupling {
             dt = dt.min(c.dt_ties);
+        }
+        if let Some(c) = &self.contact {
+            dt = dt.min(c.dt_stable);
         }
         dt
     }

@@ -1285,7 +1285,7 @@ pub fn series(a: f64, b: f64) -> f64 {
 /// Particle–wall contact: `n` is the wall normal (from the wall into the particle side), the
 /// contact point sits at −r n from the centre. Returns the force and torque on the particle.
 #[allow(clippy::too_many_arguments)]
-fn wall_pair(
+pub(crate) fn wall_pair(
     law: &Law,
     n: Vector3<f64>,
     r: f64,

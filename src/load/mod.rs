@@ -102,7 +102,8 @@ fn g2(x: f64) -> f64 {
 /// §4.1; CONWEP / LS-DYNA *LOAD_BLAST logic). None when p t_d/I ≤ 2 (no positive root: a
 /// triangle of duration 2I/p carries that impulse) or for non-positive or non-finite input.
 pub fn friedlander_decay(peak: f64, impulse: f64, duration: f64) -> Option<f64> {
-    if !(peak > 0.0 && impulse > 0.0 && duration > 0.0) || !(peak * duration / impulse).is_finite() {
+    if !(peak > 0.0 && impulse > 0.0 && duration > 0.0) || !(peak * duration / impulse).is_finite()
+    {
         return None;
     }
     let r = impulse / (peak * duration);

@@ -535,6 +535,9 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
     if let Some(f) = &mut world.fem {
         f.rebuild_mass();
     }
+    if let (Some(f), Some(d)) = (&world.fem, &world.dem) {
+        world.contact = crate::contact::FaceContact::new(f, d);
+    }
     crate::stepper::prime(&mut world);
     Ok((world, built))
 }

@@ -1,0 +1,387 @@
+//! DEM–FEM contact: particles hit the boundary faces of intact elements (segments in 2D,
+//! triangles in 3D) with the DEM contact law (normal spring and dashpot, tangential spring with
+//! Coulomb limit), the reaction spread on the face's nodes by the barycentric weights of the
+//! contact point. A particle never contacts the faces of its own body (an adaptive body's
+//! particles interact with its mesh through the bridge). Built only for scenes with both
+//! elements and particles of different bodies. Candidates (particle, face) within r + skin are
+//! found on a uniform grid and kept until the particles or the nodes have moved half the skin,
+//! or the boundary changed by a conversion; the tangential history lives on the candidate.
+//! The stable step includes 2/√(k_n(1/m_p + 1/m_node)) (VERIFICATION.md STB-1).
+
+use crate::dem::{wall_pair, Dem, Law};
+use crate::fem::Fem;
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, HashMap};
+
+/// A boundary face of the intact mesh.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Face {
+    /// Nodes (2 used in 2D, 3 in 3D).
+    pub nodes: [u32; 3],
+    /// Owning element.
+    pub elem: u32,
+    /// Body of the element.
+    pub body: u32,
+}
+
+/// A particle–face candidate and its contact history.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Candidate {
+    /// Particle.
+    pub p: u32,
+    /// Face.
+    pub f: u32,
+    /// Tangential force on the particle (N).
+    pub ft: Vector3<f64>,
+    /// Overlap at the last evaluation (m).
+    pub gap: f64,
+    /// Damping force of the last evaluation (N).
+    pub fd: f64,
+}
+
+/// The contact state.
+#[derive(Clone, Debug, Serialize, Deserialize, Default)]
+pub struct FaceContact {
+    /// Boundary faces of the active elements.
+    pub faces: Vec<Face>,
+    /// Candidates, sorted by (particle, face).
+    pub cand: Vec<Candidate>,
+    /// Node displacements at the last candidate build.
+    pub u_build: Vec<Vector3<f64>>,
+    /// Particle positions at the last candidate build.
+    pub x_build: Vec<Vector3<f64>>,
+    /// Set when the faces changed (a conversion): forces a rebuild.
+    pub stale: bool,
+    /// Stable step of the contact springs (s).
+    pub dt_stable: f64,
+}
+
+/// Closest point of `faces`'s face to `x`: barycentric weights and the point.
+fn closest(fem: &Fem, f: &Face, x: &Vector3<f64>) -> ([f64; 3], Vector3<f64>) {
+    let p = |k: usize| fem.x0[f.nodes[k] as usize] + fem.u[f.nodes[k] as usize];
+    if fem.dim == 2 {
+        let (a, b) = (p(0), p(1));
+        let ab = b - a;
+        let t = ((x - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
+        ([1.0 - t, t, 0.0], a + ab * t)
+    } else {
+        closest_triangle(x, &p(0), &p(1), &p(2))
+    }
+}
+
+/// Closest point on triangle abc to x (Ericson, Real-Time Collision Detection, §5.1.5).
+fn closest_triangle(
+    x: &Vector3<f64>,
+    a: &Vector3<f64>,
+    b: &Vector3<f64>,
+    c: &Vector3<f64>,
+) -> ([f64; 3], Vector3<f64>) {
+    let ab = b - a;
+    let ac = c - a;
+    let ap = x - a;
+    let d1 = ab.dot(&ap);
+    let d2 = ac.dot(&ap);
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return ([1.0, 0.0, 0.0], *a);
+    }
+    let bp = x - b;
+    let d3 = ab.dot(&bp);
+    let d4 = ac.dot(&bp);
+    if d3 >= 0.0 && d4 <= d3 {
+        return ([0.0, 1.0, 0.0], *b);
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        let v = d1 / (d1 - d3);
+        return ([1.0 - v, v, 0.0], a + ab * v);
+    }
+    let cp = x - c;
+    let d5 = ab.dot(&cp);
+    let d6 = ac.dot(&cp);
+    if d6 >= 0.0 && d5 <= d6 {
+        return ([0.0, 0.0, 1.0], *c);
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        let w = d2 / (d2 - d6);
+        return ([1.0 - w, 0.0, w], a + ac * w);
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+        let w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+        return ([0.0, 1.0 - w, w], b + (c - b) * w);
+    }
+    let denom = 1.0 / (va + vb + vc);
+    let v = vb * denom;
+    let w = vc * denom;
+    ([1.0 - v - w, v, w], a + ab * v + ac * w)
+}
+
+impl FaceContact {
+    /// Contact between the particles and the mesh, if both exist with different bodies.
+    pub fn new(fem: &Fem, dem: &Dem) -> Option<Self> {
+        let fem_bodies: std::collections::BTreeSet<u32> =
+            fem.elems.iter().map(|e| e.body).collect();
+        let other = (0..dem.len()).any(|i| fem_bodies.iter().any(|&b| b != dem.body[i]));
+        if !other {
+            return None;
+        }
+        let mut c = FaceContact {
+            stale: true,
+            dt_stable: f64::INFINITY,
+            ..Default::default()
+        };
+        c.rebuild_faces(fem);
+        Some(c)
+    }
+
+    /// Boundary faces of the active elements (faces belonging to exactly one active element).
+    pub fn rebuild_faces(&mut self, fem: &Fem) {
+        let npe = fem.npe();
+        let local: &[&[usize]] = if fem.dim == 2 {
+            &[&[0, 1], &[1, 2], &[2, 0]]
+        } else {
+            &[&[0, 2, 1], &[0, 1, 3], &[1, 2, 3], &[0, 3, 2]]
+        };
+        let mut count: BTreeMap<[u32; 3], (u32, [u32; 3], u32)> = BTreeMap::new();
+        for (e, el) in fem.elems.iter().enumerate() {
+            if !el.active {
+                continue;
+            }
+            for lf in local {
+                let mut nodes = [u32::MAX; 3];
+                for (k, &l) in lf.iter().enumerate() {
+                    nodes[k] = el.nodes[l];
+                }
+                let mut key = nodes;
+                key[..lf.len()].sort_unstable();
+                let ent = count.entry(key).or_insert((0, nodes, e as u32));
+                ent.0 += 1;
+            }
+        }
+        let _ = npe;
+        self.faces = count
+            .into_values()
+            .filter(|(n, _, _)| *n == 1)
+            .map(|(_, nodes, elem)| Face {
+                nodes,
+                elem,
+                body: fem.elems[elem as usize].body,
+            })
+            .collect();
+        self.stale = true;
+    }
+
+    fn needs_rebuild(&self, fem: &Fem, dem: &Dem) -> bool {
+        if self.stale || self.u_build.len() != fem.u.len() || self.x_build.len() != dem.x.len() {
+            return true;
+        }
+        let lim = 0.25 * dem.skin * dem.skin;
+        fem.u
+            .iter()
+            .zip(&self.u_build)
+            .any(|(a, b)| (a - b).norm_squared() > lim)
+            || (0..dem.len())
+                .any(|i| dem.active[i] && (dem.x[i] - self.x_build[i]).norm_squared() > lim)
+    }
+
+    /// Rebuilds the candidate list when needed, keeping the history of surviving candidates.
+    pub fn maybe_rebuild(&mut self, fem: &Fem, dem: &Dem) {
+        if !self.needs_rebuild(fem, dem) {
+            return;
+        }
+        let nf = fem.dim;
+        let r_max = (0..dem.len())
+            .filter(|&i| dem.active[i])
+            .map(|i| dem.radius[i])
+            .fold(0.0, f64::max);
+        let reach = r_max + dem.skin;
+        let pos = |n: u32| fem.x0[n as usize] + fem.u[n as usize];
+        // Grid of face bounding boxes, cells of the largest face extent + reach.
+        let mut size: f64 = reach;
+        let boxes: Vec<(Vector3<f64>, Vector3<f64>)> = self
+            .faces
+            .iter()
+            .map(|f| {
+                let mut lo = Vector3::repeat(f64::INFINITY);
+                let mut hi = Vector3::repeat(f64::NEG_INFINITY);
+                for &n in &f.nodes[..nf] {
+                    lo = lo.inf(&pos(n));
+                    hi = hi.sup(&pos(n));
+                }
+                (lo - Vector3::repeat(reach), hi + Vector3::repeat(reach))
+            })
+            .collect();
+        for (lo, hi) in &boxes {
+            size = size.max((hi - lo).max());
+        }
+        let key = |x: &Vector3<f64>| {
+            [
+                (x.x / size).floor() as i64,
+                (x.y / size).floor() as i64,
+                (x.z / size).floor() as i64,
+            ]
+        };
+        let mut grid: HashMap<[i64; 3], Vec<u32>> = HashMap::new();
+        for (fi, (lo, hi)) in boxes.iter().enumerate() {
+            let (a, b) = (key(lo), key(hi));
+            for z in a[2]..=b[2] {
+                for y in a[1]..=b[1] {
+                    for x in a[0]..=b[0] {
+                        grid.entry([x, y, z]).or_default().push(fi as u32);
+                    }
+                }
+            }
+        }
+        let mut found: Vec<(u32, u32)> = Vec::new();
+        for p in 0..dem.len() {
+            if !dem.active[p] || dem.slave[p] || dem.fixed[p] {
+                continue;
+            }
+            let x = dem.x[p];
+            if let Some(list) = grid.get(&key(&x)) {
+                for &fi in list {
+                    let f = &self.faces[fi as usize];
+                    if f.body == dem.body[p] {
+                        continue;
+                    }
+                    let (lo, hi) = boxes[fi as usize];
+                    if (0..3).all(|k| x[k] >= lo[k] && x[k] <= hi[k]) {
+                        let (_, q) = closest(fem, f, &x);
+                        if (x - q).norm() < dem.radius[p] + dem.skin {
+                            found.push((p as u32, fi));
+                        }
+                    }
+                }
+            }
+        }
+        found.sort_unstable();
+        found.dedup();
+        // Keep the history of candidates that survive (faces renumbered by a conversion lose it).
+        let old: BTreeMap<(u32, [u32; 3]), Candidate> = if self.stale {
+            self.cand
+                .drain(..)
+                .filter_map(|c| self.faces.get(c.f as usize).map(|_| c))
+                .map(|c| ((c.p, [c.f, 0, 0]), c))
+                .collect()
+        } else {
+            self.cand
+                .drain(..)
+                .map(|c| ((c.p, [c.f, 0, 0]), c))
+                .collect()
+        };
+        let keep = !self.stale;
+        self.cand = found
+            .into_iter()
+            .map(|(p, f)| match old.get(&(p, [f, 0, 0])) {
+                Some(c) if keep => c.clone(),
+                _ => Candidate {
+                    p,
+                    f,
+                    ft: Vector3::zeros(),
+                    gap: 0.0,
+                    fd: 0.0,
+                },
+            })
+            .collect();
+        self.u_build = fem.u.clone();
+        self.x_build = dem.x.clone();
+        self.stale = false;
+        // Stable step of the contact springs against the lightest node of each face.
+        self.dt_stable = self
+            .cand
+            .iter()
+            .map(|c| {
+                let f = &self.faces[c.f as usize];
+                let p = c.p as usize;
+                let m_node = f.nodes[..nf]
+                    .iter()
+                    .map(|&n| fem.mass[n as usize])
+                    .filter(|&m| m > 0.0)
+                    .fold(f64::INFINITY, f64::min);
+                let inv = 1.0 / dem.mass[p]
+                    + if m_node.is_finite() {
+                        1.0 / m_node
+                    } else {
+                        0.0
+                    };
+                let kk = dem.kn[p].max(dem.ks[p]);
+                2.0 / (kk * inv).sqrt()
+            })
+            .fold(f64::INFINITY, f64::min);
+    }
+
+    /// Contact forces: on the particles into `dem.f`/`dem.t`, the reactions into `fem.f_int`.
+    /// Returns (stored, dashpot work, friction work) in J.
+    pub fn forces(&mut self, fem: &mut Fem, dem: &mut Dem, dt_prev: f64) -> (f64, f64, f64) {
+        let nf = fem.dim;
+        let now = dem.predicted_velocities(dt_prev);
+        let (mut stored, mut damp, mut fric) = (0.0, 0.0, 0.0);
+        for c in self.cand.iter_mut() {
+            let p = c.p as usize;
+            if !dem.active[p] || dem.slave[p] {
+                continue;
+            }
+            let f = &self.faces[c.f as usize];
+            if !fem.elems[f.elem as usize].active {
+                continue;
+            }
+            let (w, q) = closest(fem, f, &dem.x[p]);
+            let d = dem.x[p] - q;
+            let dist = d.norm();
+            let r = dem.radius[p];
+            let overlap = r - dist;
+            if overlap <= 0.0 && c.gap <= 0.0 || dist <= 0.0 {
+                c.ft = Vector3::zeros();
+                c.fd = 0.0;
+                c.gap = overlap;
+                continue;
+            }
+            let n = d / dist;
+            let mut vf = Vector3::zeros();
+            let mut m_face = 0.0;
+            for k in 0..nf {
+                vf += fem.v[f.nodes[k] as usize] * w[k];
+                m_face += fem.mass[f.nodes[k] as usize] * w[k];
+            }
+            let mp = dem.mass[p];
+            let meff = if m_face > 0.0 {
+                mp * m_face / (mp + m_face)
+            } else {
+                mp
+            };
+            let mat = &dem.materials[dem.material[p] as usize];
+            let emat = fem.elems[f.elem as usize].material as usize;
+            let mu =
+                0.5 * (mat.friction + dem.materials.get(emat).map_or(mat.friction, |m| m.friction));
+            let law = Law {
+                kn: dem.kn[p],
+                ks: dem.ks[p],
+                cn: 2.0 * mat.damping_ratio * (meff * dem.kn[p]).sqrt(),
+                mu: Some(mu),
+                tension: false,
+            };
+            let o = wall_pair(
+                &law,
+                n,
+                r,
+                (dem.v[p] - vf, dem.w[p]),
+                now[p][0] - vf,
+                overlap,
+                dt_prev,
+                dem.dashpot,
+                (&mut c.ft, &mut c.gap, &mut c.fd),
+            );
+            dem.f[p] += o.f;
+            dem.t[p] += o.ti;
+            for k in 0..nf {
+                fem.f_int[f.nodes[k] as usize] += o.f * w[k];
+            }
+            stored += o.stored;
+            damp += o.dissipated;
+            fric += o.friction;
+        }
+        (stored, damp, fric)
+    }
+}
