@@ -5,7 +5,7 @@
 VENV := .venv
 PY := $(VENV)/bin/python
 CARGO ?= cargo
-SCENE ?= examples/scenes/verify/box_pulse.toml
+SCENE ?= examples/scenes/wall.toml
 
 .PHONY: demo test lint rust-test python-test validate bench venv
 

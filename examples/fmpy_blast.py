@@ -3,7 +3,7 @@
 build the FMU (`demfem package`), simulate it with the pressure on every load zone, print the
 damage and fragment metrics over time and save a plot of them.
 
-    python examples/fmpy_blast.py                                  # box_pulse, its own blast
+    python examples/fmpy_blast.py                                  # the wall scene, its own blast
     python examples/fmpy_blast.py SCENE.toml --peak 600e6 --duration 1e-4 --out out/blast.png
 
 FMPy holds each input constant over a communication step (it sets it at the left point), so
@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_SCENE = ROOT / "examples" / "scenes" / "verify" / "box_pulse.toml"
+DEFAULT_SCENE = ROOT / "examples" / "scenes" / "wall.toml"
 
 DAMAGE = ["damage.convertedFraction", "damage.brokenBondFraction", "damage.maxTrescaRatio"]
 FRAGMENTS = ["fragments.count", "fragments.largestMass", "fragments.ejectedMass", "fragments.maxSpeed",
