@@ -318,21 +318,35 @@ impl FaceContact {
         let nf = fem.dim;
         let now = dem.predicted_velocities(dt_prev);
         let (mut stored, mut damp, mut fric) = (0.0, 0.0, 0.0);
-        for c in self.cand.iter_mut() {
+        // Closest points, and the mesh feature (vertex, edge or face interior) each lies on.
+        let geo: Vec<Option<Closest>> = self
+            .cand
+            .iter()
+            .map(|c| {
+                let p = c.p as usize;
+                let f = &self.faces[c.f as usize];
+                if !dem.active[p] || dem.slave[p] || !fem.elems[f.elem as usize].active {
+                    return None;
+                }
+                let (w, q) = closest(fem, f, &dem.x[p]);
+                Some(Closest {
+                    w,
+                    q,
+                    feature: feature(f, &w, nf),
+                })
+            })
+            .collect();
+        let keep = unique_features(&self.cand, &geo, &self.faces, fem, dem);
+        for (k, c) in self.cand.iter_mut().enumerate() {
+            let Some(g) = &geo[k] else { continue };
             let p = c.p as usize;
-            if !dem.active[p] || dem.slave[p] {
-                continue;
-            }
             let f = &self.faces[c.f as usize];
-            if !fem.elems[f.elem as usize].active {
-                continue;
-            }
-            let (w, q) = closest(fem, f, &dem.x[p]);
+            let (w, q) = (g.w, g.q);
             let d = dem.x[p] - q;
             let dist = d.norm();
             let r = dem.radius[p];
             let overlap = r - dist;
-            if overlap <= 0.0 && c.gap <= 0.0 || dist <= 0.0 {
+            if overlap <= 0.0 && c.gap <= 0.0 || dist <= 0.0 || !keep[k] {
                 c.ft = Vector3::zeros();
                 c.fd = 0.0;
                 c.gap = overlap;
@@ -384,4 +398,142 @@ impl FaceContact {
         }
         (stored, damp, fric)
     }
+}
+
+/// A candidate's closest point: barycentric weights, the point, and the feature it lies on.
+struct Closest {
+    w: [f64; 3],
+    q: Vector3<f64>,
+    feature: [u32; 3],
+}
+
+/// The mesh feature holding the closest point: the face's nodes with non-zero weight, sorted
+/// (one node: a vertex; two: an edge, or a 2D face; three: a 3D face), padded with u32::MAX.
+fn feature(f: &Face, w: &[f64; 3], nf: usize) -> [u32; 3] {
+    let mut key = [u32::MAX; 3];
+    let mut n = 0;
+    for k in 0..nf {
+        if w[k] != 0.0 {
+            key[n] = f.nodes[k];
+            n += 1;
+        }
+    }
+    key[..n].sort_unstable();
+    key
+}
+
+/// Whether every node of feature `a` is in feature `b`.
+fn within(a: &[u32; 3], b: &[u32; 3]) -> bool {
+    a.iter().filter(|&&n| n != u32::MAX).all(|n| b.contains(n))
+}
+
+/// Outward unit normal of face `f` (pointing away from its element's centroid), current
+/// configuration.
+fn outward_normal(fem: &Fem, f: &Face) -> Vector3<f64> {
+    let p = |n: u32| fem.x0[n as usize] + fem.u[n as usize];
+    let npe = fem.npe();
+    let el = &fem.elems[f.elem as usize];
+    let xc = el.nodes[..npe].iter().map(|&n| p(n)).sum::<Vector3<f64>>() / npe as f64;
+    let (n, xf) = if fem.dim == 2 {
+        let (a, b) = (p(f.nodes[0]), p(f.nodes[1]));
+        let t = b - a;
+        (Vector3::new(t.y, -t.x, 0.0), 0.5 * (a + b))
+    } else {
+        let (a, b, c) = (p(f.nodes[0]), p(f.nodes[1]), p(f.nodes[2]));
+        ((b - a).cross(&(c - a)), (a + b + c) / 3.0)
+    };
+    let n = n.normalize();
+    if n.dot(&(xf - xc)) < 0.0 {
+        -n
+    } else {
+        n
+    }
+}
+
+/// Faces whose outward normals are closer than this (cos 30°) form one smooth surface.
+const SMOOTH: f64 = 0.866_025_403_784_438_6;
+
+/// Per candidate: whether it acts. A particle's contacts with a faceted boundary would count
+/// the same surface more than once:
+/// - faces sharing a vertex (or, in 3D, an edge) all find their closest point on it when the
+///   particle is near it (a disc pressed onto the node between two collinear segments would
+///   get twice k_nδ): one contact per feature is kept, and a contact whose feature lies within
+///   the feature of another contact of the particle (the vertex of a segment whose interior it
+///   touches) is dropped;
+/// - on a slightly concave vertex (the dent a particle's own load makes in a flat face) the
+///   particle overlaps the interiors of both faces: of contacts with adjacent faces (sharing a
+///   node) whose outward normals differ by less than 30°, only the deepest acts, so that the
+///   stored energy is ½k_n(max δ)² over the smooth surface, conservative and continuous as
+///   the closest point crosses a vertex.
+///
+/// At a real corner (normals 30° apart or more) every touched face acts. Candidates are
+/// sorted by particle.
+fn unique_features(
+    cand: &[Candidate],
+    geo: &[Option<Closest>],
+    faces: &[Face],
+    fem: &Fem,
+    dem: &Dem,
+) -> Vec<bool> {
+    let nf = fem.dim;
+    let mut keep = vec![true; cand.len()];
+    let mut i = 0;
+    while i < cand.len() {
+        let mut j = i + 1;
+        while j < cand.len() && cand[j].p == cand[i].p {
+            j += 1;
+        }
+        if j - i > 1 {
+            let p = cand[i].p as usize;
+            let r = dem.radius[p];
+            let depth = |k: usize| geo[k].as_ref().map(|g| r - (dem.x[p] - g.q).norm());
+            // Only candidates within reach of the particle compete.
+            let near = |k: usize| {
+                depth(k).is_some_and(|d| d > 0.0) || (geo[k].is_some() && cand[k].gap > 0.0)
+            };
+            for a in i..j {
+                if !near(a) {
+                    continue;
+                }
+                let fa = geo[a].as_ref().map(|g| g.feature).unwrap_or_default();
+                for b in i..j {
+                    if a == b || !near(b) || !keep[b] {
+                        continue;
+                    }
+                    let fb = geo[b].as_ref().map(|g| g.feature).unwrap_or_default();
+                    // Same feature: the first one acts; a feature within another's: the larger.
+                    if (fa == fb && b < a) || (fa != fb && within(&fa, &fb)) {
+                        keep[a] = false;
+                        break;
+                    }
+                }
+            }
+            let normals: Vec<Option<Vector3<f64>>> = (i..j)
+                .map(|k| near(k).then(|| outward_normal(fem, &faces[cand[k].f as usize])))
+                .collect();
+            for a in i..j {
+                let Some(na) = normals[a - i] else { continue };
+                if !keep[a] {
+                    continue;
+                }
+                let da = depth(a).unwrap_or(f64::NEG_INFINITY);
+                let fa = &faces[cand[a].f as usize];
+                for b in i..j {
+                    let Some(nb) = normals[b - i] else { continue };
+                    if a == b || !keep[b] {
+                        continue;
+                    }
+                    let fb = &faces[cand[b].f as usize];
+                    let adjacent = fa.nodes[..nf].iter().any(|n| fb.nodes[..nf].contains(n));
+                    let db = depth(b).unwrap_or(f64::NEG_INFINITY);
+                    if adjacent && na.dot(&nb) >= SMOOTH && (db > da || (db == da && b < a)) {
+                        keep[a] = false;
+                        break;
+                    }
+                }
+            }
+        }
+        i = j;
+    }
+    keep
 }

@@ -21,8 +21,9 @@
 //!   kept as slaves of the FE field (their forces mapped to the nodes by Nᵀ), so the partition of
 //!   unity holds at the overlap's edge (§3.2). Mass and momentum are conserved to round-off and
 //!   the jump of kinetic + stored energy goes to `energy.conversion`;
-//! - `prepare` (before the forces): slaves take the FE motion;
-//! - `forces` (after the DEM forces): tie forces on particles and nodes, slave forces to nodes.
+//! - `prepare` (before the forces): slaves take the FE motion (rotation ½ curl v);
+//! - `forces` (after the DEM forces): tie forces on particles and nodes, slave forces and
+//!   torques to nodes.
 
 use crate::dem::Dem;
 use crate::fem::Fem;
@@ -126,6 +127,58 @@ fn shape_at(fem: &Fem, e: usize, x: &Vector3<f64>) -> [f64; 4] {
     }
     n[0] = 1.0 - s;
     n
+}
+
+/// ½ curl of the field `f` over element `e`: ½ Σ ∇N_k × f_k (only z in 2D).
+fn element_spin(fem: &Fem, e: usize, f: &[Vector3<f64>]) -> Vector3<f64> {
+    let el = &fem.elems[e];
+    let mut w = Vector3::zeros();
+    for k in 0..fem.npe() {
+        w += 0.5 * el.grad[k].cross(&f[el.nodes[k] as usize]);
+    }
+    if fem.dim == 2 {
+        Vector3::new(0.0, 0.0, w.z)
+    } else {
+        w
+    }
+}
+
+/// Among the elements `seeds` and those sharing a node with them that pass `filter`, the one
+/// whose closure holds `x` most nearly: (element, shape values at `x`, their minimum, ≥ 0
+/// inside).
+fn nearest_element(
+    fem: &Fem,
+    node_elems: &[Vec<u32>],
+    filter: impl Fn(usize) -> bool,
+    seeds: &[u32],
+    x: &Vector3<f64>,
+) -> Option<(usize, [f64; 4], f64)> {
+    let npe = fem.npe();
+    let consider = |e: usize, best: &mut Option<(usize, [f64; 4], f64)>| {
+        if !filter(e) || best.as_ref().is_some_and(|b| b.0 == e) {
+            return;
+        }
+        let n = shape_at(fem, e, x);
+        let min = n[..npe].iter().copied().fold(f64::INFINITY, f64::min);
+        if best.as_ref().is_none_or(|b| min > b.2) {
+            *best = Some((e, n, min));
+        }
+    };
+    let mut best = None;
+    for &s in seeds {
+        consider(s as usize, &mut best);
+    }
+    if best.as_ref().is_some_and(|b| b.2 >= -1e-9) {
+        return best;
+    }
+    for &s in seeds {
+        for &nd in &fem.elems[s as usize].nodes[..npe] {
+            for &e in &node_elems[nd as usize] {
+                consider(e as usize, &mut best);
+            }
+        }
+    }
+    best
 }
 
 /// Mass carriers of every adaptive element: (element, particle, share), grouped by element.
@@ -284,7 +337,8 @@ impl Coupling {
         self.queue = hits.into_iter().map(|h| h.1).collect();
     }
 
-    /// Slaves take the FE motion (before the forces of a subcycle).
+    /// Slaves take the FE motion, rotation rate ½ curl v included (before the forces of a
+    /// subcycle).
     pub fn prepare(&self, fem: &Fem, dem: &mut Dem) {
         for &(p, e) in &self.slaves {
             let (p, e) = (p as usize, e as usize);
@@ -298,6 +352,7 @@ impl Coupling {
             }
             dem.x[p] = dem.x_ref[p] + u;
             dem.v[p] = v;
+            dem.w[p] = element_spin(fem, e, &fem.v);
         }
     }
 
@@ -324,8 +379,15 @@ impl Coupling {
             let p = p as usize;
             let el = &fem.elems[e as usize];
             let f = dem.f[p] + dem.f_ext[p];
+            // The slave turns with ω = ½ Σ ∇N_k × v_k: its torque T does the work of the nodal
+            // forces ½ T × ∇N_k.
+            let t = if dem.rotation {
+                dem.t[p]
+            } else {
+                Vector3::zeros()
+            };
             for k in 0..npe {
-                fem.f_int[el.nodes[k] as usize] -= f * self.bary[p][k];
+                fem.f_int[el.nodes[k] as usize] -= f * self.bary[p][k] + 0.5 * t.cross(&el.grad[k]);
             }
         }
         stored
@@ -537,21 +599,41 @@ pub fn apply(world: &mut World) -> usize {
         // α never decreases; a particle integrated once stays integrated.
         awake[p] = a >= cpl.alpha_min || (was_active[p] && !dem.slave[p]);
     }
-    // Edge particles: dormant ones bonded to an awake bridge particle become slaves.
+    // Bond weights: α at the bond midpoint (the nodal α interpolated in the element holding
+    // it; NaN for bonds outside adaptive bodies, which keep their weight).
+    let bond_alpha: Vec<f64> = dem
+        .bonds
+        .iter()
+        .map(|b| {
+            let (i, j) = (b.i as usize, b.j as usize);
+            let (ei, ej) = (cpl.owner[i], cpl.owner[j]);
+            if ei == u32::MAX || ej == u32::MAX {
+                return f64::NAN;
+            }
+            let xm = 0.5 * (dem.x_ref[i] + dem.x_ref[j]);
+            let adaptive = |k: usize| cpl.adaptive[k];
+            match nearest_element(fem, &node_elems, adaptive, &[ei, ej], &xm) {
+                Some((e, n, min)) if min >= -1e-9 => (0..npe)
+                    .map(|k| n[k] * cpl.alpha[fem.elems[e].nodes[k] as usize])
+                    .sum::<f64>()
+                    .clamp(0.0, 1.0),
+                _ => 0.5 * (new_alpha[i] + new_alpha[j]),
+            }
+        })
+        .collect();
+    // Edge particles: the dormant ends of every bond of positive weight become slaves, so that
+    // the weights of the existing bonds and elements sum to one everywhere (VERIFICATION.md
+    // §3.2: a bond of weight α left out where its element weighs 1 − α is a ghost force).
     let mut slave = vec![false; dem.len()];
-    for b in &dem.bonds {
+    for (b, &wb) in dem.bonds.iter().zip(&bond_alpha) {
         let (i, j) = (b.i as usize, b.j as usize);
-        for (a, c) in [(i, j), (j, i)] {
+        for a in [i, j] {
             if part_t[a]
-                && part_t[c]
-                && awake[c]
                 && !awake[a]
                 && cpl.owner[a] != u32::MAX
                 && fem.elems[cpl.owner[a] as usize].active
+                && (wb > 0.0 || dem.slave[a])
             {
-                slave[a] = true;
-            }
-            if part_t[a] && !awake[a] && dem.slave[a] {
                 slave[a] = true;
             }
         }
@@ -655,30 +737,32 @@ pub fn apply(world: &mut World) -> usize {
     }
     // Bond weights α at the midpoint; rescale the tangential history with the weight.
     for &b in &bonds_t {
-        let bd = &mut dem.bonds[b];
-        let (i, j) = (bd.i as usize, bd.j as usize);
-        if cpl.owner[i] == u32::MAX && cpl.owner[j] == u32::MAX {
+        let w = bond_alpha[b];
+        if w.is_nan() {
             continue;
         }
-        let wi = if cpl.owner[i] == u32::MAX {
-            1.0
-        } else {
-            cpl.palpha[i]
-        };
-        let wj = if cpl.owner[j] == u32::MAX {
-            1.0
-        } else {
-            cpl.palpha[j]
-        };
-        let w = 0.5 * (wi + wj);
+        let bd = &mut dem.bonds[b];
         if bd.weight > 0.0 {
             bd.ft *= w / bd.weight;
         }
         bd.weight = w;
     }
-    // 5. Ties for awake bridge particles (0 < α < 1), slaves list.
+    // 5. Ties, slaves list. Tied: every integrated particle of a bridge element (α < 1), and
+    //    every integrated particle with a bond of weight below one: on the α = 1 edge of the
+    //    overlap the weights of its bonds do not balance, and without a tie that ghost force
+    //    has nothing to take it up (VERIFICATION.md §3.2). A particle of a converted element is
+    //    tied to the active element whose closure holds it (or, failing one, to the nearest, by
+    //    the linear extension of its field).
     cpl.ties.clear();
     cpl.slaves.clear();
+    let mut edge = vec![false; dem.len()];
+    for b in &dem.bonds {
+        let (i, j) = (b.i as usize, b.j as usize);
+        if !b.broken && b.weight > 0.0 && b.weight < 1.0 && dem.active[i] && dem.active[j] {
+            edge[i] = true;
+            edge[j] = true;
+        }
+    }
     let mut tie_row = vec![0.0; dem.len()];
     for p in 0..dem.len() {
         if cpl.owner[p] == u32::MAX || !dem.active[p] {
@@ -689,15 +773,25 @@ pub fn apply(world: &mut World) -> usize {
             cpl.slaves.push((p as u32, e as u32));
             continue;
         }
-        if !fem.elems[e].active || cpl.palpha[p] >= 1.0 {
+        let bridge = fem.elems[e].active && cpl.palpha[p] < 1.0;
+        if !(bridge || edge[p]) || dem.mass[p] <= 0.0 {
             continue;
         }
+        let (e, n) = if fem.elems[e].active {
+            (e, cpl.bary[p])
+        } else {
+            let active = |k: usize| fem.elems[k].active && cpl.adaptive[k];
+            match nearest_element(fem, &node_elems, active, &[e as u32], &dem.x_ref[p]) {
+                Some((k, n, min)) if min >= -0.5 => (k, n),
+                _ => continue,
+            }
+        };
         let el = &fem.elems[e];
         let mut inv = 1.0 / dem.mass[p];
         for k in 0..npe {
             let mj = fem.mass[el.nodes[k] as usize];
             if mj > 0.0 {
-                inv += cpl.bary[p][k].powi(2) / mj;
+                inv += n[k].powi(2) / mj;
             }
         }
         let mu = 1.0 / inv;
@@ -707,14 +801,14 @@ pub fn apply(world: &mut World) -> usize {
         for kk in 0..npe {
             let mj = fem.mass[el.nodes[kk] as usize];
             if mj > 0.0 {
-                row += k * cpl.bary[p][kk].abs() / (dem.mass[p] * mj).sqrt();
+                row += k * n[kk].abs() / (dem.mass[p] * mj).sqrt();
             }
         }
         tie_row[p] = row;
         cpl.ties.push(Tie {
             p: p as u32,
             elem: e as u32,
-            n: cpl.bary[p],
+            n,
             k,
         });
     }

@@ -91,6 +91,15 @@ pub fn pieces(dem: &Dem, attached: Option<&[bool]>) -> Vec<Piece> {
             uf.union(i, j);
         }
     }
+    // Held roots: a piece is held by the mesh through any fixed, attached or slave particle in it
+    // (slaves are skipped below, but their bonds join pieces).
+    let mut held = vec![false; n];
+    for i in 0..n {
+        if dem.active[i] && (dem.fixed[i] || dem.slave[i] || attached.is_some_and(|a| a[i])) {
+            let r = uf.find(i);
+            held[r] = true;
+        }
+    }
     let mut index = vec![u32::MAX; n];
     let mut out: Vec<Piece> = Vec::new();
     let mut momentum: Vec<Vector3<f64>> = Vec::new();
@@ -120,7 +129,7 @@ pub fn pieces(dem: &Dem, attached: Option<&[bool]>) -> Vec<Piece> {
         p.kinetic += 0.5 * dem.mass[i] * dem.v[i].norm_squared()
             + 0.5 * dem.inertia[i] * dem.w[i].norm_squared();
         momentum[k] += dem.mass[i] * dem.v[i];
-        supported[k] |= dem.fixed[i] || attached.is_some_and(|a| a[i]);
+        supported[k] |= held[r];
     }
     for (k, p) in out.iter_mut().enumerate() {
         p.velocity = momentum[k] / p.mass;

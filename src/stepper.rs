@@ -49,18 +49,33 @@ fn work_right(world: &World, dt_prev: f64) -> f64 {
         + world.dem.as_ref().map_or(0.0, |d| d.work_right(dt_prev))
 }
 
-/// Σ ½ m v·(v + h a) over the integrated degrees of freedom: the shadow kinetic energy the next
-/// update would book, for the current forces (h = ½(Δt₋ + Δt₊)).
+/// Σ ½ m v·(v + h a) = K + h P over the integrated degrees of freedom, with K = Σ½mv² and
+/// P = Σ½ v·f: the shadow kinetic energy the next update would book for the current forces
+/// (h = ½(Δt₋ + Δt₊)).
 fn shadow_predict(world: &World, h: f64) -> f64 {
-    let mut e = 0.0;
+    let (k, p) = shadow_parts(world);
+    k + h * p
+}
+
+/// Σ|f|²/m (+ Σ|τ|²/I) over the integrated degrees of freedom, for the step-change term of the
+/// energy account.
+fn force_norm(world: &World) -> f64 {
+    let mut q = 0.0;
     if let Some(f) = &world.fem {
         for i in 0..f.x0.len() {
             let m = f.mass[i];
             if f.fixed[i] || m <= 0.0 {
                 continue;
             }
-            let a = (f.f_ext[i] - f.f_int[i]) / m;
-            e += 0.5 * m * f.v[i].dot(&(f.v[i] + a * h));
+            let mut g = f.f_ext[i] - f.f_int[i];
+            if let Some(hold) = f.fixed_dof.get(i) {
+                for k in 0..3 {
+                    if hold[k] {
+                        g[k] = 0.0;
+                    }
+                }
+            }
+            q += g.norm_squared() / m;
         }
     }
     if let Some(d) = &world.dem {
@@ -69,15 +84,43 @@ fn shadow_predict(world: &World, h: f64) -> f64 {
             if !d.active[i] || d.slave[i] || d.fixed[i] || m <= 0.0 {
                 continue;
             }
-            let a = (d.f[i] + d.f_ext[i]) / m;
-            e += 0.5 * m * d.v[i].dot(&(d.v[i] + a * h));
+            q += (d.f[i] + d.f_ext[i]).norm_squared() / m;
             if d.rotation && !d.rot_fixed[i] && d.inertia[i] > 0.0 {
-                let al = d.t[i] / d.inertia[i];
-                e += 0.5 * d.inertia[i] * d.w[i].dot(&(d.w[i] + al * h));
+                q += d.t[i].norm_squared() / d.inertia[i];
             }
         }
     }
-    e
+    q
+}
+
+/// (K, P) of [`shadow_predict`].
+fn shadow_parts(world: &World) -> (f64, f64) {
+    let (mut k, mut p) = (0.0, 0.0);
+    if let Some(f) = &world.fem {
+        for i in 0..f.x0.len() {
+            let m = f.mass[i];
+            if f.fixed[i] || m <= 0.0 {
+                continue;
+            }
+            k += 0.5 * m * f.v[i].norm_squared();
+            p += 0.5 * f.v[i].dot(&(f.f_ext[i] - f.f_int[i]));
+        }
+    }
+    if let Some(d) = &world.dem {
+        for i in 0..d.len() {
+            let m = d.mass[i];
+            if !d.active[i] || d.slave[i] || d.fixed[i] || m <= 0.0 {
+                continue;
+            }
+            k += 0.5 * m * d.v[i].norm_squared();
+            p += 0.5 * d.v[i].dot(&(d.f[i] + d.f_ext[i]));
+            if d.rotation && !d.rot_fixed[i] && d.inertia[i] > 0.0 {
+                k += 0.5 * d.inertia[i] * d.w[i].norm_squared();
+                p += 0.5 * d.w[i].dot(&d.t[i]);
+            }
+        }
+    }
+    (k, p)
 }
 
 /// Advances worlds; holds only per-stage timers.
@@ -111,6 +154,9 @@ pub fn prime(world: &mut World) {
                     + 0.5 * d.inertia[i] * d.w[i].norm_squared();
             }
         }
+        // Springs already compressed at the start (particles placed in overlap) store energy
+        // that is input too; evaluated on a copy so no contact history is touched.
+        stored0 += d.clone().forces(0.0, par).stored;
     }
     world.energy.initial = e0 + stored0;
     world.energy.kinetic = e0;
@@ -161,9 +207,9 @@ impl Stepper {
             }
             let k = (rem / dt_s * (1.0 - 1e-12)).ceil().max(1.0);
             let dt = rem / k;
-            self.subcycle(world, dt)?;
+            let taken = self.subcycle(world, dt)?;
             n += 1;
-            if k == 1.0 {
+            if k == 1.0 && taken == dt {
                 world.time = t_end;
             }
         }
@@ -171,10 +217,11 @@ impl Stepper {
         Ok(())
     }
 
-    /// One central-difference subcycle of length `dt`.
-    pub fn subcycle(&mut self, world: &mut World, dt: f64) -> Result<()> {
+    /// One central-difference subcycle of length `dt`, or shorter when a conversion applied at
+    /// its start lowers the stable step: returns the step taken.
+    pub fn subcycle(&mut self, world: &mut World, dt: f64) -> Result<f64> {
         let dt_prev = world.dt_prev;
-        let half = 0.5 * (dt_prev + dt);
+        let mut dt = dt;
         let t0 = Instant::now();
         if let Some(d) = &mut world.dem {
             d.maybe_rebuild(false);
@@ -183,7 +230,7 @@ impl Stepper {
         // Conversions queued by the last subcycle. Their energy jump is measured in the metric
         // of the balance: Σ½m v·(v + Δt a) + stored, with the forces of the old and of the new
         // configuration at the same state (the contact history is restored in between).
-        let mut before: Option<(f64, f64, f64)> = None;
+        let mut before: Option<(f64, f64, f64, f64, f64)> = None;
         if world.coupling.as_ref().is_some_and(|c| !c.queue.is_empty()) {
             let t5 = Instant::now();
             let saved = world
@@ -193,7 +240,7 @@ impl Stepper {
             let saved_contact = world.contact.clone();
             let old = self.evaluate(world, dt);
             let right = work_right(world, dt_prev);
-            let e_old = shadow_predict(world, half) + old.strain;
+            let (k_old, p_old) = shadow_parts(world);
             if let (Some(d), Some((b, p, w))) = (world.dem.as_mut(), saved) {
                 d.bonds = b;
                 d.pairs = p;
@@ -204,9 +251,12 @@ impl Stepper {
             if let (Some(c), Some(f)) = (&mut world.contact, &world.fem) {
                 c.rebuild_faces(f);
             }
-            before = Some((e_old, right, old.visc));
+            // The woken particles, ties and new contacts may need a smaller step.
+            dt = dt.min(world.step_size());
+            before = Some((k_old, p_old, old.strain, right, old.visc));
             self.timers.conversion += t5.elapsed();
         }
+        let half = 0.5 * (dt_prev + dt);
         let ev = self.evaluate(world, dt);
         let t4 = Instant::now();
         if let (Some(c), Some(f)) = (&mut world.coupling, &world.fem) {
@@ -215,15 +265,20 @@ impl Stepper {
         // Energy account at tⁿ (the external work of the last step and the bulk viscosity work
         // belong to the configuration before a conversion).
         let (right, visc) = match before {
-            Some((_, r, v)) => (r, v),
+            Some((_, _, _, r, v)) => (r, v),
             None => (work_right(world, dt_prev), ev.visc),
         };
-        if let Some((e_old, _, _)) = before {
+        if let Some((k_old, p_old, s_old, _, _)) = before {
+            let e_old = k_old + half * p_old + s_old;
             let jump = e_old - (shadow_predict(world, half) + ev.strain);
             world.energy.conversion += jump;
             if let Some(last) = world.coupling.as_mut().and_then(|c| c.events.last_mut()) {
                 last.energy_jump = jump;
             }
+        }
+        if dt_prev > 0.0 && dt != dt_prev {
+            let q = force_norm(world);
+            world.energy.step_change += (dt_prev * dt_prev - dt * dt) / 8.0 * q;
         }
         let e = &mut world.energy;
         e.external += e.pending + right;
@@ -257,7 +312,7 @@ impl Stepper {
         let r = self.guards(world);
         world.dt_next = world.step_size();
         self.timers.other += t4.elapsed();
-        r
+        r.map(|_| dt)
     }
 
     /// Slaves, external and internal forces of the current state (FEM, DEM, bridge ties).
@@ -328,6 +383,26 @@ impl Stepper {
                 time: world.time,
                 entity: "energy".into(),
                 quantity: "non-finite energy".into(),
+            });
+        }
+        // The balance's shadow kinetic energy is indefinite beyond ωΔt = 2, so a linear blow-up
+        // keeps it balanced: also bound the physical energy. Its averaged-velocity ripple is at
+        // most (ωΔt)²/4 ≤ 0.81 of the content at the cut-off (dt_safety 0.9), so 2× the input
+        // never trips a stable run and catches an exponential growth within a few steps.
+        let input = (e.external + e.initial).abs();
+        let physical = e.kinetic + e.strain.abs() + e.dissipated();
+        let guarded = world.settings.energy_guard.is_finite();
+        if guarded
+            && world.steps > 10
+            && input > world.settings.energy_floor
+            && physical > 2.0 * input
+        {
+            return Err(Error::Unstable {
+                time: world.time,
+                entity: "energy".into(),
+                quantity: format!(
+                    "kinetic + stored + dissipated energy {physical:.4e} J exceeds twice the input {input:.4e} J: the state is growing"
+                ),
             });
         }
         if world.steps > 10

@@ -130,6 +130,11 @@ pub struct Energy {
     pub initial_shadow: f64,
     /// Left half of the trapezoid of the step under way (J).
     pub pending: f64,
+    /// Change of the balance's metric by step-size changes (J): the shadow kinetic energy is
+    /// ½mv² − (Δt²/8)|f|²/m, so a switch from Δt₋ to Δt₊ shifts it by
+    /// (Δt₋² − Δt₊²)/8 · Σ|fⁿ|²/m while the state is continuous.
+    #[serde(default)]
+    pub step_change: f64,
 }
 
 impl Energy {
@@ -147,7 +152,8 @@ impl Energy {
         }
         (self.kinetic_shadow + self.strain + self.dissipated()
             - self.external
-            - self.initial_shadow)
+            - self.initial_shadow
+            - self.step_change)
             / scale
     }
 

@@ -202,7 +202,9 @@ pub struct Dem {
     pub walls: Vec<Wall>,
     /// Verlet skin (m).
     pub skin: f64,
-    /// Periodic box lengths (0 = not periodic along that axis) (m).
+    /// Periodic box lengths (0 = not periodic along that axis) (m). Branches use the minimum
+    /// image, so a periodic length must exceed twice the interaction reach (2 r_max + skin):
+    /// in a shorter box a pair's further images are not seen.
     pub period: Vector3<f64>,
     /// Origin of the periodic box (m).
     pub origin: Vector3<f64>,
@@ -220,6 +222,10 @@ pub struct Dem {
     /// Pair results of the last evaluation (bonds first, then pairs).
     #[serde(skip)]
     pub out: Vec<PairOut>,
+    /// Scratch: velocities and spins predicted at tⁿ for the dashpots (see
+    /// [`Dem::predicted_velocities`]), kept to reuse the allocation.
+    #[serde(skip)]
+    pub v_now: Vec<[Vector3<f64>; 2]>,
     /// Number of neighbour-list rebuilds.
     pub rebuilds: u64,
 }
@@ -414,6 +420,7 @@ impl Dem {
             dt_stable: f64::INFINITY,
             gather: Gather::default(),
             out: vec![],
+            v_now: vec![],
             rebuilds: 0,
         }
     }
@@ -594,7 +601,8 @@ impl Dem {
             self.rebuild_gather();
         }
         let nb = self.bonds.len();
-        let now = self.predicted_velocities(dt_prev);
+        let mut now = std::mem::take(&mut self.v_now);
+        self.predicted_velocities_into(dt_prev, &mut now);
         let mut out = std::mem::take(&mut self.out);
         let mut bonds = std::mem::take(&mut self.bonds);
         let mut pairs = std::mem::take(&mut self.pairs);
@@ -652,38 +660,45 @@ impl Dem {
         }
         self.out = out;
         self.wall_forces(dt_prev, &now, &mut r);
+        self.v_now = now;
         r
     }
 
     /// Velocities and angular velocities predicted at tⁿ for the dashpots,
     /// vⁿ ≈ v^{n−½} + ½Δt_{n−½} aⁿ⁻¹ with aⁿ⁻¹ from the forces of the last evaluation (second
     /// order; zero for held particles). Damping then lowers the stable step by
-    /// √(1 + 4ζ²) − 2ζ (see [`Dem::gershgorin_dt`]).
+    /// √(1 + 4ζ²) − 2ζ (see [`Dem::gershgorin_dt`]). One `[v, ω]` per particle.
     pub fn predicted_velocities(&self, dt_prev: f64) -> Vec<[Vector3<f64>; 2]> {
+        let mut out = Vec::new();
+        self.predicted_velocities_into(dt_prev, &mut out);
+        out
+    }
+
+    /// [`Dem::predicted_velocities`] written into `out` (reusing its allocation).
+    pub fn predicted_velocities_into(&self, dt_prev: f64, out: &mut Vec<[Vector3<f64>; 2]>) {
         let h = 0.5 * dt_prev;
         let dim2 = self.dim == 2;
-        (0..self.x.len())
-            .map(|i| {
-                if self.fixed[i] || !self.active[i] {
-                    return [Vector3::zeros(), Vector3::zeros()];
-                }
-                if self.slave[i] || self.mass[i] <= 0.0 {
-                    // Slaves carry the FE motion already; they are not integrated.
-                    return [self.v[i], self.w[i]];
-                }
-                let mut v = self.v[i] + (self.f[i] + self.f_ext[i]) * (h / self.mass[i]);
-                let mut w = self.w[i];
-                if self.rotation && !self.rot_fixed[i] {
-                    w += self.t[i] * (h / self.inertia[i]);
-                }
-                if dim2 {
-                    v.z = 0.0;
-                    w.x = 0.0;
-                    w.y = 0.0;
-                }
-                [v, w]
-            })
-            .collect()
+        out.clear();
+        out.extend((0..self.x.len()).map(|i| {
+            if self.fixed[i] || !self.active[i] {
+                return [Vector3::zeros(), Vector3::zeros()];
+            }
+            if self.slave[i] || self.mass[i] <= 0.0 {
+                // Slaves carry the FE motion already; they are not integrated.
+                return [self.v[i], self.w[i]];
+            }
+            let mut v = self.v[i] + (self.f[i] + self.f_ext[i]) * (h / self.mass[i]);
+            let mut w = self.w[i];
+            if self.rotation && !self.rot_fixed[i] {
+                w += self.t[i] * (h / self.inertia[i]);
+            }
+            if dim2 {
+                v.z = 0.0;
+                w.x = 0.0;
+                w.y = 0.0;
+            }
+            [v, w]
+        }));
     }
 
     /// Force of one bond (intact: tension allowed, no Coulomb limit; broken: contact law).

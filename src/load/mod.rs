@@ -63,13 +63,34 @@ pub enum History {
 /// Impulse factor of the Friedlander pulse: I/(p_s t_d) = (b − 1 + e^{−b})/b²
 /// (VERIFICATION.md §4.1), decreasing from ½ (b = 0, the triangle) towards 1/b.
 pub fn friedlander_impulse_factor(b: f64) -> f64 {
-    if b.abs() < 1e-4 {
-        // Series of (b − 1 + e^{−b})/b² = 1/2 − b/6 + b²/24 − …, exact to f64 here.
-        0.5 - b / 6.0 + b * b / 24.0 - b * b * b / 120.0
+    if b.abs() < 0.5 {
+        // Σ (−b)^k/(k + 2)! = 1/2 − b/6 + b²/24 − …: 24 terms are exact to f64 here (the
+        // closed form loses ε/b² to cancellation, 1e-8 at b = 1e-4).
+        let (mut term, mut sum) = (0.5, 0.0);
+        for k in 0..24 {
+            sum += term;
+            term *= -b / (k as f64 + 3.0);
+        }
+        sum
     } else {
-        // b + expm1(−b) keeps the cancellation to a relative 2ε/b (e^{−b} − 1 + b would lose
-        // ε/b², 1e-8 at b = 1e-4).
         (b + (-b).exp_m1()) / (b * b)
+    }
+}
+
+/// d/db of [`friedlander_impulse_factor`].
+fn friedlander_impulse_factor_slope(b: f64) -> f64 {
+    if b.abs() < 0.5 {
+        // Σ_{k≥1} k (−1)^k b^{k−1}/(k + 2)!.
+        let (mut pow, mut fact, mut sum) = (1.0, 6.0, 0.0);
+        for k in 1..25 {
+            let sign = if k % 2 == 1 { -1.0 } else { 1.0 };
+            sum += sign * k as f64 * pow / fact;
+            pow *= b;
+            fact *= k as f64 + 3.0;
+        }
+        sum
+    } else {
+        (g1(b) - 2.0 * friedlander_impulse_factor(b)) / b
     }
 }
 
@@ -102,8 +123,8 @@ fn g2(x: f64) -> f64 {
 /// §4.1; CONWEP / LS-DYNA *LOAD_BLAST logic). None when p t_d/I ≤ 2 (no positive root: a
 /// triangle of duration 2I/p carries that impulse) or for non-positive or non-finite input.
 pub fn friedlander_decay(peak: f64, impulse: f64, duration: f64) -> Option<f64> {
-    if !(peak > 0.0 && impulse > 0.0 && duration > 0.0) || !(peak * duration / impulse).is_finite()
-    {
+    let valid = peak > 0.0 && impulse > 0.0 && duration > 0.0;
+    if !valid || !(peak * duration / impulse).is_finite() {
         return None;
     }
     let r = impulse / (peak * duration);
@@ -113,13 +134,7 @@ pub fn friedlander_decay(peak: f64, impulse: f64, duration: f64) -> Option<f64> 
     // φ(b) = (b − 1 + e^{−b})/b² falls monotonically from ½ to 0 and φ(1/r) < r: the root lies
     // in (0, 1/r). Newton from b0 = p t_d/I − 1, kept inside the bracket by bisection.
     let phi = friedlander_impulse_factor;
-    let dphi = |b: f64| {
-        if b.abs() < 1e-3 {
-            -1.0 / 6.0 + b / 12.0 - b * b / 40.0
-        } else {
-            (g1(b) - 2.0 * phi(b)) / b
-        }
-    };
+    let dphi = friedlander_impulse_factor_slope;
     let (mut lo, mut hi) = (0.0, 1.0 / r);
     let mut b = (1.0 / r - 1.0).clamp(0.0, hi);
     for _ in 0..200 {
