@@ -1,7 +1,9 @@
 //! DEM–FEM contact: particles hit the boundary faces of intact elements (segments in 2D,
 //! triangles in 3D) with the DEM contact law (normal spring and dashpot, tangential spring with
 //! Coulomb limit), the reaction spread on the face's nodes by the barycentric weights of the
-//! contact point. A particle never contacts the faces of its own body (an adaptive body's
+//! contact point. A particle touches each surface once: faces whose closest points fall on a
+//! shared vertex or edge, or adjacent faces of a nearly flat surface, count as one contact
+//! (`unique_features`). A particle never contacts the faces of its own body (an adaptive body's
 //! particles interact with its mesh through the bridge). Built only for scenes with both
 //! elements and particles of different bodies. Candidates (particle, face) within r + skin are
 //! found on a uniform grid and kept until the particles or the nodes have moved half the skin,

@@ -472,6 +472,7 @@ pub fn apply(world: &mut World) -> usize {
             .map(|&p| 0.5 * dem.mass[p] * dem.v[p].norm_squared())
             .sum::<f64>();
     let was_active: Vec<bool> = dem.active.clone();
+    let mass_before: Vec<f64> = dem.mass.clone();
 
     // 1. Convert; also elements left with α = 1 at every node (zero FEM weight).
     let mut converted_now = converted_now;
@@ -590,10 +591,15 @@ pub fn apply(world: &mut World) -> usize {
         let a = if !el.active {
             1.0
         } else {
-            (0..npe)
+            let a: f64 = (0..npe)
                 .map(|k| cpl.bary[p][k] * cpl.alpha[el.nodes[k] as usize])
-                .sum::<f64>()
-                .clamp(0.0, 1.0)
+                .sum();
+            // On the α = 1 edge, round-off must not leave the particle a bridge particle.
+            if a > 1.0 - 1e-12 {
+                1.0
+            } else {
+                a.clamp(0.0, 1.0)
+            }
         };
         new_alpha[p] = a;
         // α never decreases; a particle integrated once stays integrated.
@@ -612,12 +618,19 @@ pub fn apply(world: &mut World) -> usize {
             }
             let xm = 0.5 * (dem.x_ref[i] + dem.x_ref[j]);
             let adaptive = |k: usize| cpl.adaptive[k];
-            match nearest_element(fem, &node_elems, adaptive, &[ei, ej], &xm) {
+            let w = match nearest_element(fem, &node_elems, adaptive, &[ei, ej], &xm) {
                 Some((e, n, min)) if min >= -1e-9 => (0..npe)
                     .map(|k| n[k] * cpl.alpha[fem.elems[e].nodes[k] as usize])
-                    .sum::<f64>()
-                    .clamp(0.0, 1.0),
+                    .sum::<f64>(),
                 _ => 0.5 * (new_alpha[i] + new_alpha[j]),
+            };
+            // Round-off of Σ N_k α_k must not make a pure-DEM bond a bridge bond.
+            if w > 1.0 - 1e-12 {
+                1.0
+            } else if w < 1e-12 {
+                0.0
+            } else {
+                w
             }
         })
         .collect();
@@ -846,17 +859,23 @@ pub fn apply(world: &mut World) -> usize {
         .filter(|&j| node_row[j] > 0.0)
         .map(|j| 2.0 / (w_elem[j] + node_row[j]).sqrt())
         .fold(f64::INFINITY, f64::min);
-    // 6. Momentum: correct the particles whose state changed so Σ m v is unchanged.
-    let changed: Vec<usize> = parts_t
+    // 6. Momentum: Σ m v over nodes and particles is kept by a uniform velocity correction of
+    // the particles this batch woke or re-weighted (no other body is touched).
+    let integrated: Vec<usize> = parts_t
         .iter()
         .copied()
         .filter(|&p| dem.active[p] && !dem.slave[p] && dem.mass[p] > 0.0)
+        .collect();
+    let changed: Vec<usize> = integrated
+        .iter()
+        .copied()
+        .filter(|&p| !was_active[p] || dem.mass[p] != mass_before[p])
         .collect();
     let p_after: Vector3<f64> = nodes_t
         .iter()
         .map(|&n| fem.mass[n] * fem.v[n])
         .sum::<Vector3<f64>>()
-        + changed
+        + integrated
             .iter()
             .map(|&p| dem.mass[p] * dem.v[p])
             .sum::<Vector3<f64>>();
@@ -867,13 +886,14 @@ pub fn apply(world: &mut World) -> usize {
             dem.v[p] += dv;
         }
     }
-    let m_after: f64 = nodes_t.iter().map(|&n| fem.mass[n]).sum::<f64>() + m_changed;
+    let m_integrated: f64 = integrated.iter().map(|&p| dem.mass[p]).sum();
+    let m_after: f64 = nodes_t.iter().map(|&n| fem.mass[n]).sum::<f64>() + m_integrated;
     cpl.unassigned_mass += m_before - m_after;
     let k_after: f64 = nodes_t
         .iter()
         .map(|&n| 0.5 * fem.mass[n] * fem.v[n].norm_squared())
         .sum::<f64>()
-        + changed
+        + integrated
             .iter()
             .map(|&p| 0.5 * dem.mass[p] * dem.v[p].norm_squared())
             .sum::<f64>();

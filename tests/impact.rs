@@ -116,7 +116,6 @@ fn world_rows(len: f64, nx: usize, ny: usize, mass_factor: f64, k_factor: f64) -
 /// F(t) of F'' + (k/Z)F' + (k/M)F = 0 by RK4: (peak, impulse up to `t_end` or to the first
 /// F = 0, time of the peak, contact duration or t_end).
 fn ode(k: f64, m: f64, z: f64, t_end: f64) -> (f64, f64, f64, f64) {
-    let w0 = (k / m).sqrt();
     let n = 400_000usize;
     let dt = t_end / n as f64;
     let rhs = |f: f64, g: f64| (g, -(k / z) * g - (k / m) * f);
@@ -143,7 +142,6 @@ fn ode(k: f64, m: f64, z: f64, t_end: f64) -> (f64, f64, f64, f64) {
             t_peak = (i + 1) as f64 * dt;
         }
     }
-    let _ = w0;
     (peak, imp, t_peak, t_end)
 }
 
@@ -408,11 +406,13 @@ fn stb1_stiff_contact() {
     }
 }
 
-/// STB-1 with elements as large as the disc (square cells, k_n = 100× the disc's = 87 Et, the
-/// node mass a fifth of the disc's): the code's step keeps the run bounded, but the onset and
-/// release of the contact at ω√(m/k)… ≈ 1.8 per step book a contact energy error of several
-/// per cent, beyond 1 % and beyond the 5 % guard, which stops the run. The error is one of
-/// accuracy, not stability: it is bounded and falls below 1 % at a smaller step.
+/// STB-1 with elements as large as the disc (square cells, k_n = 100× the disc's = 87 Et ≈
+/// 100 k_FE, the end node a fifth of the disc's mass): the code's step keeps the run bounded,
+/// but the contact starts and ends within steps of ω_cΔt ≈ 1.8 (ω_c² = k_n(1/m_p + 1/m_node)),
+/// and the first sampled overlap books up to (ω_pΔt)²/4 of the impact energy (ω_p² = k_n/m_p):
+/// 7.6 % here, beyond the 1 % of STB-1 and the 5 % guard, which stops the run. The error is
+/// one of accuracy, not stability: without the guard it stays bounded, and at dt_safety 0.2 it
+/// is below 1 %.
 #[test]
 fn stb1_stiff_contact_coarse_mesh() {
     let nx = 10;
@@ -480,7 +480,7 @@ fn impact_on_a_vertex() {
 #[test]
 #[ignore]
 fn stb1_table() {
-    println!("nx  mass×  k×  ζ    step       largest|err|  after");
+    println!("nx   mass×  k×    ζ    safety step       largest|err| after");
     for &(nx, mf, kf, zeta, safety) in &[
         (200, 1.0, 1.0, 0.0, 0.9),
         (200, 1.0, 100.0, 0.0, 0.9),
