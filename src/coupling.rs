@@ -16,11 +16,14 @@
 //!   α is recomputed (1 on converted elements, falling by 1/`layers` per element layer); FEM
 //!   stiffness is weighted by 1 − α at the centroid and the lumped masses are ∫ρ(1 − α)N_J;
 //!   particles of the overlap wake with x, v interpolated from the element, mass α m_p, bonds
-//!   weighted by α at the bond midpoint, and are tied to the mesh by penalty springs
-//!   k_p = β μ ω_ref² (VERIFICATION.md §3.4); particles with α < α_min bonded to the overlap are
-//!   kept as slaves of the FE field (their forces mapped to the nodes by Nᵀ), so the partition of
-//!   unity holds at the overlap's edge (§3.2). Mass and momentum are conserved to round-off and
-//!   the jump of kinetic + stored energy goes to `energy.conversion`;
+//!   weighted by α at the bond midpoint (the nodal α interpolated there), and are tied to the
+//!   mesh by penalty springs k_p = β μ ω_ref² (VERIFICATION.md §3.4) — so is every integrated
+//!   particle with a bond of weight below one (on the α = 1 edge of the overlap; else its
+//!   unbalanced bond weights are a ghost force nothing takes up); the dormant ends of bonds of
+//!   positive weight (α < α_min) are kept as slaves of the FE field (their forces and torques
+//!   mapped to the nodes), so the partition of unity holds at the overlap's edges (§3.2). Mass
+//!   and momentum are conserved to round-off and the jump of kinetic + stored energy goes to
+//!   `energy.conversion`;
 //! - `prepare` (before the forces): slaves take the FE motion (rotation ½ curl v);
 //! - `forces` (after the DEM forces): tie forces on particles and nodes, slave forces and
 //!   torques to nodes.
