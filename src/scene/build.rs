@@ -317,6 +317,64 @@ fn stiffness(
     k.map_err(|msg| Error::scene(&scene.path, format!("material[{mi}].poisson"), msg))
 }
 
+/// Packs body `bi` (lattice inside its mesh), bonds it when the body is bonded (dormant packings
+/// of adaptive bodies always are), and records each particle's owner element (`elem0` + cell
+/// for adaptive bodies, none otherwise). Returns the particles added.
+#[allow(clippy::too_many_arguments)]
+fn pack_body(
+    scene: &Scene,
+    dem: &mut Dem,
+    owner: &mut Vec<u32>,
+    mesh: &Mesh,
+    (bi, b): (usize, &Body),
+    (mi, m): (usize, &super::Material),
+    e: &Elastic,
+    elem0: Option<usize>,
+) -> Result<std::ops::Range<usize>> {
+    let dim = scene.scene.dimension;
+    let t = if dim == 2 { scene.scene.thickness } else { 1.0 };
+    let r = b.particle_radius.expect("validated");
+    let d = 2.0 * r;
+    let k = stiffness(scene, mi, dim, e, m.young, m.poisson, d, t)?;
+    let mass = m.density * packing::cell_volume(dim, d, t);
+    let p0 = dem.len();
+    for site in packing::pack_mesh(mesh, r) {
+        dem.add_particle(site.x, r, mass, k.kn, k.ks, mi as u32, bi as u32);
+        owner.push(elem0.map_or(u32::MAX, |e0| (e0 + site.cell) as u32));
+    }
+    if dem.len() == p0 {
+        return Err(Error::scene(
+            &scene.path,
+            format!("body[{bi}].particle_radius"),
+            format!("no particle of radius {r} m fits in the body's mesh"),
+        ));
+    }
+    if b.bonded || elem0.is_some() {
+        let (rn, rt) = lattice::strengths(
+            dim,
+            e.lambda,
+            e.mu,
+            k,
+            d,
+            m.tensile_strength.expect("validated"),
+            m.shear_strength.expect("validated"),
+        );
+        dem.bond_body(
+            bi as u32,
+            1e-6,
+            BondSpec {
+                kn: k.kn,
+                ks: k.ks,
+                damping_ratio: m.damping_ratio,
+                friction: m.friction,
+                rn,
+                rt,
+            },
+        );
+    }
+    Ok(p0..dem.len())
+}
+
 /// Builds the world of a validated scene.
 pub fn build(scene: &Scene) -> Result<(World, Built)> {
     let h = &scene.scene;
@@ -388,90 +446,35 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
                 if b.method == Method::Adaptive {
                     // The dormant packing: generated once, bonded, each particle owned by the
                     // element holding its centre; woken by conversion.
-                    let r = b.particle_radius.expect("validated");
-                    let d = 2.0 * r;
-                    let e = &elastic[mi];
-                    let k = stiffness(scene, mi, dim, e, m.young, m.poisson, d, t)?;
-                    let mass = m.density * packing::cell_volume(dim, d, t);
-                    let p0 = dem.len();
-                    for site in packing::pack_mesh(mesh, r) {
-                        dem.add_particle(site.x, r, mass, k.kn, k.ks, mi as u32, bi as u32);
-                        owner.push((e0 + site.cell) as u32);
-                    }
-                    if dem.len() == p0 {
-                        return Err(Error::scene(
-                            &scene.path,
-                            format!("body[{bi}].particle_radius"),
-                            format!("no particle of radius {r} m fits in the body's mesh"),
-                        ));
-                    }
-                    let (rn, rt) = lattice::strengths(
-                        dim,
-                        e.lambda,
-                        e.mu,
-                        k,
-                        d,
-                        m.tensile_strength.expect("validated"),
-                        m.shear_strength.expect("validated"),
-                    );
-                    dem.bond_body(
-                        bi as u32,
-                        1e-6,
-                        BondSpec {
-                            kn: k.kn,
-                            ks: k.ks,
-                            damping_ratio: m.damping_ratio,
-                            friction: m.friction,
-                            rn,
-                            rt,
-                        },
-                    );
-                    dormant.push((bi, p0..dem.len()));
+                    let range = pack_body(
+                        scene,
+                        &mut dem,
+                        &mut owner,
+                        mesh,
+                        (bi, b),
+                        (mi, m),
+                        &elastic[mi],
+                        Some(e0),
+                    )?;
+                    dormant.push((bi, range));
                 }
             }
             Method::Dem => {
-                let r = b.particle_radius.expect("validated");
-                let d = 2.0 * r;
-                let e = &elastic[mi];
-                let k = stiffness(scene, mi, dim, e, m.young, m.poisson, d, t)?;
-                let mass = m.density * packing::cell_volume(dim, d, t);
+                let range = pack_body(
+                    scene,
+                    &mut dem,
+                    &mut owner,
+                    mesh,
+                    (bi, b),
+                    (mi, m),
+                    &elastic[mi],
+                    None,
+                )?;
                 let v0 = b.initial_velocity.as_deref().map(vec3).unwrap_or_default();
-                let p0 = dem.len();
-                for site in packing::pack_mesh(mesh, r) {
-                    let p = dem.add_particle(site.x, r, mass, k.kn, k.ks, mi as u32, bi as u32);
+                for p in range.clone() {
                     dem.v[p] = v0;
-                    owner.push(u32::MAX);
                 }
-                if dem.len() == p0 {
-                    return Err(Error::scene(
-                        &scene.path,
-                        format!("body[{bi}].particle_radius"),
-                        format!("no particle of radius {r} m fits in the body's mesh"),
-                    ));
-                }
-                if b.bonded {
-                    let (rn, rt) = lattice::strengths(
-                        dim,
-                        e.lambda,
-                        e.mu,
-                        k,
-                        d,
-                        m.tensile_strength.expect("validated"),
-                        m.shear_strength.expect("validated"),
-                    );
-                    dem.bond_body(
-                        bi as u32,
-                        1e-6,
-                        BondSpec {
-                            kn: k.kn,
-                            ks: k.ks,
-                            damping_ratio: m.damping_ratio,
-                            friction: m.friction,
-                            rn,
-                            rt,
-                        },
-                    );
-                }
+                let p0 = range.start;
                 placement.push(Placement::Dem {
                     particles: p0..dem.len(),
                 });

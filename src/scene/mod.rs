@@ -638,7 +638,9 @@ impl Scene {
                     };
                     positive(self, &k("particle_radius"), r)?;
                     radii.push((i, r));
-                    if b.bonded && (m.tensile_strength.is_none() || m.shear_strength.is_none()) {
+                    if (b.bonded || b.method == Method::Adaptive)
+                        && (m.tensile_strength.is_none() || m.shear_strength.is_none())
+                    {
                         return Err(self.err(k("material"), format!("bonded particles need tensile_strength and shear_strength in material \"{}\"", m.name)));
                     }
                     let lat = if dim == 2 {
