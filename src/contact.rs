@@ -318,7 +318,14 @@ impl FaceContact {
     /// Returns (stored, dashpot work, friction work) in J.
     pub fn forces(&mut self, fem: &mut Fem, dem: &mut Dem, dt_prev: f64) -> (f64, f64, f64) {
         let nf = fem.dim;
-        let now = dem.predicted_velocities(dt_prev);
+        // The predicted velocities of this evaluation's DEM pass (from the forces of the last
+        // subcycle), not recomputed.
+        if dem.v_now.len() != dem.len() {
+            let mut now = std::mem::take(&mut dem.v_now);
+            dem.predicted_velocities_into(dt_prev, &mut now);
+            dem.v_now = now;
+        }
+        let now = std::mem::take(&mut dem.v_now);
         let (mut stored, mut damp, mut fric) = (0.0, 0.0, 0.0);
         // Closest points, and the mesh feature (vertex, edge or face interior) each lies on.
         let geo: Vec<Option<Closest>> = self
@@ -398,6 +405,7 @@ impl FaceContact {
             damp += o.dissipated;
             fric += o.friction;
         }
+        dem.v_now = now;
         (stored, damp, fric)
     }
 }

@@ -21,6 +21,27 @@ where
     }
 }
 
+/// Runs `f` over two equally long slices mutably, item by item (in parallel when `parallel`
+/// is set), without collecting pairs.
+pub fn for_each_zip_mut<A: Send, B: Send, F>(parallel: bool, a: &mut [A], b: &mut [B], f: F)
+where
+    F: Fn(usize, &mut A, &mut B) + Sync + Send,
+{
+    debug_assert_eq!(a.len(), b.len());
+    if parallel && a.len() > 256 {
+        use rayon::prelude::*;
+        a.par_iter_mut()
+            .zip(b.par_iter_mut())
+            .with_min_len(64)
+            .enumerate()
+            .for_each(|(i, (x, y))| f(i, x, y));
+    } else {
+        for (i, (x, y)) in a.iter_mut().zip(b.iter_mut()).enumerate() {
+            f(i, x, y);
+        }
+    }
+}
+
 /// A compressed row list: for each row (node, particle) the slots that contribute to it, in
 /// increasing slot order.
 #[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]

@@ -610,15 +610,11 @@ impl Dem {
             let s: &Dem = self;
             let now = &now;
             let (out_b, out_p) = out.split_at_mut(nb);
-            let mut bo: Vec<(&mut Bond, &mut PairOut)> =
-                bonds.iter_mut().zip(out_b.iter_mut()).collect();
-            par::for_each_mut(parallel, &mut bo, |_, (b, o)| {
-                **o = s.bond_force(b, dt_prev, now);
+            par::for_each_zip_mut(parallel, &mut bonds, out_b, |_, b, o| {
+                *o = s.bond_force(b, dt_prev, now);
             });
-            let mut po: Vec<(&mut Pair, &mut PairOut)> =
-                pairs.iter_mut().zip(out_p.iter_mut()).collect();
-            par::for_each_mut(parallel, &mut po, |_, (p, o)| {
-                **o = s.contact_force(p, dt_prev, now);
+            par::for_each_zip_mut(parallel, &mut pairs, out_p, |_, p, o| {
+                *o = s.contact_force(p, dt_prev, now);
             });
         }
         self.bonds = bonds;
@@ -627,9 +623,7 @@ impl Dem {
         {
             let gather = &self.gather;
             let outr = &out;
-            let mut ft: Vec<(Vector3<f64>, Vector3<f64>)> =
-                vec![(Vector3::zeros(), Vector3::zeros()); self.x.len()];
-            par::for_each_mut(parallel, &mut ft, |p, acc| {
+            par::for_each_zip_mut(parallel, &mut self.f, &mut self.t, |p, fp, tp| {
                 let mut f = Vector3::zeros();
                 let mut t = Vector3::zeros();
                 for &slot in gather.row(p) {
@@ -642,12 +636,9 @@ impl Dem {
                         t += o.tj;
                     }
                 }
-                *acc = (f, t);
+                *fp = f;
+                *tp = t;
             });
-            for (p, (f, t)) in ft.into_iter().enumerate() {
-                self.f[p] = f;
-                self.t[p] = t;
-            }
         }
         let mut r = ForceResult::default();
         for (k, o) in out.iter().enumerate() {

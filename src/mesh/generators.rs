@@ -225,20 +225,12 @@ pub fn cuboid(origin: [f64; 3], size: [f64; 3], cells: [usize; 3]) -> Mesh {
         3,
         &["xmin", "xmax", "ymin", "ymax", "zmin", "zmax"],
         |f| {
-            let on = |axis: usize, value: usize| f.iter().all(|&n| ijk[n][axis] == value);
-            if on(0, 0) {
-                "xmin"
-            } else if on(0, nx) {
-                "xmax"
-            } else if on(1, 0) {
-                "ymin"
-            } else if on(1, ny) {
-                "ymax"
-            } else if on(2, 0) {
-                "zmin"
-            } else {
-                "zmax"
-            }
+            grid_side(
+                f,
+                &ijk,
+                [nx, ny, nz],
+                ["xmin", "xmax", "ymin", "ymax", "zmin", "zmax"],
+            )
         },
     );
     Mesh {
@@ -404,20 +396,19 @@ pub fn arch_dam(p: &ArchDam) -> Mesh {
             "crest",
         ],
         |f| {
-            let on = |axis: usize, value: usize| f.iter().all(|&n| ijk[n][axis] == value);
-            if on(0, 0) {
-                "left_abutment"
-            } else if on(0, ns) {
-                "right_abutment"
-            } else if on(1, 0) {
-                "upstream"
-            } else if on(1, nt) {
-                "downstream"
-            } else if on(2, 0) {
-                "foundation"
-            } else {
-                "crest"
-            }
+            grid_side(
+                f,
+                &ijk,
+                p.cells,
+                [
+                    "left_abutment",
+                    "right_abutment",
+                    "upstream",
+                    "downstream",
+                    "foundation",
+                    "crest",
+                ],
+            )
         },
     );
     let abutments = [
@@ -458,6 +449,27 @@ fn grid_nodes_3d(
         }
     }
     (nodes, ijk)
+}
+
+/// The side of a structured 3D grid (`cells` per axis) a boundary face lies on, by the grid
+/// indices `ijk` of its nodes: `names` in the order (axis 0 low, high, axis 1 low, high, axis 2
+/// low, high); a face on none of the first five is on the last.
+fn grid_side<'a>(
+    f: &[usize],
+    ijk: &[[usize; 3]],
+    cells: [usize; 3],
+    names: [&'a str; 6],
+) -> &'a str {
+    let on = |axis: usize, value: usize| f.iter().all(|&n| ijk[n][axis] == value);
+    for axis in 0..3 {
+        if on(axis, 0) {
+            return names[2 * axis];
+        }
+        if axis < 2 && on(axis, cells[axis]) {
+            return names[2 * axis + 1];
+        }
+    }
+    names[5]
 }
 
 /// The 6 Kuhn tetrahedra of every hexahedron of a structured grid of `n` hexahedra (node
