@@ -664,6 +664,8 @@ pub fn apply(world: &mut World) -> usize {
     }
     let dim2 = fem.dim == 2;
     let mut woken = 0;
+    // Small strain sym(∇u) of the element each particle woke from (loaded insertion).
+    let mut wake_strain: Vec<Option<Matrix3<f64>>> = vec![None; dem.len()];
     for &p in &parts_t {
         if cpl.owner[p] == u32::MAX {
             continue;
@@ -677,12 +679,15 @@ pub fn apply(world: &mut World) -> usize {
             let mut u = Vector3::zeros();
             let mut v = Vector3::zeros();
             let mut hv = Matrix3::zeros();
+            let mut hu = Matrix3::zeros();
             for k in 0..npe {
                 let n = el.nodes[k] as usize;
                 u += fem.u[n] * cpl.bary[p][k];
                 v += fem.v[n] * cpl.bary[p][k];
                 hv += fem.v[n] * el.grad[k].transpose();
+                hu += fem.u[n] * el.grad[k].transpose();
             }
+            wake_strain[p] = Some(0.5 * (hu + hu.transpose()));
             dem.x[p] = dem.x_ref[p] + u;
             dem.v[p] = v;
             let curl = Vector3::new(
@@ -762,6 +767,31 @@ pub fn apply(world: &mut World) -> usize {
             bd.ft *= w / bd.weight;
         }
         bd.weight = w;
+    }
+    // Loaded insertion: a bond that comes to life here starts with the tangential force of the
+    // element's strain, k_T (ε d₀)_t, as if it had been deformed with the continuum (particles
+    // turning with the material spin, so that only the symmetric part acts); its normal force
+    // already follows from the rest length l₀ = |d₀|. Without it the shear stress of the
+    // element is released as a wave (VERIFICATION.md §3.6).
+    for b in dem.bonds.iter_mut() {
+        let (i, j) = (b.i as usize, b.j as usize);
+        if b.broken || !(dem.active[i] && dem.active[j]) || (was_active[i] && was_active[j]) {
+            continue;
+        }
+        let eps = match (wake_strain[i], wake_strain[j]) {
+            (Some(a), Some(c)) => 0.5 * (a + c),
+            (Some(a), None) | (None, Some(a)) => a,
+            (None, None) => continue,
+        };
+        let d0 = dem.x_ref[j] - dem.x_ref[i];
+        let br = dem.x[j] - dem.x[i];
+        let len = br.norm();
+        if len <= 0.0 {
+            continue;
+        }
+        let n = br / len;
+        let du = eps * d0;
+        b.ft = (du - du.dot(&n) * n) * (b.ks * b.weight);
     }
     // 5. Ties, slaves list. Tied: every integrated particle of a bridge element (α < 1), and
     //    every integrated particle with a bond of weight below one: on the α = 1 edge of the

@@ -304,7 +304,10 @@ fn conservation_run(r: f64, batch: usize) {
     // Bound: the mass of a converted element goes from its nodes to its carriers, which are
     // inside it or (when it holds no particle) the particle nearest to its centroid, within an
     // element size of it; the bridge's α changes move mass by less than an element layer. So the
-    // first moment moves by less than (mass converted) × (element size h) × 2.
+    // first moment moves by less than (mass converted) × (element size h) × 2. (Carrier shares
+    // that put the carriers' centre exactly on the element's centroid were tried: 1e-17 m where
+    // the particles reach it, but the uneven particle masses they make raise CPL-REFL's R_E at
+    // w = 4h tenfold; the momentum is exact anyway through the batch's velocity correction.)
     assert!(
         worst_moment <= 2.0,
         "centroid shift {worst_moment:.3} m_batch·h"
@@ -527,7 +530,7 @@ fn delivered_force(w: &World) -> (Vector3<f64>, Vector3<f64>) {
 /// the new bonds are then given the force of the affine strain, ks·w·(ε·l)_t, which the code
 /// leaves at zero (its normal springs carry the strain through their rest length); the
 /// energy jump is not booked in that variant.
-fn loaded_wave(tangential: bool) -> (f64, f64, World) {
+fn loaded_wave(zero_shear: bool) -> (f64, f64, World) {
     let mut w = loaded_strip();
     let mut st = Stepper::new();
     for _ in 0..20 {
@@ -542,13 +545,20 @@ fn loaded_wave(tangential: bool) -> (f64, f64, World) {
     let c = (YOUNG / RHO).sqrt();
     let t_end = w.time + 3.0 * 0.16 / c;
     w.coupling.as_mut().unwrap().queue = block(6, 10, 1, 3);
-    if tangential {
-        w.settings.energy_guard = f64::INFINITY;
-        let was = w.dem.as_ref().unwrap().active.clone();
-        apply(&mut w);
-        let d = w.dem.as_mut().unwrap();
-        let mut eps = Matrix3::zeros();
-        eps[(0, 0)] = -P0 / YOUNG;
+    // The stepper applies the batch at the start of the next subcycle (booking its energy
+    // jump); a copy converted here shows the bonds' initial state.
+    let mut probe = w.clone();
+    let was = probe.dem.as_ref().unwrap().active.clone();
+    apply(&mut probe);
+    // The library starts each new bond with k_T (ε d₀)_t; check that against the exact strain
+    // of the static state (ν = 0: ε = diag(−p0/E, 0, 0)), then optionally drop it to show what
+    // it is worth.
+    let mut eps = Matrix3::zeros();
+    eps[(0, 0)] = -P0 / YOUNG;
+    let mut ft_err: f64 = 0.0;
+    let mut ft_max: f64 = 0.0;
+    {
+        let d = probe.dem.as_mut().unwrap();
         for b in 0..d.bonds.len() {
             let (i, j) = (d.bonds[b].i as usize, d.bonds[b].j as usize);
             if !(d.active[i] && d.active[j]) || was[i] || was[j] {
@@ -558,8 +568,24 @@ fn loaded_wave(tangential: bool) -> (f64, f64, World) {
             let br = d.x[j] - d.x[i];
             let n = br / br.norm();
             let bd = &mut d.bonds[b];
-            bd.ft = (du - du.dot(&n) * n) * (bd.ks * bd.weight);
+            let want = (du - du.dot(&n) * n) * (bd.ks * bd.weight);
+            ft_err = ft_err.max((bd.ft - want).norm());
+            ft_max = ft_max.max(want.norm());
+            if zero_shear {
+                bd.ft = Vector3::zeros();
+            }
         }
+    }
+    // The static field is affine, so the element strain is exact and each new bond's
+    // tangential force equals that of the strain up to round-off (1e-9 of the largest).
+    assert!(
+        ft_max > 0.0 && ft_err <= 1e-9 * ft_max,
+        "new bonds' tangential force off the element strain: {ft_err:e} of {ft_max:e}"
+    );
+    if zero_shear {
+        // Without the shear forces the release is far beyond the default energy guard.
+        probe.settings.energy_guard = f64::INFINITY;
+        w = probe;
     }
     let (mut full, mut bridge): (f64, f64) = (0.0, 0.0);
     while w.time < t_end {
@@ -593,9 +619,9 @@ fn loaded_insertion() {
         w.energy.conversion,
         w.energy.balance_error()
     );
-    let (full_t, bridge_t, _) = loaded_wave(true);
+    let (full_0, bridge_0, _) = loaded_wave(true);
     println!(
-        "  with the new bonds' tangential springs initialised from the affine strain: full-weight elements {full_t:.3e}, bridge elements {bridge_t:.3e}"
+        "  the same with the new bonds' tangential forces zeroed: full-weight elements {full_0:.3e}, bridge elements {bridge_0:.3e}"
     );
     assert!(full.is_finite() && full < 1.0, "no instability");
     if full > 0.05 {
@@ -607,8 +633,8 @@ fn loaded_insertion() {
         );
     }
     assert!(
-        full_t < full,
-        "the tangential initialisation should reduce the wave"
+        full < 0.5 * full_0,
+        "the tangential initialisation should at least halve the wave: {full:.3e} vs {full_0:.3e}"
     );
 }
 
