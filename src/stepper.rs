@@ -248,6 +248,7 @@ impl Stepper {
             }
             world.contact = saved_contact;
             crate::coupling::apply(world);
+            world.retarget_monitors();
             if let (Some(c), Some(f)) = (&mut world.contact, &world.fem) {
                 c.rebuild_faces(f);
             }

@@ -246,6 +246,38 @@ impl World {
         }
     }
 
+    /// Points every monitor whose node lost its last active element (converted to particles)
+    /// at the nearest active particle, so the output keeps following the material: a node
+    /// without elements is no longer integrated and its displacement would freeze. Woken
+    /// particles take x from the element's displacement field and keep their packing position
+    /// as reference, so the followed displacement carries on continuously.
+    pub fn retarget_monitors(&mut self) {
+        let (Some(f), Some(d)) = (&self.fem, &self.dem) else {
+            return;
+        };
+        let npe = f.npe();
+        for m in &mut self.monitors {
+            let Target::Node(i) = m.target else {
+                continue;
+            };
+            let held = f
+                .elems
+                .iter()
+                .any(|e| e.active && e.nodes[..npe].contains(&(i as u32)));
+            if held {
+                continue;
+            }
+            let p = f.x0[i] + f.u[i];
+            let best = (0..d.len())
+                .filter(|&j| d.active[j])
+                .map(|j| (j, (d.x[j] - p).norm_squared()))
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            if let Some((j, _)) = best {
+                m.target = Target::Particle(j);
+            }
+        }
+    }
+
     /// Number of active particles.
     pub fn particles(&self) -> usize {
         self.dem.as_ref().map_or(0, |d| d.active_count())

@@ -1,0 +1,466 @@
+#!/usr/bin/env python3
+"""Work–precision study (VERIFICATION.md §6): error against run time for pure FEM, full DEM and
+adaptive DEM/FEM on four problems, each at several resolutions.
+
+    python3 examples/study/work_precision.py [--quick] [--problems bar,lattice,spall,wall]
+                                             [--repeats 3] [--out out/study] [--docs]
+
+For every (problem, method, resolution) the script writes a scene into OUT/scenes/, runs
+`target/release/demfem run SCENE --out DIR --quiet` (release build, default thread count of the
+scene: `parallel = false` is set so timings are one core), reads the wall time of the time loop
+from the run summary (median of --repeats runs; the loop includes writing series.csv rows, VTK
+frames are off) and series.csv, and computes the problem's error. Cost is reported two ways:
+wall time, and a hardware-independent work count W = Σ_rows substeps × (elements + particles)
+(entity-steps, from series.csv). Slopes are least-squares fits of log(error) on log(cost).
+
+Problems and error measures:
+* bar: steel strip 1 m long, one row of right triangles of size h × h, ν = 0 (an exact 1D bar),
+  cos-bell pressure (100 MPa, 40 µs) on the left end, fixed right end. Error: relative L2 over
+  [0, 200 µs] of the x-displacement history at x = 0.5 m against d'Alembert,
+  u(x, t) = I(t − x/c)/(ρc), c = √(E/ρ), I the pulse's impulse (the reflection reaches x = 0.5
+  only after 297 µs). Methods: fem; adaptive (never converts: the strength is not reached).
+  Theory (WP-1): error ∝ h², cost ∝ h⁻², slope −1.
+* lattice: concrete strip 1 m × 0.1 m, ν = 0 (hex lattice with k_s = k_n, an exact 1D bar in
+  plane stress), cos-bell pressure (10 MPa, 100 µs) on the left end, free otherwise; the monitor
+  sits on a lattice site of a middle row near x = 0.5 m. Error: relative L2 over [0, 260 µs] of
+  the x-displacement there against d'Alembert with c = √(E/ρ). Methods: dem (r = h/2), fem
+  (triangles h), adaptive (never converts). Cost ∝ r⁻³ (2D strip of fixed height),
+  error ∝ r² if the lattice converges at second order: slope −2/3 (WP-2).
+* spall: a bonded DEM strip 2 m × 0.1 m (ν = 0), triangular pulse σ0 = 20 MPa with a rise of
+  20 µs and a decay over 200 µs (λ = cτ ≈ 0.7 m), tensile strength σ_t = σ0/2 (bonds calibrated
+  on the lattice). Metrics: scab velocity (fragments.maxSpeed at the end) against the analytic
+  (2σ0 − σ_t)/(ρc); ejected mass against the scab mass ρ·x_s·H·t, x_s = σ_t λ/(2σ0). Methods:
+  dem, adaptive (FEM strip that converts where the Tresca stress reaches 0.9 σ_f).
+* wall: the wall scene (examples/scenes/wall.toml) with the wall's particle radius r and element
+  size 2r refined (the box is kept at r = 10 mm, so the problem's box fragments are the same at
+  every resolution). Methods: dem (wall body method = "dem") and adaptive. Reference: the finest
+  full-DEM run. Error: relative L2 over [0, 4 ms] of the displacement vector history of
+  monitor wall_mid; the final fragment count, ejected mass, broken-bond and converted fractions
+  are tabulated beside it.
+"""
+import argparse
+import csv
+import json
+import math
+import os
+import re
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+BIN = ROOT / "target" / "release" / "demfem"
+
+
+def run_scene(text, name, out, repeats):
+    """Writes the scene, runs it `repeats` times; returns (series rows, median wall, summary)."""
+    sd = out / "scenes"
+    sd.mkdir(parents=True, exist_ok=True)
+    path = sd / f"{name}.toml"
+    path.write_text(text)
+    rd = out / "runs" / name
+    walls = []
+    summ = {}
+    for _ in range(repeats):
+        p = subprocess.run([str(BIN), "run", str(path), "--out", str(rd), "--quiet"],
+                           capture_output=True, text=True)
+        if p.returncode != 0:
+            raise RuntimeError(f"{name}: demfem run failed ({p.returncode}):\n{p.stdout}\n{p.stderr}")
+        m = re.search(r"wall time\s+([0-9.eE+-]+) s", p.stdout)
+        walls.append(float(m.group(1)))
+        for key in ("substeps", "particles", "elements"):
+            summ[key] = int(re.search(key + r"\s+(\d+)", p.stdout).group(1))
+    rows = list(csv.DictReader(open(rd / "series.csv")))
+    rows = [{k: float(v) for k, v in r.items()} for r in rows]
+    work = sum(r["solver.substeps"] * (r["solver.elements"] + r["solver.particles"]) for r in rows)
+    return rows, statistics.median(walls), work, summ, path
+
+
+def fit_slope(xs, ys):
+    lx = [math.log(x) for x in xs]
+    ly = [math.log(y) for y in ys]
+    mx, my = sum(lx) / len(lx), sum(ly) / len(ly)
+    sxx = sum((a - mx) ** 2 for a in lx)
+    return sum((a - mx) * (b - my) for a, b in zip(lx, ly)) / sxx
+
+
+def rel_l2(t, q, qref):
+    num = sum((a - b) ** 2 for a, b in zip(q, qref))
+    den = sum(b ** 2 for b in qref)
+    return math.sqrt(num / den)
+
+
+def cos_bell_impulse(peak, width, tau):
+    tau = min(max(tau, 0.0), width)
+    w = 2 * math.pi / width
+    return peak * 0.5 * (tau - math.sin(w * tau) / w)
+
+
+# ---------------------------------------------------------------------------------------------
+# bar
+
+BAR_E, BAR_RHO, BAR_PEAK, BAR_WIDTH, BAR_T = 200e9, 7850.0, 100e6, 4.0e-5, 2.0e-4
+
+
+def bar_scene(method, n):
+    h = 1.0 / n
+    extra = ""
+    if method == "adaptive":
+        extra = f"particle_radius = {h / 2}\n"
+    strength = 'tresca_strength = 1e12\ntensile_strength = 1e12\nshear_strength = 1e12\n'
+    return f"""[scene]
+name = "wp_bar_{method}_{n}"
+dimension = 2
+thickness = 0.01
+plane = "stress"
+end_time = {BAR_T}
+output_interval = 4.0e-6
+vtk_interval = 0.0
+
+[solver]
+dt_safety = 0.9
+parallel = false
+bulk_viscosity = {{ linear = 0.0, quadratic = 0.0 }}
+
+[[material]]
+name = "steel"
+density = {BAR_RHO}
+young = {BAR_E}
+poisson = 0.0
+{strength}
+[[body]]
+name = "bar"
+material = "steel"
+method = "{method}"
+{extra}mesh = {{ generator = "rectangle", origin = [0.0, 0.0], size = [1.0, {h}], cells = [{n}, 1] }}
+
+[[zone]]
+name = "end"
+body = "bar"
+faces = {{ group = "left" }}
+history = {{ cos_bell = {{ peak = {BAR_PEAK}, width = {BAR_WIDTH} }} }}
+
+[[support]]
+body = "bar"
+faces = {{ group = "right" }}
+
+[[monitor]]
+name = "mid"
+point = [0.5, 0.0]
+"""
+
+
+def bar_error(rows, x=0.5):
+    c = math.sqrt(BAR_E / BAR_RHO)
+    t = [r["time"] for r in rows]
+    q = [r["monitor.mid.displacement[1]"] for r in rows]
+    ref = [cos_bell_impulse(BAR_PEAK, BAR_WIDTH, s - x / c) / (BAR_RHO * c) for s in t]
+    return rel_l2(t, q, ref)
+
+
+# ---------------------------------------------------------------------------------------------
+# lattice
+
+LAT_E, LAT_RHO, LAT_PEAK, LAT_WIDTH, LAT_T, LAT_H = 30e9, 2400.0, 10e6, 1.0e-4, 2.6e-4, 0.1
+
+
+def lattice_site(r):
+    """A site of the hex packing (src/dem/packing.rs: rows at y = r + j·d√3/2, even rows at
+    x = r + i·d) on an even middle row, nearest to x = 0.5."""
+    d = 2 * r
+    dy = d * math.sqrt(3) / 2
+    ny = math.floor((LAT_H - 2 * r) / dy) + 1
+    j = 2 * round((ny - 1) / 4)
+    i = round((0.5 - r) / d)
+    return r + i * d, r + j * dy
+
+
+def lattice_scene(method, r):
+    h = 2 * r
+    n = round(1.0 / h)
+    m = round(LAT_H / h)
+    x, y = lattice_site(r)
+    if method != "dem":
+        x, y = 0.5, 0.5 * LAT_H
+    extra = "" if method == "fem" else f"particle_radius = {r}\n"
+    return f"""[scene]
+name = "wp_lattice_{method}_{n}"
+dimension = 2
+thickness = 0.01
+plane = "stress"
+end_time = {LAT_T}
+output_interval = 5.0e-6
+vtk_interval = 0.0
+
+[solver]
+parallel = false
+bulk_viscosity = {{ linear = 0.0, quadratic = 0.0 }}
+
+[[material]]
+name = "concrete"
+density = {LAT_RHO}
+young = {LAT_E}
+poisson = 0.0
+tresca_strength = 1e12
+tensile_strength = 1e12
+shear_strength = 1e12
+friction = 0.5
+damping_ratio = 0.0
+
+[[body]]
+name = "strip"
+material = "concrete"
+method = "{method}"
+{extra}mesh = {{ generator = "rectangle", origin = [0.0, 0.0], size = [1.0, {LAT_H}], cells = [{n}, {m}] }}
+
+[[zone]]
+name = "end"
+body = "strip"
+faces = {{ group = "left" }}
+history = {{ cos_bell = {{ peak = {LAT_PEAK}, width = {LAT_WIDTH} }} }}
+
+[[monitor]]
+name = "mid"
+point = [{x!r}, {y!r}]
+""", x
+
+
+def lattice_error(rows, x):
+    c = math.sqrt(LAT_E / LAT_RHO)
+    t = [r["time"] for r in rows]
+    q = [r["monitor.mid.displacement[1]"] for r in rows]
+    ref = [cos_bell_impulse(LAT_PEAK, LAT_WIDTH, s - x / c) / (LAT_RHO * c) for s in t]
+    return rel_l2(t, q, ref)
+
+
+# ---------------------------------------------------------------------------------------------
+# spall
+
+SP_E, SP_RHO, SP_S0, SP_RISE, SP_DUR, SP_L, SP_H, SP_T = 30e9, 2400.0, 20e6, 2.0e-5, 2.2e-4, 2.0, 0.1, 1.0e-3
+SP_ST = 0.5 * SP_S0
+
+
+def spall_scene(method, r):
+    h = 2 * r
+    n = round(SP_L / h)
+    m = round(SP_H / h)
+    return f"""[scene]
+name = "wp_spall_{method}_{n}"
+dimension = 2
+thickness = 0.01
+plane = "stress"
+end_time = {SP_T}
+output_interval = 5.0e-6
+vtk_interval = 0.0
+
+[solver]
+parallel = false
+
+[fragments]
+min_particles = 2
+
+[[material]]
+name = "concrete"
+density = {SP_RHO}
+young = {SP_E}
+poisson = 0.0
+tresca_strength = {2 * SP_ST}
+tensile_strength = {SP_ST}
+shear_strength = {4 * SP_ST}
+friction = 0.5
+damping_ratio = 0.0
+
+[[body]]
+name = "strip"
+material = "concrete"
+method = "{method}"
+particle_radius = {r}
+mesh = {{ generator = "rectangle", origin = [0.0, 0.0], size = [{SP_L}, {SP_H}], cells = [{n}, {m}] }}
+
+[[zone]]
+name = "end"
+body = "strip"
+faces = {{ group = "left" }}
+history = {{ triangle = {{ peak = {SP_S0}, duration = {SP_DUR}, rise = {SP_RISE} }} }}
+
+[[monitor]]
+name = "end"
+point = [{SP_L}, {SP_H / 2}]
+"""
+
+
+def spall_metrics(rows):
+    c = math.sqrt(SP_E / SP_RHO)
+    lam = c * (SP_DUR - SP_RISE)
+    v_th = (2 * SP_S0 - SP_ST) / (SP_RHO * c)
+    xs = SP_ST * lam / (2 * SP_S0)
+    m_th = SP_RHO * xs * SP_H * 0.01
+    last = rows[-1]
+    return {
+        "v_scab": last["fragments.maxSpeed"], "v_theory": v_th,
+        "ejected": last["fragments.ejectedMass"], "m_theory": m_th,
+        "count": last["fragments.count"],
+        "err_v": abs(last["fragments.maxSpeed"] / v_th - 1),
+        "err_m": abs(last["fragments.ejectedMass"] / m_th - 1),
+    }
+
+
+# ---------------------------------------------------------------------------------------------
+# wall
+
+def wall_scene(method, r):
+    text = (ROOT / "examples" / "scenes" / "wall.toml").read_text()
+    h = 2 * r
+    nx, ny = round(0.3 / h), round(2.0 / h)
+    text = text.replace('name = "wall"\ndimension', f'name = "wp_wall_{method}_{ny}"\ndimension', 1)
+    text = text.replace("vtk_interval = 2.5e-4", "vtk_interval = 0.0")
+    text = text.replace("penalty_beta = 4.0", "penalty_beta = 4.0\nparallel = false")
+    old = 'method = "adaptive"\nparticle_radius = 0.0125\nmesh = { generator = "rectangle", origin = [1.0, 0.0], size = [0.3, 2.0], cells = [12, 80] }'
+    assert old in text
+    new = f'method = "{method}"\nparticle_radius = {r!r}\nmesh = {{ generator = "rectangle", origin = [1.0, 0.0], size = [0.3, 2.0], cells = [{nx}, {ny}] }}'
+    return text.replace(old, new)
+
+
+def wall_series(rows):
+    t = [r["time"] for r in rows]
+    u = [(r["monitor.wall_mid.displacement[1]"], r["monitor.wall_mid.displacement[2]"]) for r in rows]
+    return t, u
+
+
+def wall_error(rows, ref_rows):
+    t, u = wall_series(rows)
+    tr, ur = wall_series(ref_rows)
+    assert len(t) == len(tr) and all(abs(a - b) < 1e-12 for a, b in zip(t, tr))
+    num = sum((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 for a, b in zip(u, ur))
+    den = sum(b[0] ** 2 + b[1] ** 2 for b in ur)
+    return math.sqrt(num / den)
+
+
+def interp_cost_at_error(curve, e):
+    """log–log interpolation of cost at error e along a curve [(cost, err)] (sorted by cost);
+    None when e is outside the curve's error range."""
+    pts = sorted(curve)
+    for (c0, e0), (c1, e1) in zip(pts, pts[1:]):
+        if (e0 - e) * (e1 - e) <= 0 and e0 != e1:
+            s = (math.log(e) - math.log(e0)) / (math.log(e1) - math.log(e0))
+            return math.exp(math.log(c0) + s * (math.log(c1) - math.log(c0)))
+    return None
+
+
+# ---------------------------------------------------------------------------------------------
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="coarse resolutions only (CI size)")
+    ap.add_argument("--problems", default="bar,lattice,spall,wall")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--out", default=str(ROOT / "out" / "study"))
+    ap.add_argument("--plots", action="store_true", help="write docs/figures/wp_*.png")
+    args = ap.parse_args()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    probs = args.problems.split(",")
+    results = {}
+
+    def record(prob, method, res, rows, wall, work, summ, path, **kw):
+        d = {"problem": prob, "method": method, "resolution": res, "wall": wall, "work": work,
+             "substeps": summ["substeps"], "particles": summ["particles"],
+             "elements": summ["elements"], "scene": str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path)}
+        d.update(kw)
+        results.setdefault(prob, []).append(d)
+        print(json.dumps(d), flush=True)
+
+    if "bar" in probs:
+        ns = [50, 100, 200] if args.quick else [50, 100, 200, 400, 800, 1600]
+        for method in ["fem", "adaptive"]:
+            for n in ns:
+                rows, wall, work, summ, path = run_scene(bar_scene(method, n), f"bar_{method}_{n}", out, args.repeats)
+                record("bar", method, f"h = 1/{n} m", rows, wall, work, summ, path, h=1.0 / n, error=bar_error(rows))
+    if "lattice" in probs:
+        rs = [0.01, 0.005] if args.quick else [0.01, 0.005, 0.0025, 0.00125]
+        for method in ["dem", "fem", "adaptive"]:
+            for r in rs:
+                text, x = lattice_scene(method, r)
+                rows, wall, work, summ, path = run_scene(text, f"lattice_{method}_{r}", out, args.repeats)
+                record("lattice", method, f"r = {r * 1e3:g} mm", rows, wall, work, summ, path, h=r, error=lattice_error(rows, x))
+    if "spall" in probs:
+        rs = [0.01, 0.005] if args.quick else [0.01, 0.005, 0.0025]
+        for method in ["dem", "adaptive"]:
+            for r in rs:
+                rows, wall, work, summ, path = run_scene(spall_scene(method, r), f"spall_{method}_{r}", out, args.repeats)
+                met = spall_metrics(rows)
+                record("spall", method, f"r = {r * 1e3:g} mm", rows, wall, work, summ, path, h=r, error=met["err_v"], **met)
+    if "wall" in probs:
+        rs = [0.025, 0.0125] if args.quick else [0.025, 0.0125, 0.01, 0.00625]
+        r_ref = 0.0125 if args.quick else 0.005
+        ref_rows, wall, work, summ, path = run_scene(wall_scene("dem", r_ref), f"wall_ref_{r_ref}", out, 1)
+        last = ref_rows[-1]
+        record("wall", "reference dem", f"r = {r_ref * 1e3:g} mm", ref_rows, wall, work, summ, path, h=r_ref, error=0.0,
+               fragments=last["fragments.count"], ejected=last["fragments.ejectedMass"],
+               broken=last["damage.brokenBondFraction"], converted=last["damage.convertedFraction"])
+        for method in ["dem", "adaptive"]:
+            for r in rs:
+                rows, wall, work, summ, path = run_scene(wall_scene(method, r), f"wall_{method}_{r}", out, args.repeats)
+                last = rows[-1]
+                record("wall", method, f"r = {r * 1e3:g} mm", rows, wall, work, summ, path, h=r, error=wall_error(rows, ref_rows),
+                       fragments=last["fragments.count"], ejected=last["fragments.ejectedMass"],
+                       broken=last["damage.brokenBondFraction"], converted=last["damage.convertedFraction"])
+
+    slopes = {}
+    for prob, lst in results.items():
+        for method in sorted({d["method"] for d in lst}):
+            pts = [d for d in lst if d["method"] == method and d["error"] > 0]
+            if len(pts) >= 2:
+                slopes[(prob, method)] = (fit_slope([d["work"] for d in pts], [d["error"] for d in pts]),
+                                          fit_slope([d["wall"] for d in pts], [d["error"] for d in pts]),
+                                          fit_slope([d["h"] for d in pts], [d["error"] for d in pts]))
+    summary = {"results": results, "slopes": {f"{p}/{m}": s for (p, m), s in slopes.items()}}
+    if "wall" in results:
+        dem = [(d["wall"], d["error"]) for d in results["wall"] if d["method"] == "dem"]
+        ada = [(d["wall"], d["error"]) for d in results["wall"] if d["method"] == "adaptive"]
+        speed = []
+        for c, e in ada:
+            cd = interp_cost_at_error(dem, e)
+            if cd is not None:
+                speed.append({"error": e, "adaptive_wall": c, "dem_wall": cd, "speedup": cd / c})
+        summary["wall_speedup"] = speed
+    (out / "results.json").write_text(json.dumps(summary, indent=1))
+    for k, s in summary["slopes"].items():
+        print(f"slope {k}: vs work {s[0]:+.3f}, vs wall {s[1]:+.3f}, vs h {s[2]:+.3f}")
+    if "wall_speedup" in summary:
+        for s in summary["wall_speedup"]:
+            print(f"wall: error {s['error']:.3e}: adaptive {s['adaptive_wall']:.3f} s, dem {s['dem_wall']:.3f} s, speed-up {s['speedup']:.3f}")
+    if args.plots:
+        plot(results, slopes, ROOT / "docs" / "figures")
+
+
+def plot(results, slopes, figdir):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    figdir.mkdir(parents=True, exist_ok=True)
+    marks = {"fem": "o-", "dem": "s-", "adaptive": "^-", "reference dem": "*"}
+    for prob, lst in results.items():
+        fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+        for ax, key, label in [(axes[0], "wall", "wall-clock of the time loop (s)"),
+                               (axes[1], "work", "work: entity-steps Σ substeps·(elements + particles)")]:
+            for method in sorted({d["method"] for d in lst}):
+                pts = sorted([d for d in lst if d["method"] == method and d["error"] > 0], key=lambda d: d[key])
+                if not pts:
+                    continue
+                s = slopes.get((prob, method))
+                lab = method + (f" (slope {s[0 if key == 'work' else 1]:+.2f})" if s else "")
+                ax.loglog([d[key] for d in pts], [d["error"] for d in pts], marks.get(method, "x-"), label=lab)
+            ax.set_xlabel(label)
+            ax.set_ylabel("error")
+            ax.grid(True, which="both", alpha=0.3)
+            ax.legend(fontsize=8)
+        fig.suptitle(f"work–precision: {prob}")
+        fig.tight_layout()
+        fig.savefig(figdir / f"wp_{prob}.png", dpi=110)
+        plt.close(fig)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,453 @@
+//! Stability matrix cases of VERIFICATION.md §7 not pinned elsewhere (STB-2, STB-3, STB-5,
+//! STB-7), and the monitor of a converted region (found by the work–precision study). Where
+//! the other cases live: docs/stability.md.
+
+use demfem::scene::{build, Scene};
+use demfem::stepper::{prime, Stepper};
+use demfem::world::World;
+use std::path::Path;
+
+fn world_of(text: &str) -> World {
+    let sc = Scene::parse(text, Path::new("stability.toml")).expect("scene parses");
+    let (mut w, _) = build::build(&sc).expect("scene builds");
+    prime(&mut w);
+    w
+}
+
+fn out(w: &World, name: &str) -> f64 {
+    w.outputs()
+        .iter()
+        .find(|(n, _)| n == name)
+        .unwrap_or_else(|| panic!("no output {name}"))
+        .1
+}
+
+fn all_finite(w: &World) -> bool {
+    w.outputs().iter().all(|(_, v)| v.is_finite())
+}
+
+// ---------------------------------------------------------------------------------------------
+// STB-2: the same physical problem with particles r and r/2.
+
+/// A bonded DEM strip 1 m × 0.1 m (ν = 0: hex lattice with k_s = k_n, an exact 1D bar in plane
+/// stress), a cos-bell pressure of 100 µs on its left end, two monitors on lattice sites of an
+/// even middle row near x = 0.3 and 0.7 m.
+fn strip(r: f64) -> (String, [f64; 2]) {
+    let d = 2.0 * r;
+    let dy = d * 3f64.sqrt() / 2.0;
+    let ny = ((0.1 - 2.0 * r) / dy).floor() as usize + 1;
+    let j = 2 * ((ny - 1) as f64 / 4.0).round() as usize;
+    let y = r + j as f64 * dy;
+    let site = |x: f64| r + ((x - r) / d).round() * d;
+    let (x1, x2) = (site(0.3), site(0.7));
+    let n = (1.0 / d).round() as usize;
+    let text = format!(
+        r#"[scene]
+name = "stb2"
+dimension = 2
+thickness = 0.01
+plane = "stress"
+end_time = 3e-4
+output_interval = 1e-5
+[solver]
+parallel = false
+[[material]]
+name = "c"
+density = 2400.0
+young = 30e9
+poisson = 0.0
+tensile_strength = 1e9
+shear_strength = 1e9
+damping_ratio = 0.0
+[[body]]
+name = "strip"
+material = "c"
+method = "dem"
+particle_radius = {r}
+mesh = {{ generator = "rectangle", origin = [0.0, 0.0], size = [1.0, 0.1], cells = [{n}, 5] }}
+[[zone]]
+name = "end"
+body = "strip"
+faces = {{ group = "left" }}
+history = {{ cos_bell = {{ peak = 10e6, width = 1e-4 }} }}
+[[monitor]]
+name = "a"
+point = [{x1}, {y}]
+[[monitor]]
+name = "b"
+point = [{x2}, {y}]
+"#
+    );
+    (text, [x1, x2])
+}
+
+/// Time at which a monitor's x-displacement first reaches half of `level` (linear
+/// interpolation between subcycles).
+fn half_time(hist: &[(f64, f64)], level: f64) -> f64 {
+    let h = 0.5 * level;
+    for w in hist.windows(2) {
+        let ((t0, u0), (t1, u1)) = (w[0], w[1]);
+        if u0 < h && u1 >= h {
+            return t0 + (h - u0) / (u1 - u0) * (t1 - t0);
+        }
+    }
+    panic!("level never reached");
+}
+
+/// E from the lattice wave speed c = Δx/Δt between the two stations' 50 % arrivals of the
+/// displacement plateau (the plateau I/(ρc) of d'Alembert), E = ρ c².
+fn strip_modulus(r: f64) -> (f64, f64) {
+    let (text, [x1, x2]) = strip(r);
+    let mut w = world_of(&text);
+    let mut st = Stepper::new();
+    let (mut ha, mut hb) = (vec![], vec![]);
+    while w.time < 3e-4 - 1e-12 {
+        st.advance(&mut w, 1e-6).expect("bounded");
+        let ua = w.monitor_displacement(&w.monitors[0]).x;
+        let ub = w.monitor_displacement(&w.monitors[1]).x;
+        ha.push((w.time, ua));
+        hb.push((w.time, ub));
+    }
+    // Plateau: impulse per area of the cos-bell over ρc.
+    let rho: f64 = 2400.0;
+    let c0 = (30e9 / rho).sqrt();
+    let plateau = 10e6 * 0.5 * 1e-4 / (rho * c0);
+    let c = (x2 - x1) / (half_time(&hb, plateau) - half_time(&ha, plateau));
+    (rho * c * c, hb.last().unwrap().1 / plateau)
+}
+
+/// STB-2: particles r = 5 mm and 2.5 mm give the same Young's modulus within 3 % (measured
+/// dynamically from the wave speed), and the same lattice tensile strength within 5 %
+/// (VERIFICATION.md §2.6: σ_t,x = 2√3 R_n (k_n + k_s)/(d t (3k_n + k_s)) from the built
+/// bonds; bond strengths must scale with r in 2D).
+#[test]
+fn stb2_halving_the_particles_keeps_modulus_and_strength() {
+    let (e1, p1) = strip_modulus(0.005);
+    let (e2, p2) = strip_modulus(0.0025);
+    let e0 = 30e9;
+    println!(
+        "STB-2: E(r = 5 mm) = {:.4e} ({:+.3} %), E(r = 2.5 mm) = {:.4e} ({:+.3} %), change {:+.3} %; plateau/theory {p1:.4}, {p2:.4}",
+        e1,
+        100.0 * (e1 / e0 - 1.0),
+        e2,
+        100.0 * (e2 / e0 - 1.0),
+        100.0 * (e2 / e1 - 1.0)
+    );
+    assert!((e2 / e1 - 1.0).abs() <= 0.03);
+    // Against the material's E only as a sanity bound: the 50 % arrival of a 100 µs pulse is
+    // biased by the lattice dispersion and the ragged loaded face (DEM-WAVE asserts c within
+    // 1 % with a cleaner protocol), so 5 % here.
+    assert!((e1 / e0 - 1.0).abs() <= 0.05 && (e2 / e0 - 1.0).abs() <= 0.05);
+    let sig = |r: f64| {
+        let (text, _) = strip(r);
+        let w = world_of(&text);
+        let d = w.dem.as_ref().unwrap();
+        let b = &d.bonds[d.bonds.len() / 2];
+        let t = 0.01;
+        2.0 * 3f64.sqrt() * b.rn * (b.kn + b.ks) / (2.0 * r * t * (3.0 * b.kn + b.ks))
+    };
+    let (s1, s2) = (sig(0.005), sig(0.0025));
+    println!("STB-2: lattice σ_t,x {s1:.6e} Pa (r = 5 mm), {s2:.6e} Pa (2.5 mm)");
+    assert!((s2 / s1 - 1.0).abs() <= 0.05);
+    assert!(
+        (s1 / 1e9 - 1.0).abs() <= 0.05,
+        "calibrated to the material's tensile strength"
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// STB-3: 10× overpressure.
+
+/// A free (unsupported) body 0.4 m × 0.2 m of concrete, 6 GPa triangular pulse of 20 µs on its
+/// left face, `method` dem, fem or adaptive. The total linear momentum after the pulse must be
+/// ∫pA dt = ½ p t_d · H · thickness within 1 % whenever the run completes; a run that stops must
+/// stop with a named cause and finite outputs.
+fn overpressure(method: &str) -> (Result<(), String>, f64, f64, f64) {
+    let text = format!(
+        r#"[scene]
+name = "stb3"
+dimension = 2
+thickness = 1.0
+plane = "strain"
+end_time = 6e-5
+output_interval = 1e-6
+[[material]]
+name = "c"
+density = 2400.0
+young = 30e9
+poisson = 0.2
+tresca_strength = 30e6
+tensile_strength = 3e6
+shear_strength = 6e6
+friction = 0.6
+damping_ratio = 0.05
+[[body]]
+name = "b"
+material = "c"
+method = "{method}"
+particle_radius = 0.005
+mesh = {{ generator = "rectangle", origin = [0.0, 0.0], size = [0.4, 0.2], cells = [40, 20] }}
+[[zone]]
+name = "blast"
+body = "b"
+faces = {{ group = "left" }}
+history = {{ triangle = {{ peak = 6e9, duration = 2e-5 }} }}
+"#
+    );
+    let text = if method == "fem" {
+        text.replace("particle_radius = 0.005\n", "")
+    } else {
+        text
+    };
+    let mut w = world_of(&text);
+    let mut st = Stepper::new();
+    let mut res = Ok(());
+    while w.time < 6e-5 - 1e-12 {
+        if let Err(e) = st.advance(&mut w, 1e-6) {
+            res = Err(e.to_string());
+            break;
+        }
+        assert!(
+            all_finite(&w),
+            "{method}: non-finite output at t = {}",
+            w.time
+        );
+    }
+    let mut p = 0.0;
+    if let Some(f) = &w.fem {
+        p += (0..f.x0.len()).map(|i| f.mass[i] * f.v[i].x).sum::<f64>();
+    }
+    if let Some(d) = &w.dem {
+        p += (0..d.len())
+            .filter(|&i| d.active[i] && !d.slave[i])
+            .map(|i| d.mass[i] * d.v[i].x)
+            .sum::<f64>();
+    }
+    let expected = 0.5 * 6e9 * 2e-5 * 0.2 * 1.0;
+    (res, p, expected, out(&w, "energy.balanceError"))
+}
+
+/// STB-3: 6 GPa (δ/d up to ~0.2 for these springs: a robustness case far beyond the linear
+/// model's validity) ends bounded or stopped with a named cause, never with NaN, and when it
+/// completes the delivered momentum is ∫pA dt within 1 %.
+#[test]
+fn stb3_six_gpa_is_bounded_or_stopped_cleanly() {
+    for method in ["fem", "dem", "adaptive"] {
+        let (res, p, expected, bal) = overpressure(method);
+        println!(
+            "STB-3 {method}: {}, momentum {p:.6e} N·s vs ∫pA dt {expected:.6e} ({:+.3e}), balance {bal:.3e}",
+            match &res {
+                Ok(()) => "completed".to_string(),
+                Err(e) => format!("stopped: {e}"),
+            },
+            p / expected - 1.0
+        );
+        match res {
+            Ok(()) => {
+                assert!((p / expected - 1.0).abs() <= 0.01, "{method}: momentum");
+                assert!(bal.abs() <= 0.05, "{method}: balance");
+            }
+            Err(e) => assert!(
+                e.contains("energy") || e.contains("non-finite"),
+                "{method}: the stop names its cause: {e}"
+            ),
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// STB-5: mass scaling.
+
+const BAR: &str = r#"[scene]
+name = "stb5"
+dimension = 2
+thickness = 0.01
+plane = "stress"
+end_time = 2e-4
+output_interval = 1e-6
+[solver]
+bulk_viscosity = { linear = 0.0, quadratic = 0.0 }
+[[material]]
+name = "steel"
+density = DENSITY
+young = 200e9
+poisson = 0.0
+[[body]]
+name = "bar"
+material = "steel"
+method = "fem"
+mesh = { generator = "rectangle", origin = [0.0, 0.0], size = [1.0, 0.0025], cells = [400, 1] }
+[[zone]]
+name = "end"
+body = "bar"
+faces = { group = "left" }
+history = { cos_bell = { peak = 100e6, width = 2e-5 } }
+[[monitor]]
+name = "mid"
+point = [0.5, 0.0]
+"#;
+
+/// 50 % arrival time of the displacement plateau at the bar's mid point.
+fn bar_arrival(density: f64) -> f64 {
+    let mut w = world_of(&BAR.replace("DENSITY", &format!("{density:?}")));
+    let mut st = Stepper::new();
+    let mut hist = vec![];
+    let c = (200e9 / density).sqrt();
+    let plateau = 100e6 * 0.5 * 2e-5 / (density * c);
+    while w.time < 1.6e-4 {
+        st.advance(&mut w, 2e-7).expect("bounded");
+        hist.push((w.time, w.monitor_displacement(&w.monitors[0]).x));
+    }
+    half_time(&hist, plateau)
+}
+
+/// STB-5: the solver has no mass scaling: the scene format refuses a mass-scaling key (unknown
+/// keys are errors), the built model's mass is exactly ρV (no added mass, ΔM/M = 0), and the
+/// test of §7 shows what scaling would do: uniformly scaled density (ΔM/M = 0.21) shifts the
+/// arrival at x = 0.5 m by t_a(√(1 + ΔM/M) − 1) within 1e-3 (relative to t_a).
+#[test]
+fn stb5_mass_scaling_is_refused_and_would_shift_arrivals() {
+    let text = BAR.replace("DENSITY", "7850.0");
+    for key in [
+        "mass_scaling = true",
+        "mass_scaling = 0.01",
+        "added_mass = 0.01",
+    ] {
+        let bad = text.replace("[solver]\n", &format!("[solver]\n{key}\n"));
+        let e = Scene::parse(&bad, Path::new("stb5.toml"))
+            .err()
+            .unwrap_or_else(|| panic!("{key} accepted"))
+            .to_string();
+        println!("STB-5: `{key}` → {e}");
+        let name = key.split(' ').next().unwrap();
+        assert!(e.contains(name) && e.contains("solver"), "{e}");
+    }
+    let w = world_of(&text);
+    let f = w.fem.as_ref().unwrap();
+    let m: f64 = f.mass.iter().sum();
+    let exact = 7850.0 * 1.0 * 0.0025 * 0.01;
+    println!("STB-5: model mass {m:.15e} kg, ρV {exact:.15e} kg");
+    assert!((m / exact - 1.0).abs() <= 1e-12);
+    let (t0, t1) = (bar_arrival(7850.0), bar_arrival(7850.0 * 1.21));
+    let shift = t1 - t0;
+    // t_a is the travel time x/c; the pulse's own half-impulse time (width/2) does not scale.
+    let ta = 0.5 / (200e9f64 / 7850.0).sqrt();
+    let theory = ta * (1.21f64.sqrt() - 1.0);
+    println!(
+        "STB-5: arrival {t0:.6e} s → {t1:.6e} s with ΔM/M = 0.21: shift {shift:.6e} s, theory {theory:.6e} s ({:+.2e} of t_a)",
+        (shift - theory) / ta
+    );
+    assert!(((shift - theory) / ta).abs() <= 1e-3);
+}
+
+// ---------------------------------------------------------------------------------------------
+// STB-7: bond-break ringing.
+
+/// The wall scene's concrete box alone (554 bonded discs, 600 MPa triangular pulse of 20 µs in
+/// its cavity) for 1 ms at dt_safety `f`: the broken-bond fraction.
+fn box_breaks(f: f64) -> (f64, f64, u64) {
+    let wall = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/scenes/wall.toml"),
+    )
+    .unwrap();
+    let sc = Scene::parse(&wall, Path::new("wall.toml")).unwrap();
+    let mut sc = sc;
+    sc.bodies.retain(|b| b.name == "box");
+    sc.supports.clear();
+    sc.monitors.clear();
+    sc.solver.dt_safety = f;
+    let (mut w, _) = build::build(&sc).expect("box builds");
+    prime(&mut w);
+    let mut st = Stepper::new();
+    while w.time < 1e-3 - 1e-12 {
+        st.advance(&mut w, 2e-5).expect("bounded");
+    }
+    (
+        out(&w, "damage.brokenBondFraction"),
+        out(&w, "energy.balanceError"),
+        w.steps,
+    )
+}
+
+/// STB-7: halving the step changes the broken-bond fraction of the exploding box by < 5 %.
+#[test]
+fn stb7_halving_the_step_keeps_the_broken_bond_fraction() {
+    let (d1, b1, n1) = box_breaks(0.9);
+    let (d2, b2, n2) = box_breaks(0.45);
+    println!(
+        "STB-7: D_b = {d1:.5} ({n1} subcycles, balance {b1:.2e}) at dt_safety 0.9, {d2:.5} ({n2}, {b2:.2e}) at 0.45: change {:+.3} %",
+        100.0 * (d2 / d1 - 1.0)
+    );
+    assert!(d1 > 0.05, "the box must break");
+    assert!((d2 / d1 - 1.0).abs() < 0.05);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Monitors in a converted region.
+
+/// A monitor on an adaptive body whose elements all convert must follow the material: before
+/// the fix it stayed on the orphaned node, which is no longer integrated, and froze (the wall
+/// scene's `wall_mid` read 0.13 mm at 4 ms against 17.6 mm in the full-DEM run). A free block,
+/// 1 GPa for 20 µs on its left face, converts around the monitor at ~50 µs. Reference: the same
+/// scene in full DEM at the same particle size (VERIFICATION.md §6, reference 3). The relative
+/// L2 difference of the monitor's x-displacement histories over 200 µs must be ≤ 25 % (the
+/// adaptive run differs by its FEM phase and the waves released by loaded insertion, 31 % of
+/// σ0 in tests/conversion.rs); a frozen monitor gives ≈ 95 %.
+#[test]
+fn a_monitor_follows_the_material_after_conversion() {
+    let text = r#"[scene]
+name = "mon"
+dimension = 2
+thickness = 1.0
+end_time = 2e-4
+output_interval = 1e-5
+[[material]]
+name = "c"
+density = 2400.0
+young = 30e9
+poisson = 0.2
+tresca_strength = 30e6
+tensile_strength = 3e6
+shear_strength = 6e6
+friction = 0.6
+damping_ratio = 0.05
+[[body]]
+name = "b"
+material = "c"
+method = "adaptive"
+particle_radius = 0.005
+mesh = { generator = "rectangle", origin = [0.0, 0.0], size = [0.4, 0.2], cells = [40, 20] }
+[[zone]]
+name = "blast"
+body = "b"
+faces = { group = "left" }
+history = { triangle = { peak = 1e9, duration = 2e-5 } }
+[[monitor]]
+name = "m"
+point = [0.2, 0.1]
+"#;
+    let history = |text: &str| {
+        let mut w = world_of(text);
+        let mut st = Stepper::new();
+        let mut h = vec![];
+        while w.time < 2e-4 - 1e-12 {
+            st.advance(&mut w, 2e-6).expect("bounded");
+            h.push(w.monitor_displacement(&w.monitors[0]).x);
+        }
+        (h, w)
+    };
+    let (ha, w) = history(text);
+    let (hd, _) = history(&text.replace("\"adaptive\"", "\"dem\""));
+    let num: f64 = ha.iter().zip(&hd).map(|(a, d)| (a - d).powi(2)).sum();
+    let den: f64 = hd.iter().map(|d| d * d).sum();
+    let e = (num / den).sqrt();
+    let target = w.monitors[0].target.clone();
+    println!(
+        "monitor: {target:?}, converted {:.3}, u = {:.4e} m (full DEM {:.4e} m), relative L2 difference {e:.3}",
+        w.converted_fraction(),
+        ha.last().unwrap(),
+        hd.last().unwrap()
+    );
+    assert!(matches!(target, demfem::world::Target::Particle(_)));
+    assert!(e <= 0.25);
+}
