@@ -96,9 +96,10 @@ fn half_time(hist: &[(f64, f64)], level: f64) -> f64 {
 
 /// E from the lattice wave speed c = Δx/Δt between the two stations' 50 % arrivals of the
 /// displacement plateau (the plateau I/(ρc) of d'Alembert), E = ρ c².
-fn strip_modulus(r: f64) -> (f64, f64) {
+fn strip_modulus(r: f64) -> (f64, f64, f64) {
     let (text, [x1, x2]) = strip(r);
     let mut w = world_of(&text);
+    let dt = w.step_size();
     let mut st = Stepper::new();
     let (mut ha, mut hb) = (vec![], vec![]);
     while w.time < 3e-4 - 1e-12 {
@@ -113,17 +114,24 @@ fn strip_modulus(r: f64) -> (f64, f64) {
     let c0 = (30e9 / rho).sqrt();
     let plateau = 10e6 * 0.5 * 1e-4 / (rho * c0);
     let c = (x2 - x1) / (half_time(&hb, plateau) - half_time(&ha, plateau));
-    (rho * c * c, hb.last().unwrap().1 / plateau)
+    (rho * c * c, hb.last().unwrap().1 / plateau, dt)
 }
 
 /// STB-2: particles r = 5 mm and 2.5 mm give the same Young's modulus within 3 % (measured
-/// dynamically from the wave speed), and the same lattice tensile strength within 5 %
+/// dynamically from the wave speed), the stable step halves, and the same lattice tensile strength within 5 %
 /// (VERIFICATION.md §2.6: σ_t,x = 2√3 R_n (k_n + k_s)/(d t (3k_n + k_s)) from the built
 /// bonds; bond strengths must scale with r in 2D).
 #[test]
 fn stb2_halving_the_particles_keeps_modulus_and_strength() {
-    let (e1, p1) = strip_modulus(0.005);
-    let (e2, p2) = strip_modulus(0.0025);
+    let (e1, p1, dt1) = strip_modulus(0.005);
+    let (e2, p2, dt2) = strip_modulus(0.0025);
+    // k_n ∝ E r and m ∝ r² (2D): the stable step scales with r, so halving r doubles the
+    // subcycles (cost ∝ r⁻³ here) but nothing else changes.
+    println!(
+        "STB-2: stable step {dt1:.6e} s (r = 5 mm), {dt2:.6e} s (2.5 mm): ratio {:.6}",
+        dt2 / dt1
+    );
+    assert!((dt2 / dt1 - 0.5).abs() <= 1e-9);
     let e0 = 30e9;
     println!(
         "STB-2: E(r = 5 mm) = {:.4e} ({:+.3} %), E(r = 2.5 mm) = {:.4e} ({:+.3} %), change {:+.3} %; plateau/theory {p1:.4}, {p2:.4}",
@@ -320,7 +328,10 @@ fn stb5_mass_scaling_is_refused_and_would_shift_arrivals() {
             .to_string();
         println!("STB-5: `{key}` → {e}");
         let name = key.split(' ').next().unwrap();
-        assert!(e.contains(name) && e.contains("solver"), "{e}");
+        assert!(
+            e.contains(&format!("solver.{name}")) && e.contains("unknown field"),
+            "{e}"
+        );
     }
     let w = world_of(&text);
     let f = w.fem.as_ref().unwrap();
@@ -343,15 +354,16 @@ fn stb5_mass_scaling_is_refused_and_would_shift_arrivals() {
 // ---------------------------------------------------------------------------------------------
 // STB-7: bond-break ringing.
 
-/// The wall scene's concrete box alone (554 bonded discs, 600 MPa triangular pulse of 20 µs in
-/// its cavity) for 1 ms at dt_safety `f`: the broken-bond fraction.
-fn box_breaks(f: f64) -> (f64, f64, u64) {
+/// The wall scene's concrete box alone (554 bonded discs, a triangular pulse of `peak` Pa and
+/// 20 µs in its cavity) for 1 ms at dt_safety `f`: broken-bond fraction, final balance error,
+/// subcycles, or the error that stopped the run.
+fn box_breaks(peak: &str, f: f64) -> Result<(f64, f64, u64), String> {
     let wall = std::fs::read_to_string(
         Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/scenes/wall.toml"),
     )
-    .unwrap();
-    let sc = Scene::parse(&wall, Path::new("wall.toml")).unwrap();
-    let mut sc = sc;
+    .unwrap()
+    .replace("peak = 600e6", &format!("peak = {peak}"));
+    let mut sc = Scene::parse(&wall, Path::new("wall.toml")).unwrap();
     sc.bodies.retain(|b| b.name == "box");
     sc.supports.clear();
     sc.monitors.clear();
@@ -360,26 +372,57 @@ fn box_breaks(f: f64) -> (f64, f64, u64) {
     prime(&mut w);
     let mut st = Stepper::new();
     while w.time < 1e-3 - 1e-12 {
-        st.advance(&mut w, 2e-5).expect("bounded");
+        st.advance(&mut w, 2e-5).map_err(|e| e.to_string())?;
+        assert!(all_finite(&w));
     }
-    (
+    Ok((
         out(&w, "damage.brokenBondFraction"),
         out(&w, "energy.balanceError"),
         w.steps,
-    )
+    ))
 }
 
-/// STB-7: halving the step changes the broken-bond fraction of the exploding box by < 5 %.
+/// STB-7: halving the step changes the broken-bond fraction of the exploding box by < 5 %, at
+/// the paper's 600 MPa and at 60 MPa (both well above the box's failure load, ≈ 3 MPa).
 #[test]
 fn stb7_halving_the_step_keeps_the_broken_bond_fraction() {
-    let (d1, b1, n1) = box_breaks(0.9);
-    let (d2, b2, n2) = box_breaks(0.45);
-    println!(
-        "STB-7: D_b = {d1:.5} ({n1} subcycles, balance {b1:.2e}) at dt_safety 0.9, {d2:.5} ({n2}, {b2:.2e}) at 0.45: change {:+.3} %",
-        100.0 * (d2 / d1 - 1.0)
-    );
-    assert!(d1 > 0.05, "the box must break");
-    assert!((d2 / d1 - 1.0).abs() < 0.05);
+    for peak in ["600e6", "60e6"] {
+        let (d1, b1, n1) = box_breaks(peak, 0.9).expect("bounded");
+        let (d2, b2, n2) = box_breaks(peak, 0.45).expect("bounded");
+        println!(
+            "STB-7 {peak} Pa: D_b = {d1:.5} ({n1} subcycles, balance {b1:.2e}) at dt_safety 0.9, {d2:.5} ({n2}, {b2:.2e}) at 0.45: change {:+.3} %",
+            100.0 * (d2 / d1 - 1.0)
+        );
+        assert!(d1 > 0.05, "the box must break");
+        assert!((d2 / d1 - 1.0).abs() < 0.05);
+    }
+}
+
+/// STB-7 near the damage onset (report, `make validate`): D_b at dt_safety 0.9, 0.45, 0.225
+/// for cavity peaks from 5 MPa to 600 MPa. Each run must end bounded or stop with the
+/// energy guard named (bursts of breaks near the onset transiently raise the balance error:
+/// 10 MPa at the default step stops at 42 µs with 9.4 %, a quarter of the step runs through).
+#[test]
+#[ignore]
+fn stb7_onset_table() {
+    for peak in ["5e6", "10e6", "30e6", "60e6", "150e6", "600e6"] {
+        let mut row = format!("STB-7 {peak:>6} Pa:");
+        for f in [0.9, 0.45, 0.225] {
+            match box_breaks(peak, f) {
+                Ok((d, b, n)) => {
+                    row += &format!("  f {f}: D_b {d:.4} (balance {b:+.1e}, {n} steps)")
+                }
+                Err(e) => {
+                    assert!(e.contains("energy balance"), "{e}");
+                    row += &format!(
+                        "  f {f}: stopped ({})",
+                        &e[..e.find(" (").unwrap_or(e.len())]
+                    );
+                }
+            }
+        }
+        println!("{row}");
+    }
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -357,9 +357,13 @@ def main():
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--out", default=str(ROOT / "out" / "study"))
     ap.add_argument("--plots", action="store_true", help="write docs/figures/wp_*.png")
+    ap.add_argument("--from-json", help="analyse a results.json of an earlier run instead of running")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    if args.from_json:
+        analyse(json.loads(Path(args.from_json).read_text())["results"], out, args.plots)
+        return 0
     probs = args.problems.split(",")
     results = {}
 
@@ -407,6 +411,21 @@ def main():
                        fragments=last["fragments.count"], ejected=last["fragments.ejectedMass"],
                        broken=last["damage.brokenBondFraction"], converted=last["damage.convertedFraction"])
 
+    analyse(results, out, args.plots)
+
+
+WALL_METRICS = [("error", "monitor wall_mid, relative L2"), ("err_ejected", "ejected mass, relative"),
+                ("err_fragments", "fragment count, relative"), ("err_broken", "broken-bond fraction, relative")]
+
+
+def analyse(results, out, plots):
+    """Slopes, the wall scene's secondary errors and speed-ups, results.json, tables.md, plots."""
+    if "wall" in results:
+        ref = next(d for d in results["wall"] if d["method"] == "reference dem")
+        for d in results["wall"]:
+            d["err_ejected"] = abs(d["ejected"] / ref["ejected"] - 1)
+            d["err_fragments"] = abs(d["fragments"] / ref["fragments"] - 1)
+            d["err_broken"] = abs(d["broken"] / ref["broken"] - 1)
     slopes = {}
     for prob, lst in results.items():
         for method in sorted({d["method"] for d in lst}):
@@ -417,21 +436,50 @@ def main():
                                           fit_slope([d["h"] for d in pts], [d["error"] for d in pts]))
     summary = {"results": results, "slopes": {f"{p}/{m}": s for (p, m), s in slopes.items()}}
     if "wall" in results:
-        dem = [(d["wall"], d["error"]) for d in results["wall"] if d["method"] == "dem"]
-        ada = [(d["wall"], d["error"]) for d in results["wall"] if d["method"] == "adaptive"]
-        speed = []
-        for c, e in ada:
-            cd = interp_cost_at_error(dem, e)
-            if cd is not None:
-                speed.append({"error": e, "adaptive_wall": c, "dem_wall": cd, "speedup": cd / c})
+        speed = {}
+        for key, _ in WALL_METRICS:
+            dem = [(d["wall"], d[key]) for d in results["wall"] if d["method"] == "dem" and d[key] > 0]
+            ada = [(d["wall"], d[key]) for d in results["wall"] if d["method"] == "adaptive" and d[key] > 0]
+            lst = []
+            for c, e in ada:
+                cd = interp_cost_at_error(dem, e)
+                lst.append({"error": e, "adaptive_wall": c, "dem_wall": cd,
+                            "speedup": None if cd is None else cd / c})
+            speed[key] = lst
         summary["wall_speedup"] = speed
     (out / "results.json").write_text(json.dumps(summary, indent=1))
     for k, s in summary["slopes"].items():
         print(f"slope {k}: vs work {s[0]:+.3f}, vs wall {s[1]:+.3f}, vs h {s[2]:+.3f}")
+    lines = []
+    for prob, lst in results.items():
+        lines.append(f"\n### {prob}\n")
+        extra = [k for k in ("v_scab", "ejected", "count", "fragments", "broken", "converted",
+                             "err_ejected", "err_fragments", "err_broken") if k in lst[0]]
+        lines.append("| method | resolution | wall (s) | work | substeps | particles | elements | error |"
+                     + "".join(f" {k} |" for k in extra))
+        lines.append("|" + "---|" * (8 + len(extra)))
+        for d in lst:
+            lines.append(f"| {d['method']} | {d['resolution']} | {d['wall']:.3f} | {d['work']:.3e} | {d['substeps']} | "
+                         f"{d['particles']} | {d['elements']} | {d['error']:.3e} |"
+                         + "".join(f" {d[k]:.4g} |" for k in extra))
+        for (p, m), sl in slopes.items():
+            if p == prob:
+                lines.append(f"\n{m}: slope vs work {sl[0]:+.3f}, vs wall time {sl[1]:+.3f}, rate in h {sl[2]:+.3f}")
     if "wall_speedup" in summary:
-        for s in summary["wall_speedup"]:
-            print(f"wall: error {s['error']:.3e}: adaptive {s['adaptive_wall']:.3f} s, dem {s['dem_wall']:.3f} s, speed-up {s['speedup']:.3f}")
-    if args.plots:
+        for key, label in WALL_METRICS:
+            for s in summary["wall_speedup"][key]:
+                dem_errs = [d[key] for d in results["wall"] if d["method"] == "dem"]
+                if s["speedup"] is not None:
+                    how = "full DEM reaches it at %.3f s: speed-up %.3f" % (s["dem_wall"], s["speedup"])
+                elif s["error"] > max(dem_errs):
+                    how = "above every full-DEM error (max %.3e): full DEM is more accurate at any cost measured" % max(dem_errs)
+                else:
+                    how = "below every full-DEM error (min %.3e)" % min(dem_errs)
+                txt = f"wall, {label}: adaptive error {s['error']:.3e} at {s['adaptive_wall']:.3f} s; {how}"
+                print(txt)
+                lines.append("\n" + txt)
+    (out / "tables.md").write_text("\n".join(lines) + "\n")
+    if plots:
         plot(results, slopes, ROOT / "docs" / "figures")
 
 
@@ -440,7 +488,18 @@ def plot(results, slopes, figdir):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     figdir.mkdir(parents=True, exist_ok=True)
+    from matplotlib.ticker import FormatStrFormatter, LogLocator
+
+    def axes_format(ax):
+        for axis in (ax.xaxis, ax.yaxis):
+            axis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
+            axis.set_minor_formatter(FormatStrFormatter("%.2g"))
+
     marks = {"fem": "o-", "dem": "s-", "adaptive": "^-", "reference dem": "*"}
+    ylabels = {"bar": "rel. L2 of u(0.5 m, t) vs d'Alembert",
+               "lattice": "rel. L2 of u(≈0.5 m, t) vs d'Alembert",
+               "spall": "|v_scab / v_theory − 1|",
+               "wall": "rel. L2 of wall_mid u(t) vs finest full DEM"}
     for prob, lst in results.items():
         fig, axes = plt.subplots(1, 2, figsize=(10, 4))
         for ax, key, label in [(axes[0], "wall", "wall-clock of the time loop (s)"),
@@ -452,13 +511,35 @@ def plot(results, slopes, figdir):
                 s = slopes.get((prob, method))
                 lab = method + (f" (slope {s[0 if key == 'work' else 1]:+.2f})" if s else "")
                 ax.loglog([d[key] for d in pts], [d["error"] for d in pts], marks.get(method, "x-"), label=lab)
+                for d in pts:
+                    ax.annotate(f"{d['h'] * 1e3:.3g}", (d[key], d["error"]), fontsize=7,
+                                textcoords="offset points", xytext=(3, 3))
             ax.set_xlabel(label)
-            ax.set_ylabel("error")
+            ax.set_ylabel(ylabels.get(prob, "error"))
+            axes_format(ax)
             ax.grid(True, which="both", alpha=0.3)
             ax.legend(fontsize=8)
-        fig.suptitle(f"work–precision: {prob}")
+        fig.suptitle(f"work–precision: {prob} (point labels: h or r in mm)")
         fig.tight_layout()
         fig.savefig(figdir / f"wp_{prob}.png", dpi=110)
+        plt.close(fig)
+    if "wall" in results:
+        lst = results["wall"]
+        fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+        for ax, (key, label) in zip(axes, WALL_METRICS[1:]):
+            for method in ("dem", "adaptive"):
+                pts = sorted([d for d in lst if d["method"] == method and d[key] > 0], key=lambda d: d["wall"])
+                ax.loglog([d["wall"] for d in pts], [d[key] for d in pts], marks[method], label=method)
+                for d in pts:
+                    ax.annotate(f"{d['h'] * 1e3:g}", (d["wall"], d[key]), fontsize=7)
+            ax.set_xlabel("wall-clock of the time loop (s)")
+            ax.set_ylabel(label + " error")
+            axes_format(ax)
+            ax.grid(True, which="both", alpha=0.3)
+            ax.legend(fontsize=8)
+        fig.suptitle("wall scene: final metrics against the finest full-DEM run (labels: r in mm)")
+        fig.tight_layout(rect=(0, 0, 1, 0.95))
+        fig.savefig(figdir / "wp_wall_metrics.png", dpi=110)
         plt.close(fig)
 
 
