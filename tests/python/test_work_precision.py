@@ -34,3 +34,18 @@ def test_bar_wave_fem_slope(tmp_path):
     # Δt ∝ h (the element step, not the output interval, sets the subcycles): cost ∝ h⁻².
     assert steps[1] == 2 * steps[0] and steps[2] == 2 * steps[1], steps
     assert all(e < 0.05 for e in errs) and math.isfinite(sum(errs))
+
+
+def test_lattice_strip_fem_slope(tmp_path):
+    """The 2D version (WP-1, 2D: −2/3 ± 0.1): the 1 m × 0.1 m strip of the study's lattice
+    problem meshed with triangles h = 20, 10, 5 mm (the strip's height is fixed, so
+    cost ∝ h⁻³ and error ∝ h² give −2/3)."""
+    errs, works = [], []
+    for r in (0.01, 0.005, 0.0025):
+        text, x = wp.lattice_scene("fem", r)
+        rows, _wall, work, _summ, _ = wp.run_scene(text, f"lattice_fem_{r}", tmp_path, 1)
+        errs.append(wp.lattice_error(rows, x))
+        works.append(work)
+    slope = wp.fit_slope(works, errs)
+    print(f"errors {errs}, work {works}, slope {slope:.3f}")
+    assert abs(slope + 2.0 / 3.0) <= 0.1, slope
