@@ -170,7 +170,39 @@ fn stb2_halving_the_particles_keeps_modulus_and_strength() {
 /// left face, `method` dem, fem or adaptive. The total linear momentum after the pulse must be
 /// ∫pA dt = ½ p t_d · H · thickness within 1 % whenever the run completes; a run that stops must
 /// stop with a named cause and finite outputs.
-fn overpressure(method: &str) -> (Result<(), String>, f64, f64, f64) {
+/// Largest overlap ratio δ/(r_i + r_j) over the active pairs and bonds in compression, and the
+/// smallest ratio of current to initial area over the active triangles (J; ≤ 0 = inverted).
+fn overlap_and_jacobian(w: &World) -> (f64, f64) {
+    let mut ov: f64 = 0.0;
+    if let Some(d) = &w.dem {
+        let pairs = d.pairs.iter().map(|p| (p.i, p.j));
+        let bonds = d.bonds.iter().filter(|b| !b.broken).map(|b| (b.i, b.j));
+        for (i, j) in pairs.chain(bonds) {
+            let (i, j) = (i as usize, j as usize);
+            if !(d.active[i] && d.active[j]) {
+                continue;
+            }
+            let s = d.radius[i] + d.radius[j];
+            ov = ov.max((s - (d.x[j] - d.x[i]).norm()) / s);
+        }
+    }
+    let mut jmin = f64::INFINITY;
+    if let Some(f) = &w.fem {
+        for e in f.elems.iter().filter(|e| e.active) {
+            let [a, b, c] = [0, 1, 2].map(|k| e.nodes[k] as usize);
+            let area = |x: &dyn Fn(usize) -> nalgebra::Vector3<f64>| {
+                let (u, v) = (x(b) - x(a), x(c) - x(a));
+                0.5 * (u.x * v.y - u.y * v.x)
+            };
+            let a0 = area(&|k| f.x0[k]);
+            let a1 = area(&|k| f.x0[k] + f.u[k]);
+            jmin = jmin.min(a1 / a0);
+        }
+    }
+    (ov, jmin)
+}
+
+fn overpressure(method: &str, peak: f64) -> (Result<(), String>, f64, f64, f64, f64) {
     let text = format!(
         r#"[scene]
 name = "stb3"
@@ -199,7 +231,7 @@ mesh = {{ generator = "rectangle", origin = [0.0, 0.0], size = [0.4, 0.2], cells
 name = "blast"
 body = "b"
 faces = {{ group = "left" }}
-history = {{ triangle = {{ peak = 6e9, duration = 2e-5 }} }}
+history = {{ triangle = {{ peak = {peak:e}, duration = 2e-5 }} }}
 "#
     );
     let text = if method == "fem" {
@@ -210,6 +242,7 @@ history = {{ triangle = {{ peak = 6e9, duration = 2e-5 }} }}
     let mut w = world_of(&text);
     let mut st = Stepper::new();
     let mut res = Ok(());
+    let (mut ov, mut jmin) = (0.0f64, f64::INFINITY);
     while w.time < 6e-5 - 1e-12 {
         if let Err(e) = st.advance(&mut w, 1e-6) {
             res = Err(e.to_string());
@@ -220,7 +253,15 @@ history = {{ triangle = {{ peak = 6e9, duration = 2e-5 }} }}
             "{method}: non-finite output at t = {}",
             w.time
         );
+        let (o, j) = overlap_and_jacobian(&w);
+        ov = ov.max(o);
+        jmin = jmin.min(j);
     }
+    // The element area ratio is reported, not asserted: the small-strain FEM has no inversion
+    // guard (docs/stability.md).
+    println!(
+        "STB-3 {method} {peak:e} Pa: largest overlap ratio δ/d {ov:.4}, smallest element area ratio {jmin:.4}"
+    );
     let mut p = 0.0;
     if let Some(f) = &w.fem {
         p += (0..f.x0.len()).map(|i| f.mass[i] * f.v[i].x).sum::<f64>();
@@ -231,34 +272,45 @@ history = {{ triangle = {{ peak = 6e9, duration = 2e-5 }} }}
             .map(|i| d.mass[i] * d.v[i].x)
             .sum::<f64>();
     }
-    let expected = 0.5 * 6e9 * 2e-5 * 0.2 * 1.0;
-    (res, p, expected, out(&w, "energy.balanceError"))
+    let expected = 0.5 * peak * 2e-5 * 0.2 * 1.0;
+    (res, p, expected, out(&w, "energy.balanceError"), ov)
 }
 
-/// STB-3: 6 GPa (δ/d up to ~0.2 for these springs: a robustness case far beyond the linear
-/// model's validity) ends bounded or stopped with a named cause, never with NaN, and when it
-/// completes the delivered momentum is ∫pA dt within 1 %.
+/// STB-3: 6 GPa, 10× the paper's peak, far beyond the linear model's validity (without the
+/// overlap guard the particles reach δ/d = 0.31 here), ends bounded or stops with a named cause,
+/// never with NaN. A run that completes must have delivered ∫pA dt within 1 %, with a balance
+/// within the guard and no overlap beyond the guard's 0.2. At the paper's 600 MPa all three
+/// methods must complete.
 #[test]
 fn stb3_six_gpa_is_bounded_or_stopped_cleanly() {
-    for method in ["fem", "dem", "adaptive"] {
-        let (res, p, expected, bal) = overpressure(method);
-        println!(
-            "STB-3 {method}: {}, momentum {p:.6e} N·s vs ∫pA dt {expected:.6e} ({:+.3e}), balance {bal:.3e}",
-            match &res {
-                Ok(()) => "completed".to_string(),
-                Err(e) => format!("stopped: {e}"),
-            },
-            p / expected - 1.0
-        );
-        match res {
-            Ok(()) => {
-                assert!((p / expected - 1.0).abs() <= 0.01, "{method}: momentum");
-                assert!(bal.abs() <= 0.05, "{method}: balance");
+    for (peak, must_complete) in [(6e9, false), (6e8, true)] {
+        for method in ["fem", "dem", "adaptive"] {
+            let (res, p, expected, bal, ov) = overpressure(method, peak);
+            println!(
+                "STB-3 {method} {peak:e} Pa: {}, momentum {p:.6e} N·s vs ∫pA dt {expected:.6e} ({:+.3e}), balance {bal:.3e}",
+                match &res {
+                    Ok(()) => "completed".to_string(),
+                    Err(e) => format!("stopped: {e}"),
+                },
+                p / expected - 1.0
+            );
+            match res {
+                Ok(()) => {
+                    assert!((p / expected - 1.0).abs() <= 0.01, "{method}: momentum");
+                    assert!(bal.abs() <= 0.05, "{method}: balance");
+                    assert!(
+                        ov <= demfem::stepper::MAX_OVERLAP_RATIO,
+                        "{method}: overlap {ov}"
+                    );
+                }
+                Err(e) => {
+                    assert!(!must_complete, "{method} at {peak:e} Pa: {e}");
+                    assert!(
+                        e.contains("overlap") || e.contains("energy") || e.contains("non-finite"),
+                        "{method}: the stop names its cause: {e}"
+                    );
+                }
             }
-            Err(e) => assert!(
-                e.contains("energy") || e.contains("non-finite"),
-                "{method}: the stop names its cause: {e}"
-            ),
         }
     }
 }

@@ -105,7 +105,7 @@ def test_a_large_but_physical_overpressure_steps_or_stops_cleanly(fmus):
             try:
                 s.step(t, h)
             except FMICallException as e:
-                assert e.value.status in (DISCARD, ERROR)
+                assert e.status in (DISCARD, ERROR)
                 assert s.log_text().strip(), "a refused step must log why"
                 discarded = True
                 break
@@ -114,3 +114,25 @@ def test_a_large_but_physical_overpressure_steps_or_stops_cleanly(fmus):
         assert finite(s)
         if not discarded:
             assert abs(s.get("energy.balanceError")) <= 0.05
+
+
+def test_a_dem_overpressure_beyond_the_contact_model_is_discarded(fmus):
+    """6 GPa on the bonded lattice strip (r = 5 mm, E = 30 GPa): the surface particles are
+    driven into each other past δ/(r_i + r_j) = 0.2 within a few µs. The overlap guard must
+    discard that step naming the pair, with the outputs of before the call."""
+    with slave(fmus["lattice_wave"], logging=True) as s:
+        s.init()
+        s.set_pressures(6e9)
+        t, h = 0.0, 1e-6
+        for _ in range(100):
+            before = s.outputs()
+            try:
+                s.step(t, h)
+            except FMICallException as e:
+                assert e.status == DISCARD
+                assert "overlap" in s.log_text() and "beyond 0.2" in s.log_text(), s.log_text()
+                assert np.array_equal(s.outputs(), before) and finite(s)
+                return
+            assert finite(s)
+            t += h
+        pytest.fail("6 GPa on a DEM strip ran 100 µs without tripping the overlap guard")
