@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 CARGO ?= cargo
 SCENE ?= examples/scenes/wall.toml
 
-.PHONY: demo test lint rust-test python-test validate bench venv
+.PHONY: demo test lint rust-test python-test validate bench venv study
 
 # Main job: package the default scene as an FMU, drive it with FMPy through a blast pressure
 # history, print the damage and fragment metrics and save a plot (out/fmpy_blast/).
@@ -36,6 +36,11 @@ bench:
 	$(CARGO) build --release
 	./target/release/demfem bench --threads 1
 	./target/release/demfem bench --threads 2
+
+# Work–precision study (docs/accuracy.md, docs/figures/wp_*.png), ≈ 15 min on one core.
+study: venv
+	$(CARGO) build --release
+	$(PY) examples/study/work_precision.py --plots
 
 venv: $(VENV)/.done
 $(VENV)/.done: tests/python/requirements.txt
