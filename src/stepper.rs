@@ -46,7 +46,14 @@ struct Eval {
 /// Right-hand trapezoid term ½Σ Δd·f_ext of the step that led to tⁿ.
 fn work_right(world: &World, dt_prev: f64) -> f64 {
     world.fem.as_ref().map_or(0.0, |f| f.work_right(dt_prev))
-        + world.dem.as_ref().map_or(0.0, |d| d.work_right(dt_prev))
+        + live_dem(world).map_or(0.0, |d| d.work_right(dt_prev))
+}
+
+/// The DEM part when it has a particle to step: an adaptive body's dormant packing costs
+/// nothing per subcycle until its first element converts (its particles, bonds and grid are
+/// not visited; they would contribute exact zeros).
+fn live_dem(world: &World) -> Option<&crate::dem::Dem> {
+    world.dem.as_ref().filter(|d| d.active.iter().any(|&a| a))
 }
 
 /// Σ ½ m v·(v + h a) = K + h P over the integrated degrees of freedom, with K = Σ½mv² and
@@ -254,8 +261,10 @@ impl Stepper {
         let dt_prev = world.dt_prev;
         let mut dt = dt;
         let t0 = Instant::now();
-        if let Some(d) = &mut world.dem {
-            d.maybe_rebuild(false);
+        if live_dem(world).is_some() {
+            if let Some(d) = &mut world.dem {
+                d.maybe_rebuild(false);
+            }
         }
         self.timers.neighbours += t0.elapsed();
         // Conversions queued by the last subcycle. Their energy jump is measured in the metric
@@ -322,8 +331,10 @@ impl Stepper {
         if let Some(f) = &mut world.fem {
             k += f.update(dt_prev, dt);
         }
-        if let Some(d) = &mut world.dem {
-            k += d.update(dt_prev, dt);
+        if live_dem(world).is_some() {
+            if let Some(d) = &mut world.dem {
+                k += d.update(dt_prev, dt);
+            }
         }
         world.energy.pending = k.work_left;
         world.energy.kinetic = k.kinetic;
@@ -352,7 +363,10 @@ impl Stepper {
         let par = world.settings.parallel;
         let dt_prev = world.dt_prev;
         let t1 = Instant::now();
-        if let (Some(c), Some(f), Some(d)) = (&world.coupling, &world.fem, &mut world.dem) {
+        let live = live_dem(world).is_some();
+        if let (Some(c), Some(f), Some(d), true) =
+            (&world.coupling, &world.fem, &mut world.dem, live)
+        {
             c.prepare(f, d);
         }
         world.external_forces(dt);
@@ -365,7 +379,7 @@ impl Stepper {
         }
         let t3 = Instant::now();
         self.timers.fem += t3 - t2;
-        if let Some(d) = &mut world.dem {
+        if let (Some(d), true) = (&mut world.dem, live) {
             let r = d.forces(dt_prev, par);
             ev.strain += r.stored;
             ev.damping += r.damping;
@@ -374,10 +388,14 @@ impl Stepper {
         }
         let t4 = Instant::now();
         self.timers.dem += t4 - t3;
-        if let (Some(c), Some(f), Some(d)) = (&world.coupling, &mut world.fem, &mut world.dem) {
+        if let (Some(c), Some(f), Some(d), true) =
+            (&world.coupling, &mut world.fem, &mut world.dem, live)
+        {
             ev.strain += c.forces(f, d);
         }
-        if let (Some(c), Some(f), Some(d)) = (&mut world.contact, &mut world.fem, &mut world.dem) {
+        if let (Some(c), Some(f), Some(d), true) =
+            (&mut world.contact, &mut world.fem, &mut world.dem, live)
+        {
             c.maybe_rebuild(f, d);
             let (s, dd, fr) = c.forces(f, d, dt_prev);
             ev.strain += s;
@@ -398,7 +416,7 @@ impl Stepper {
                 });
             }
         }
-        if let Some(d) = &world.dem {
+        if let Some(d) = live_dem(world) {
             if let Some((i, what)) = d.non_finite() {
                 return Err(Error::Unstable {
                     time: world.time,
@@ -407,7 +425,7 @@ impl Stepper {
                 });
             }
         }
-        if let Some(d) = &world.dem {
+        if let Some(d) = live_dem(world) {
             if world.settings.energy_guard.is_finite() {
                 if let Some((i, j, r)) = deepest_overlap(d) {
                     return Err(Error::Unstable {
