@@ -69,6 +69,8 @@
     <Float64 name="monitor.top.displacement" valueReference="2100" description="Displacement of monitor point top at [0.5, 0.5, 1.0] (3 components)" causality="output" variability="continuous" declaredType="Length" initial="calculated">
       <Dimension start="3"/>
     </Float64>
+    <Float64 name="load.top.normalDisplacement" valueReference="3000" description="Mean normal displacement of the faces of load zone top, area-weighted, positive along the outward normal (two-way coupling)" causality="output" variability="continuous" declaredType="Length" initial="calculated"/>
+    <Float64 name="load.top.normalVelocity" valueReference="3001" description="Mean normal velocity of the faces of load zone top, area-weighted, positive along the outward normal (two-way coupling)" causality="output" variability="continuous" declaredType="Velocity" initial="calculated"/>
   </ModelVariables>
   <ModelStructure>
     <Output valueReference="2000" dependencies=""/>
@@ -89,6 +91,8 @@
     <Output valueReference="2015" dependencies=""/>
     <Output valueReference="2016" dependencies=""/>
     <Output valueReference="2100" dependencies=""/>
+    <Output valueReference="3000" dependencies=""/>
+    <Output valueReference="3001" dependencies=""/>
     <InitialUnknown valueReference="2000"/>
     <InitialUnknown valueReference="2001"/>
     <InitialUnknown valueReference="2002"/>
@@ -107,5 +111,7 @@
     <InitialUnknown valueReference="2015"/>
     <InitialUnknown valueReference="2016"/>
     <InitialUnknown valueReference="2100"/>
+    <InitialUnknown valueReference="3000"/>
+    <InitialUnknown valueReference="3001"/>
   </ModelStructure>
 </fmiModelDescription>

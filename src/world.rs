@@ -456,6 +456,70 @@ impl World {
                 o.push((format!("monitor.{}.displacement[{}]", m.name, k + 1), u[k]));
             }
         }
+        for z in &self.zones {
+            let (un, vn) = self.zone_normal_motion(z);
+            o.push((format!("load.{}.normalDisplacement", z.name), un));
+            o.push((format!("load.{}.normalVelocity", z.name), vn));
+        }
         o
+    }
+
+    /// Mean normal displacement (m) and velocity (m/s) of a zone, for two-way coupling:
+    /// Σ A_f n_f·u_f / Σ A_f over its facets, n_f the unit outward normal (positive = the
+    /// surface moves out of the structure, towards the fluid or the charge). A mesh face
+    /// uses the mean of its nodes (velocity v^{n−½}); once its element has converted and its
+    /// particles carry the load, the area-weighted particles under it; a surface particle its
+    /// own displacement and velocity.
+    pub fn zone_normal_motion(&self, z: &Zone) -> (f64, f64) {
+        let (mut su, mut sv, mut sa) = (0.0, 0.0, 0.0);
+        let mut add = |a: &Vector3<f64>, u: Vector3<f64>, v: Vector3<f64>| {
+            // a = A n, so a·u = A (n·u).
+            su += a.dot(&u);
+            sv += a.dot(&v);
+            sa += a.norm();
+        };
+        if let Some(f) = &self.fem {
+            for (k, (nodes, area)) in z.faces.iter().enumerate() {
+                if let (Some((e, parts)), Some(d)) = (z.face_particles.get(k), self.dem.as_ref()) {
+                    let converted = *e != u32::MAX
+                        && !f.elems[*e as usize].active
+                        && !parts.is_empty()
+                        && parts.iter().all(|(i, _)| d.active[*i as usize]);
+                    if converted {
+                        let w: f64 = parts.iter().map(|(_, a)| a.norm()).sum();
+                        if w > 0.0 {
+                            let (mut u, mut v) = (Vector3::zeros(), Vector3::zeros());
+                            for (i, a) in parts {
+                                let i = *i as usize;
+                                u += (d.x[i] - d.x_ref[i]) * a.norm();
+                                v += d.v[i] * a.norm();
+                            }
+                            add(area, u / w, v / w);
+                            continue;
+                        }
+                    }
+                }
+                let used: Vec<usize> = nodes
+                    .iter()
+                    .filter(|&&n| n != u32::MAX)
+                    .map(|&n| n as usize)
+                    .collect();
+                let n = used.len() as f64;
+                let u = used.iter().map(|&i| f.u[i]).sum::<Vector3<f64>>() / n;
+                let v = used.iter().map(|&i| f.v[i]).sum::<Vector3<f64>>() / n;
+                add(area, u, v);
+            }
+        }
+        if let Some(d) = &self.dem {
+            for (i, area) in &z.particles {
+                let i = *i as usize;
+                add(area, d.x[i] - d.x_ref[i], d.v[i]);
+            }
+        }
+        if sa > 0.0 {
+            (su / sa, sv / sa)
+        } else {
+            (0.0, 0.0)
+        }
     }
 }

@@ -13,6 +13,7 @@
 //! | 1000…  | `load.<zone>.pressure`, one per zone                                       |
 //! | 2000…  | the 17 scalar outputs, in [`World::outputs`](crate::World::outputs) order   |
 //! | 2100…  | `monitor.<name>.displacement`, one array of the scene's dimension each      |
+//! | 3000…  | `load.<zone>.normalDisplacement`, `load.<zone>.normalVelocity`, 2 per zone   |
 //!
 //! Parameters have variability `fixed`: the scene (with them applied) is built when the
 //! importer leaves initialization mode, and a built world cannot take another strength or
@@ -37,6 +38,8 @@ pub const VR_INPUTS: u32 = 1000;
 pub const VR_OUTPUTS: u32 = 2000;
 /// First monitor array (monitor m: 2100 + m).
 pub const VR_MONITORS: u32 = 2100;
+/// First zone output (zone i: `normalDisplacement` 3000 + 2i, `normalVelocity` 3001 + 2i).
+pub const VR_ZONE_OUTPUTS: u32 = 3000;
 
 /// Causality of a variable (the subset this FMU uses).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -250,6 +253,9 @@ pub struct Var {
     pub array: bool,
     /// What it is bound to.
     pub binding: Binding,
+    /// Its column name in [`World::outputs`](crate::World::outputs) when that differs from
+    /// `name` (a zone output of a zone whose name needs quoting); None otherwise.
+    pub raw: Option<String>,
 }
 
 /// Name, quantity, min, max and description of an output.
@@ -425,6 +431,7 @@ impl Table {
             len: 1,
             array: false,
             binding: Binding::Time,
+            raw: None,
         }];
         let param =
             |vr, name: String, description: String, ty, quantity, start, min, max, binding| Var {
@@ -440,6 +447,7 @@ impl Table {
                 len: 1,
                 array: false,
                 binding,
+                raw: None,
             };
         vars.push(param(
             VR_DT_SAFETY,
@@ -512,6 +520,7 @@ impl Table {
                 len: 1,
                 array: false,
                 binding: Binding::Pressure { zone: i },
+                raw: None,
             });
         }
         for (k, (name, q, min, max, d)) in SCALAR_OUTPUTS.iter().enumerate() {
@@ -528,6 +537,7 @@ impl Table {
                 len: 1,
                 array: false,
                 binding: Binding::Output { column: k },
+                raw: None,
             });
         }
         let dim = scene.scene.dimension;
@@ -550,10 +560,48 @@ impl Table {
                 binding: Binding::Output {
                     column: SCALAR_OUTPUTS.len() + m * dim,
                 },
+                raw: None,
             });
         }
+        let zone0 = SCALAR_OUTPUTS.len() + scene.monitors.len() * dim;
+        for (i, z) in scene.zones.iter().enumerate() {
+            for (k, (what, q, d)) in [
+                (
+                    "normalDisplacement",
+                    Quantity::Length,
+                    "Mean normal displacement",
+                ),
+                ("normalVelocity", Quantity::Velocity, "Mean normal velocity"),
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                let name = format!("load.{}.{what}", element(&z.name));
+                let raw = format!("load.{}.{what}", z.name);
+                vars.push(Var {
+                    vr: VR_ZONE_OUTPUTS + 2 * i as u32 + k as u32,
+                    description: format!(
+                        "{d} of the faces of load zone {}, area-weighted, positive along the outward normal (two-way coupling)",
+                        z.name
+                    ),
+                    causality: Causality::Output,
+                    ty: Type::Float64,
+                    quantity: Some(q),
+                    start: None,
+                    min: None,
+                    max: None,
+                    len: 1,
+                    array: false,
+                    binding: Binding::Output {
+                        column: zone0 + 2 * i + k,
+                    },
+                    raw: (raw != name).then_some(raw),
+                    name,
+                });
+            }
+        }
         vars.sort_by_key(|v| v.vr);
-        let row_len = SCALAR_OUTPUTS.len() + scene.monitors.len() * dim;
+        let row_len = zone0 + 2 * scene.zones.len();
         Table { vars, row_len }
     }
 
@@ -606,7 +654,7 @@ impl Table {
                     names[column + k] = format!("{raw}.displacement[{}]", k + 1);
                 }
             } else {
-                names[column] = v.name.clone();
+                names[column] = v.raw.clone().unwrap_or_else(|| v.name.clone());
             }
         }
         names

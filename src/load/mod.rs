@@ -6,6 +6,9 @@
 
 use serde::{Deserialize, Serialize};
 
+pub mod blast;
+pub mod field;
+
 /// A pressure history p(t) in Pa, t in s from the start of the run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case", deny_unknown_fields)]

@@ -1,0 +1,362 @@
+//! Load fields: one pressure history per load zone of a scene, made from a charge (the
+//! Kingery–Bulmash model of [`super::blast`]) or from pressure histories at gauge points (a
+//! CSV exported by a fluid or blast code). It is what the load FMU (`demfem package-load`)
+//! evaluates: its outputs `load.<zone>.pressure` are [`ZoneLoad::pressure`] of time.
+//!
+//! A zone's history is a weighted sum of histories, Σ w_k p_k(t):
+//! - charge, rule [`ZoneRule::Area`] (default): one Friedlander pulse per facet of the zone
+//!   (mesh face or surface particle, at its centroid, with its own distance, angle of
+//!   incidence and arrival time), weighted by its area share. The zone's pressure times its
+//!   area is then the total normal force of the face pressures, the quantity a uniform zone
+//!   pressure can carry exactly (for a plane zone).
+//! - charge, rule [`ZoneRule::Nearest`]: the pulse of the facet closest to the charge, for the
+//!   whole zone (conservative: highest peak, earliest arrival).
+//! - gauges, [`GaugeRule::InverseDistance`] (default): the gauges' histories (piecewise linear
+//!   in time between samples, zero outside a gauge's time range) weighted by 1/d² from the
+//!   zone's area centroid, normalised; a gauge within 1e-9 m of the centroid takes it alone.
+//! - gauges, [`GaugeRule::Nearest`]: the history of the gauge nearest to the centroid.
+
+use super::blast::{face_history, Charge, RangePolicy};
+use super::History;
+use crate::world::World;
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+/// One term of a zone's history.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Term {
+    /// Weight (dimensionless; the weights of a zone sum to 1).
+    pub weight: f64,
+    /// History (Pa).
+    pub history: History,
+}
+
+/// The pressure history of one zone.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ZoneLoad {
+    /// Zone name (output `load.<name>.pressure`).
+    pub name: String,
+    /// Terms, summed.
+    pub terms: Vec<Term>,
+}
+
+impl ZoneLoad {
+    /// p(t) (Pa).
+    pub fn pressure(&self, t: f64) -> f64 {
+        self.terms
+            .iter()
+            .map(|k| k.weight * k.history.pressure(t))
+            .sum()
+    }
+
+    /// ∫₀ᵗ p dt (Pa·s).
+    pub fn impulse(&self, t: f64) -> f64 {
+        self.terms
+            .iter()
+            .map(|k| k.weight * k.history.impulse(t))
+            .sum()
+    }
+
+    /// Maximum of p over `n + 1` equally spaced samples of [0, t_end] (for reports; the peak
+    /// of a sum of pulses with different arrivals is not a sum of peaks).
+    pub fn sampled_peak(&self, t_end: f64, n: usize) -> f64 {
+        (0..=n)
+            .map(|k| self.pressure(t_end * k as f64 / n as f64))
+            .fold(0.0, f64::max)
+    }
+}
+
+/// The load field of a scene: one history per zone, in the scene's zone order.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LoadField {
+    /// Name of the scene the field was made for.
+    pub scene: String,
+    /// What it was made from (for the FMU's description).
+    pub source: String,
+    /// End time of the default experiment (s).
+    pub end_time: f64,
+    /// Output interval of the default experiment (s).
+    pub output_interval: f64,
+    /// Zones.
+    #[serde(rename = "zone")]
+    pub zones: Vec<ZoneLoad>,
+}
+
+impl LoadField {
+    /// Reads a field from its TOML text.
+    pub fn parse(text: &str) -> Result<LoadField, String> {
+        let f: LoadField = toml::from_str(text).map_err(|e| e.to_string())?;
+        for z in &f.zones {
+            for (k, t) in z.terms.iter().enumerate() {
+                t.history
+                    .validate()
+                    .map_err(|e| format!("zone {} term {k}: {e}", z.name))?;
+                if !(t.weight.is_finite() && t.weight >= 0.0) {
+                    return Err(format!("zone {} term {k}: weight {}", z.name, t.weight));
+                }
+            }
+        }
+        Ok(f)
+    }
+
+    /// The TOML text of the field.
+    pub fn to_toml(&self) -> Result<String, String> {
+        toml::to_string(self).map_err(|e| e.to_string())
+    }
+
+    /// The pressures of all zones at `t` (Pa).
+    pub fn pressures(&self, t: f64) -> Vec<f64> {
+        self.zones.iter().map(|z| z.pressure(t)).collect()
+    }
+}
+
+/// A facet of a zone: centroid (m) and area vector A·n, n the outward normal (m²).
+pub type Facet = (Vector3<f64>, Vector3<f64>);
+
+/// The facets of zone `zi` of a built world in the reference configuration: its mesh faces
+/// (centroid of the face's nodes) and its surface particles (particle centre).
+pub fn zone_facets(world: &World, zi: usize) -> Vec<Facet> {
+    let z = &world.zones[zi];
+    let mut out = Vec::with_capacity(z.faces.len() + z.particles.len());
+    if let Some(f) = &world.fem {
+        for (nodes, area) in &z.faces {
+            let used: Vec<usize> = nodes
+                .iter()
+                .filter(|&&n| n != u32::MAX)
+                .map(|&n| n as usize)
+                .collect();
+            let c = used.iter().map(|&n| f.x0[n]).sum::<Vector3<f64>>() / used.len() as f64;
+            out.push((c, *area));
+        }
+    }
+    if let Some(d) = &world.dem {
+        for (i, area) in &z.particles {
+            out.push((d.x_ref[*i as usize], *area));
+        }
+    }
+    out
+}
+
+/// Area centroid of a zone's facets (m).
+pub fn area_centroid(facets: &[Facet]) -> Vector3<f64> {
+    let a: f64 = facets.iter().map(|f| f.1.norm()).sum();
+    if a > 0.0 {
+        facets
+            .iter()
+            .map(|f| f.0 * f.1.norm())
+            .sum::<Vector3<f64>>()
+            / a
+    } else {
+        facets.iter().map(|f| f.0).sum::<Vector3<f64>>() / facets.len().max(1) as f64
+    }
+}
+
+/// How a charge's load on a zone's facets becomes the zone's history.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ZoneRule {
+    /// Area-weighted sum of the facets' pulses (force-equivalent).
+    Area,
+    /// The pulse of the facet nearest to the charge.
+    Nearest,
+}
+
+/// The load field of a charge on the zones of `world` (built from scene `name`). Returns the
+/// field and the warnings (clamped scaled distances), one per zone at most.
+pub fn from_charge(
+    world: &World,
+    name: &str,
+    charge: &Charge,
+    rule: ZoneRule,
+    policy: RangePolicy,
+) -> Result<(Vec<ZoneLoad>, Vec<String>), String> {
+    let mut zones = Vec::new();
+    let mut warnings = Vec::new();
+    for (zi, z) in world.zones.iter().enumerate() {
+        let facets = zone_facets(world, zi);
+        if facets.is_empty() {
+            return Err(format!("scene {name}: load zone {} has no faces", z.name));
+        }
+        let total: f64 = facets.iter().map(|f| f.1.norm()).sum();
+        let pick: Vec<&Facet> = match rule {
+            ZoneRule::Area => facets.iter().collect(),
+            ZoneRule::Nearest => {
+                let best = facets
+                    .iter()
+                    .min_by(|a, b| {
+                        (a.0 - charge.position)
+                            .norm()
+                            .total_cmp(&(b.0 - charge.position).norm())
+                    })
+                    .expect("not empty");
+                vec![best]
+            }
+        };
+        let mut terms = Vec::with_capacity(pick.len());
+        let mut warned = None;
+        for (c, a) in pick {
+            let area = a.norm();
+            let n = if area > 0.0 { a / area } else { *a };
+            let (h, _, w) = face_history(charge, c, &n, policy)
+                .map_err(|e| format!("load zone {}: {e}", z.name))?;
+            if warned.is_none() {
+                warned = w;
+            }
+            let weight = match rule {
+                ZoneRule::Area => {
+                    if total > 0.0 {
+                        area / total
+                    } else {
+                        1.0 / facets.len() as f64
+                    }
+                }
+                ZoneRule::Nearest => 1.0,
+            };
+            terms.push(Term { weight, history: h });
+        }
+        if let Some(w) = warned {
+            warnings.push(format!("load zone {}: {w}", z.name));
+        }
+        zones.push(ZoneLoad {
+            name: z.name.clone(),
+            terms,
+        });
+    }
+    Ok((zones, warnings))
+}
+
+/// One gauge: a point and its samples (t, p), t increasing.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Gauge {
+    /// Position (m).
+    pub point: Vector3<f64>,
+    /// Samples: time (s), pressure (Pa).
+    pub samples: Vec<[f64; 2]>,
+}
+
+/// Reads a gauge CSV: a header line naming the columns x, y, z, t, p (any order, more columns
+/// ignored), then one row per sample. Rows of one gauge share (x, y, z) exactly; their times
+/// must increase. Pressures must be finite and ≥ 0 (overpressure; negative phases are not
+/// carried by the FMU's inputs).
+pub fn parse_gauges(text: &str, what: &str) -> Result<Vec<Gauge>, String> {
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
+    let (_, header) = lines
+        .next()
+        .ok_or_else(|| format!("{what}: empty file, expected a header x,y,z,t,p"))?;
+    let cols: Vec<String> = header
+        .split(',')
+        .map(|c| c.trim().to_ascii_lowercase())
+        .collect();
+    let col = |n: &str| {
+        cols.iter()
+            .position(|c| c == n)
+            .ok_or_else(|| format!("{what}: the header has no column {n} (found {cols:?})"))
+    };
+    let (ix, iy, iz, it, ip) = (col("x")?, col("y")?, col("z")?, col("t")?, col("p")?);
+    let mut gauges: Vec<Gauge> = Vec::new();
+    for (ln, l) in lines {
+        let f: Vec<&str> = l.split(',').map(|s| s.trim()).collect();
+        let num = |i: usize, n: &str| -> Result<f64, String> {
+            let s = f
+                .get(i)
+                .ok_or_else(|| format!("{what}:{}: missing column {n}", ln + 1))?;
+            let v: f64 = s
+                .parse()
+                .map_err(|_| format!("{what}:{}: {n} = {s:?} is not a number", ln + 1))?;
+            if v.is_finite() {
+                Ok(v)
+            } else {
+                Err(format!("{what}:{}: {n} = {v} is not finite", ln + 1))
+            }
+        };
+        let p = Vector3::new(num(ix, "x")?, num(iy, "y")?, num(iz, "z")?);
+        let (t, pr) = (num(it, "t")?, num(ip, "p")?);
+        if pr < 0.0 {
+            return Err(format!(
+                "{what}:{}: p = {pr} Pa: pressures must be ≥ 0 (overpressure)",
+                ln + 1
+            ));
+        }
+        match gauges.iter_mut().find(|g| g.point == p) {
+            Some(g) => {
+                if t <= g.samples.last().expect("not empty")[0] {
+                    return Err(format!(
+                        "{what}:{}: t = {t} s does not increase for the gauge at ({}, {}, {})",
+                        ln + 1,
+                        p.x,
+                        p.y,
+                        p.z
+                    ));
+                }
+                g.samples.push([t, pr]);
+            }
+            None => gauges.push(Gauge {
+                point: p,
+                samples: vec![[t, pr]],
+            }),
+        }
+    }
+    if gauges.is_empty() {
+        return Err(format!("{what}: no samples after the header"));
+    }
+    Ok(gauges)
+}
+
+/// How gauges map onto a zone.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GaugeRule {
+    /// Inverse-distance (1/d²) weights from the zone's area centroid.
+    InverseDistance,
+    /// The gauge nearest to the zone's area centroid.
+    Nearest,
+}
+
+/// Weights of the gauges for a zone centroid `c`.
+pub fn gauge_weights(gauges: &[Gauge], c: &Vector3<f64>, rule: GaugeRule) -> Vec<f64> {
+    let d: Vec<f64> = gauges.iter().map(|g| (g.point - c).norm()).collect();
+    let nearest = d
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(b.1))
+        .map(|(i, _)| i)
+        .expect("at least one gauge");
+    let mut w = vec![0.0; gauges.len()];
+    if rule == GaugeRule::Nearest || d[nearest] < 1e-9 {
+        w[nearest] = 1.0;
+        return w;
+    }
+    let s: f64 = d.iter().map(|x| 1.0 / (x * x)).sum();
+    for (wi, x) in w.iter_mut().zip(&d) {
+        *wi = 1.0 / (x * x) / s;
+    }
+    w
+}
+
+/// The load field of gauge histories on the zones of `world`.
+pub fn from_gauges(world: &World, gauges: &[Gauge], rule: GaugeRule) -> Vec<ZoneLoad> {
+    world
+        .zones
+        .iter()
+        .enumerate()
+        .map(|(zi, z)| {
+            let c = area_centroid(&zone_facets(world, zi));
+            let w = gauge_weights(gauges, &c, rule);
+            ZoneLoad {
+                name: z.name.clone(),
+                terms: gauges
+                    .iter()
+                    .zip(w)
+                    .filter(|(_, w)| *w > 0.0)
+                    .map(|(g, weight)| Term {
+                        weight,
+                        history: History::Table {
+                            points: g.samples.clone(),
+                        },
+                    })
+                    .collect(),
+            }
+        })
+        .collect()
+}
