@@ -23,6 +23,7 @@
 use crate::error::{Error, Result};
 use crate::fmi::logging::Category;
 use crate::fmi::variables::{base_unit, Causality, Quantity, Table, Type, Var};
+use crate::load::field::LoadField;
 use crate::scene::{MeshCfg, Scene};
 use fmi_schema::fmi3 as fs;
 use std::io::Write;
@@ -216,6 +217,35 @@ fn unit(name: &str) -> fs::Fmi3Unit {
 /// modelDescription.xml of `scene` with instantiation token `token`, indented.
 pub fn model_description(scene: &Scene, token: &str) -> Result<String> {
     let table = Table::new(scene);
+    let h = &scene.scene;
+    let about = Md {
+        name: h.name.clone(),
+        description: format!(
+            "demfem adaptive DEM/FEM blast solver, scene \"{}\" ({}D, {} bodies, {} load zones, {} monitors): pressures in, damage and fragment metrics out",
+            h.name,
+            h.dimension,
+            scene.bodies.len(),
+            scene.zones.len(),
+            scene.monitors.len()
+        ),
+        end_time: h.end_time,
+        step: h.output_interval,
+        intermediate: true,
+    };
+    write_model_description(&table, &about, token)
+}
+
+/// What distinguishes one FMU's modelDescription.xml besides its variables.
+struct Md {
+    name: String,
+    description: String,
+    end_time: f64,
+    step: f64,
+    /// The FMU calls the intermediate-update callback (structure FMUs) or not (load FMUs).
+    intermediate: bool,
+}
+
+fn write_model_description(table: &Table, about: &Md, token: &str) -> Result<String> {
     table.check().map_err(|message| Error::Input {
         name: "FMU variables".into(),
         message,
@@ -266,19 +296,11 @@ pub fn model_description(scene: &Scene, token: &str) -> Result<String> {
         })
     }));
     let version = env!("CARGO_PKG_VERSION");
-    let h = &scene.scene;
     let md = fs::Fmi3ModelDescription {
         fmi_version: "3.0".into(),
-        model_name: h.name.clone(),
+        model_name: about.name.clone(),
         instantiation_token: token.to_string(),
-        description: Some(format!(
-            "demfem adaptive DEM/FEM blast solver, scene \"{}\" ({}D, {} bodies, {} load zones, {} monitors): pressures in, damage and fragment metrics out",
-            h.name,
-            h.dimension,
-            scene.bodies.len(),
-            scene.zones.len(),
-            scene.monitors.len()
-        )),
+        description: Some(about.description.clone()),
         version: Some(version.into()),
         license: Some("MIT".into()),
         generation_tool: Some(format!("demfem {version}")),
@@ -294,25 +316,33 @@ pub fn model_description(scene: &Scene, token: &str) -> Result<String> {
             provides_per_element_dependencies: Some(false),
             can_handle_variable_communication_step_size: Some(true),
             max_output_derivative_order: Some(0),
-            provides_intermediate_update: Some(true),
+            provides_intermediate_update: Some(about.intermediate),
             might_return_early_from_do_step: Some(false),
-            can_return_early_after_intermediate_update: Some(true),
+            can_return_early_after_intermediate_update: Some(about.intermediate),
             has_event_mode: Some(false),
             provides_evaluate_discrete_states: Some(false),
             ..Default::default()
         }),
-        unit_definitions: Some(fs::UnitDefinitions { units: units.into_iter().map(unit).collect() }),
-        type_definitions: Some(fs::TypeDefinitions { type_definitions: types }),
+        unit_definitions: Some(fs::UnitDefinitions {
+            units: units.into_iter().map(unit).collect(),
+        }),
+        type_definitions: Some(fs::TypeDefinitions {
+            type_definitions: types,
+        }),
         log_categories: Some(fs::LogCategories {
             categories: Category::ALL
                 .iter()
-                .map(|c| fs::Category { annotations: None, name: c.name().into(), description: Some(c.description().into()) })
+                .map(|c| fs::Category {
+                    annotations: None,
+                    name: c.name().into(),
+                    description: Some(c.description().into()),
+                })
                 .collect(),
         }),
         default_experiment: Some(fs::DefaultExperiment {
             start_time: Some(0.0),
-            stop_time: Some(h.end_time),
-            step_size: Some(h.output_interval),
+            stop_time: Some(about.end_time),
+            step_size: Some(about.step),
             ..Default::default()
         }),
         model_variables: fs::ModelVariables { variables },
@@ -529,13 +559,25 @@ pub fn package(scene_path: &Path, out: &Path, cdylib: &Path) -> Result<Packaged>
         variables_html(&scene, &table).into_bytes(),
         0o644,
     ));
+    write_zip(out, &files)?;
+    Ok(Packaged {
+        path: out.to_path_buf(),
+        token,
+        model_description: xml,
+        variables: table.vars.len(),
+        files: files.into_iter().map(|f| f.0).collect(),
+    })
+}
+
+/// Writes the archive `out` (fixed timestamps: the same inputs give the same archive).
+fn write_zip(out: &Path, files: &[(String, Vec<u8>, u32)]) -> Result<()> {
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     }
     let zip_err = |e: zip::result::ZipError| Error::io(out, std::io::Error::other(e));
     let file = std::fs::File::create(out).map_err(|e| Error::io(out, e))?;
     let mut zip = zip::ZipWriter::new(std::io::BufWriter::new(file));
-    for (name, bytes, mode) in &files {
+    for (name, bytes, mode) in files {
         // Fixed timestamps: the same inputs give the same archive.
         let opts = zip::write::SimpleFileOptions::default()
             .compression_method(zip::CompressionMethod::Deflated)
@@ -548,6 +590,66 @@ pub fn package(scene_path: &Path, out: &Path, cdylib: &Path) -> Result<Packaged>
         .map_err(zip_err)?
         .flush()
         .map_err(|e| Error::io(out, e))?;
+    Ok(())
+}
+
+/// modelDescription.xml of the load FMU of `field` with instantiation token `token`.
+pub fn load_model_description(field: &LoadField, token: &str) -> Result<String> {
+    let table = Table::for_load(field);
+    let about = Md {
+        name: format!("{}_load", field.scene),
+        description: format!(
+            "demfem load model for scene \"{}\": {}; outputs load.<zone>.pressure for {} zones, functions of time",
+            field.scene,
+            field.source,
+            field.zones.len()
+        ),
+        end_time: field.end_time,
+        step: field.output_interval,
+        intermediate: false,
+    };
+    write_model_description(&table, &about, token)
+}
+
+/// Packages the load field `field` as the load FMU `out` with the cdylib `cdylib`: the same
+/// binary as a structure FMU, `resources/load.toml` instead of `resources/scene.toml`.
+pub fn package_load(field: &LoadField, out: &Path, cdylib: &Path) -> Result<Packaged> {
+    let text = field.to_toml().map_err(|message| Error::Input {
+        name: "load field".into(),
+        message,
+    })?;
+    let token = crate::fmi::token::token(&text);
+    let xml = load_model_description(field, &token)?;
+    let table = Table::for_load(field);
+    let binary = std::fs::read(cdylib).map_err(|e| Error::io(cdylib, e))?;
+    let files: Vec<(String, Vec<u8>, u32)> = vec![
+        (
+            "modelDescription.xml".into(),
+            xml.clone().into_bytes(),
+            0o644,
+        ),
+        (
+            format!(
+                "binaries/{}/{MODEL_IDENTIFIER}.{}",
+                platform(),
+                library_extension()
+            ),
+            binary,
+            0o755,
+        ),
+        ("resources/load.toml".into(), text.into_bytes(), 0o644),
+        (
+            "documentation/index.html".into(),
+            INDEX_HTML.as_bytes().to_vec(),
+            0o644,
+        ),
+        (
+            "documentation/style.css".into(),
+            STYLE_CSS.as_bytes().to_vec(),
+            0o644,
+        ),
+    ];
+    write_zip(out, &files)?;
     Ok(Packaged {
         path: out.to_path_buf(),
         token,

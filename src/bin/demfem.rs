@@ -44,6 +44,47 @@ enum Command {
         #[arg(long, default_value_t = 3)]
         repeats: usize,
     },
+    /// Build the load FMU of a scene: outputs load.<zone>.pressure from a charge
+    /// (Kingery-Bulmash) or from a gauge CSV (x, y, z, t, p).
+    PackageLoad {
+        /// The scene file (TOML) whose zones are loaded.
+        scene: PathBuf,
+        /// TNT-equivalent charge mass (kg).
+        #[arg(long, required_unless_present = "gauges")]
+        charge: Option<f64>,
+        /// Charge centre X,Y[,Z] (m).
+        #[arg(
+            long,
+            value_delimiter = ',',
+            allow_hyphen_values = true,
+            required_unless_present = "gauges"
+        )]
+        position: Option<Vec<f64>>,
+        /// Hemispherical surface burst (default: free air).
+        #[arg(long)]
+        surface: bool,
+        /// Pressure histories at gauge points (CSV with columns x, y, z, t, p) instead of a charge.
+        #[arg(long, conflicts_with_all = ["charge", "position", "surface"])]
+        gauges: Option<PathBuf>,
+        /// How a zone gets one history: area (area-weighted sum over its faces) or nearest (face nearest the charge).
+        #[arg(long, default_value = "area")]
+        zone_rule: String,
+        /// How gauges map onto a zone's area centroid: idw (inverse distance squared) or nearest.
+        #[arg(long, default_value = "idw")]
+        gauge_rule: String,
+        /// Clamp out-of-range scaled distances to the fits' limits (with a warning) instead of failing.
+        #[arg(long)]
+        clamp: bool,
+        /// Also write the field (TOML) here.
+        #[arg(long)]
+        field: Option<PathBuf>,
+        /// The FMU to write.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// The cdylib to ship (default: $DEMFEM_CDYLIB, else libdemfem.so next to this program).
+        #[arg(long)]
+        cdylib: Option<PathBuf>,
+    },
     /// Read and validate a scene, build it, and print what it holds.
     Check {
         /// The scene file (TOML).
@@ -169,6 +210,37 @@ fn main() -> ExitCode {
                 }
             }
         }
+        Command::PackageLoad {
+            scene,
+            charge,
+            position,
+            surface,
+            gauges,
+            zone_rule,
+            gauge_rule,
+            clamp,
+            field,
+            output,
+            cdylib,
+        } => match package_load(
+            &scene,
+            charge,
+            position,
+            surface,
+            gauges,
+            &zone_rule,
+            &gauge_rule,
+            clamp,
+            field,
+            &output,
+            cdylib,
+        ) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(2)
+            }
+        },
         Command::Check { scene } => {
             let sc = match Scene::load(&scene) {
                 Ok(s) => s,
@@ -198,4 +270,96 @@ fn main() -> ExitCode {
             }
         }
     }
+}
+
+/// `demfem package-load`.
+#[allow(clippy::too_many_arguments)]
+fn package_load(
+    scene: &std::path::Path,
+    charge: Option<f64>,
+    position: Option<Vec<f64>>,
+    surface: bool,
+    gauges: Option<PathBuf>,
+    zone_rule: &str,
+    gauge_rule: &str,
+    clamp: bool,
+    field_out: Option<PathBuf>,
+    output: &std::path::Path,
+    cdylib: Option<PathBuf>,
+) -> Result<(), String> {
+    use demfem::load::blast::{Burst, Charge, RangePolicy};
+    use demfem::load::field::{self, FieldSource, GaugeRule, ZoneRule};
+    let sc = Scene::load(scene).map_err(|e| e.to_string())?;
+    let source = match gauges {
+        Some(g) => {
+            let text = std::fs::read_to_string(&g).map_err(|e| format!("{}: {e}", g.display()))?;
+            let what = g.display().to_string();
+            let rule = match gauge_rule {
+                "idw" => GaugeRule::InverseDistance,
+                "nearest" => GaugeRule::Nearest,
+                r => return Err(format!("--gauge-rule: expected idw or nearest, got {r:?}")),
+            };
+            FieldSource::Gauges(field::parse_gauges(&text, &what)?, rule, what)
+        }
+        None => {
+            let mass = charge.ok_or("--charge MASS_KG is required without --gauges")?;
+            let p = position.ok_or("--position X,Y[,Z] is required without --gauges")?;
+            if !(2..=3).contains(&p.len()) || p.iter().any(|x| !x.is_finite()) {
+                return Err(format!(
+                    "--position: expected X,Y or X,Y,Z, finite, got {p:?}"
+                ));
+            }
+            let rule = match zone_rule {
+                "area" => ZoneRule::Area,
+                "nearest" => ZoneRule::Nearest,
+                r => return Err(format!("--zone-rule: expected area or nearest, got {r:?}")),
+            };
+            FieldSource::Charge(
+                Charge {
+                    mass,
+                    position: nalgebra::Vector3::new(p[0], p[1], p.get(2).copied().unwrap_or(0.0)),
+                    burst: if surface {
+                        Burst::Surface
+                    } else {
+                        Burst::FreeAir
+                    },
+                },
+                rule,
+                if clamp {
+                    RangePolicy::Clamp
+                } else {
+                    RangePolicy::Error
+                },
+            )
+        }
+    };
+    let (f, warnings) = field::for_scene(&sc, &source).map_err(|e| e.to_string())?;
+    for w in &warnings {
+        eprintln!("warning: {w}");
+    }
+    if let Some(p) = field_out {
+        std::fs::write(&p, f.to_toml()?).map_err(|e| format!("{}: {e}", p.display()))?;
+    }
+    let cdylib = cdylib
+        .map_or_else(demfem::package::find_cdylib, Ok)
+        .map_err(|e| e.to_string())?;
+    let p = demfem::package::package_load(&f, output, &cdylib).map_err(|e| e.to_string())?;
+    println!(
+        "{} -> {} (load FMU, {} zones: {}; token {})",
+        scene.display(),
+        p.path.display(),
+        f.zones.len(),
+        f.zones
+            .iter()
+            .map(|z| format!(
+                "{} peak {:.4e} Pa, impulse {:.4e} Pa s",
+                z.name,
+                z.sampled_peak(f.end_time, 20000),
+                z.impulse(f.end_time)
+            ))
+            .collect::<Vec<_>>()
+            .join("; "),
+        p.token
+    );
+    Ok(())
 }

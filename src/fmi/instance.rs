@@ -271,7 +271,10 @@ pub struct Instance {
     /// The importer's logger.
     pub log: Logger,
     token: String,
-    scene: Scene,
+    /// The scene (None for a load FMU).
+    scene: Option<Scene>,
+    /// A load FMU (`resources/load.toml`): outputs are functions of time.
+    field: Option<crate::load::field::LoadField>,
     table: Table,
     intermediate: Option<Intermediate>,
     early_return_allowed: bool,
@@ -285,6 +288,11 @@ pub fn scene_path(resources: &Path) -> PathBuf {
     resources.join("scene.toml")
 }
 
+/// The path of a load FMU's field under `resources` (`demfem package-load`).
+pub fn load_path(resources: &Path) -> PathBuf {
+    resources.join("load.toml")
+}
+
 impl Instance {
     /// fmi3InstantiateCoSimulation: reads the scene from `resources`, checks the token, builds
     /// the variable table (the scene is built into a world later, on leaving initialization).
@@ -295,9 +303,13 @@ impl Instance {
                     .into(),
             );
         }
-        let resources = setup.resources.ok_or(
+        let resources = setup.resources.clone().ok_or(
             "resourcePath is NULL: this FMU reads its scene from resources/scene.toml and needs the path of the extracted resources folder",
         )?;
+        let lpath = load_path(&resources);
+        if lpath.is_file() {
+            return Self::new_load(setup, log, &lpath);
+        }
         let path = scene_path(&resources);
         let text = std::fs::read_to_string(&path)
             .map_err(|e| format!("cannot read the scene {}: {e}", path.display()))?;
@@ -349,7 +361,8 @@ impl Instance {
             name: setup.name,
             log,
             token,
-            scene,
+            scene: Some(scene),
+            field: None,
             table,
             intermediate: setup.intermediate,
             early_return_allowed: setup.early_return_allowed,
@@ -357,6 +370,63 @@ impl Instance {
             inputs: RefCell::new(inputs),
             core: RefCell::new(core),
         })
+    }
+
+    /// fmi3InstantiateCoSimulation of a load FMU: reads the field, checks the token.
+    fn new_load(setup: Setup, log: Logger, path: &Path) -> Result<Instance, String> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read the load field {}: {e}", path.display()))?;
+        let token = super::token::token(&text);
+        if setup.token != token {
+            return Err(format!(
+                "the instantiation token {} does not match the load field {} (its token is {token})",
+                setup.token,
+                path.display()
+            ));
+        }
+        let field = crate::load::field::LoadField::parse(&text)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        let table = Table::for_load(&field);
+        table.check()?;
+        log.log(
+            Category::Events,
+            &format!(
+                "instantiated load FMU {} for scene \"{}\" ({} zones, from {})",
+                setup.name,
+                field.scene,
+                field.zones.len(),
+                field.source
+            ),
+        );
+        Ok(Instance {
+            tag: TAG,
+            name: setup.name,
+            log,
+            token,
+            scene: None,
+            field: Some(field),
+            table,
+            // A load FMU has no inputs to refresh: it never calls back.
+            intermediate: None,
+            early_return_allowed: setup.early_return_allowed,
+            mode: Cell::new(Mode::Instantiated),
+            inputs: RefCell::new(vec![]),
+            core: RefCell::new(Core {
+                params: BTreeMap::new(),
+                model: None,
+                outputs: None,
+                start_time: 0.0,
+                stop_time: None,
+            }),
+        })
+    }
+
+    /// The output row of a load FMU at `t`: pressures, then impulses.
+    fn field_row(&self, t: f64) -> Vec<f64> {
+        let f = self.field.as_ref().expect("load FMU");
+        let mut r = f.pressures(t);
+        r.extend(f.zones.iter().map(|z| z.impulse(t)));
+        r
     }
 
     /// Whether this looks like a live instance (the shell checks pointers with it).
@@ -488,7 +558,8 @@ impl Instance {
             start_time: 0.0,
             stop_time: None,
         };
-        *self.inputs.borrow_mut() = vec![0.0; self.scene.zones.len()];
+        let n = self.inputs.borrow().len();
+        *self.inputs.borrow_mut() = vec![0.0; n];
         self.log.reset();
         self.mode.set(Mode::Instantiated);
         Ok(())
@@ -496,7 +567,10 @@ impl Instance {
 
     /// The scene with the importer's parameter values, validated.
     fn scene_with_parameters(&self, params: &BTreeMap<u32, Value>) -> Res<Scene> {
-        let mut s = self.scene.clone();
+        let mut s = self
+            .scene
+            .clone()
+            .ok_or_else(|| Failure::error("internal: no scene"))?;
         let mut changed = Vec::new();
         for (vr, val) in params {
             let Some(v) = self.table.get(*vr) else {
@@ -539,6 +613,16 @@ impl Instance {
         if core.model.is_some() {
             return Ok(());
         }
+        if self.field.is_some() {
+            let mut world = World::empty(3, 1.0);
+            world.time = core.start_time;
+            core.outputs = Some(self.field_row(world.time));
+            core.model = Some(Model {
+                world,
+                stepper: Stepper::new(),
+            });
+            return Ok(());
+        }
         let scene = self.scene_with_parameters(&core.params)?;
         let (mut world, _) = build::build(&scene).map_err(|e| Failure::error(e.to_string()))?;
         let names: Vec<String> = world.outputs().into_iter().map(|(n, _)| n).collect();
@@ -572,7 +656,10 @@ impl Instance {
     }
 
     fn apply_inputs(&self, world: &mut World, inputs: &[f64]) -> Res<()> {
-        for (z, p) in self.scene.zones.iter().zip(inputs) {
+        let Some(scene) = &self.scene else {
+            return Ok(());
+        };
+        for (z, p) in scene.zones.iter().zip(inputs) {
             world
                 .set_pressure(&z.name, *p)
                 .map_err(|e| Failure::error(format!("internal: {e}")))?;
@@ -815,6 +902,15 @@ impl Instance {
                 )));
             }
         }
+        if self.field.is_some() {
+            model.world.time = now + h;
+            let t_new = model.world.time;
+            core.outputs = Some(self.field_row(t_new));
+            return Ok(StepOutcome {
+                early_return: false,
+                last_successful_time: t_new,
+            });
+        }
         let inputs = self.inputs.borrow().clone();
         self.apply_inputs(&mut model.world, &inputs)?;
         let backup = model.world.clone();
@@ -897,7 +993,7 @@ impl Instance {
     /// Restores a state (fmi3SetFMUState).
     pub fn restore(&self, s: &Snapshot) -> Res<()> {
         self.check(Call::SetFmuState)?;
-        if s.inputs.len() != self.scene.zones.len()
+        if s.inputs.len() != self.inputs.borrow().len()
             || s.outputs
                 .as_ref()
                 .is_some_and(|o| o.len() != self.table.row_len)

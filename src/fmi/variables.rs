@@ -87,11 +87,13 @@ pub enum Quantity {
     Ratio,
     /// 1, a number of things.
     Count,
+    /// Pa·s.
+    Impulse,
 }
 
 impl Quantity {
     /// All of them, in declaration order.
-    pub const ALL: [Quantity; 10] = [
+    pub const ALL: [Quantity; 11] = [
         Quantity::Time,
         Quantity::Pressure,
         Quantity::Stress,
@@ -102,6 +104,7 @@ impl Quantity {
         Quantity::Fraction,
         Quantity::Ratio,
         Quantity::Count,
+        Quantity::Impulse,
     ];
 
     /// Name of the declared type (and of the quantity).
@@ -117,6 +120,7 @@ impl Quantity {
             Quantity::Fraction => "Fraction",
             Quantity::Ratio => "Ratio",
             Quantity::Count => "Count",
+            Quantity::Impulse => "Impulse",
         }
     }
 
@@ -130,6 +134,7 @@ impl Quantity {
             Quantity::Mass => "kg",
             Quantity::Energy => "J",
             Quantity::Fraction | Quantity::Ratio | Quantity::Count => "1",
+            Quantity::Impulse => "Pa.s",
         }
     }
 }
@@ -143,6 +148,7 @@ pub fn base_unit(unit: &str) -> [i32; 3] {
         "m/s" => [0, 1, -1],
         "kg" => [1, 0, 0],
         "J" => [1, 2, -2],
+        "Pa.s" => [1, -1, -1],
         _ => [0, 0, 0],
     }
 }
@@ -603,6 +609,70 @@ impl Table {
         vars.sort_by_key(|v| v.vr);
         let row_len = zone0 + 2 * scene.zones.len();
         Table { vars, row_len }
+    }
+
+    /// The table of a load FMU (`demfem package-load`): `time`, and per zone the outputs
+    /// `load.<zone>.pressure` (value reference 1000 + i, as the structure FMU's input of the
+    /// same name) and `load.<zone>.impulse` (∫p dt, 2000 + i), functions of time only.
+    pub fn for_load(field: &crate::load::field::LoadField) -> Table {
+        let mut vars = vec![Var {
+            vr: VR_TIME,
+            name: "time".into(),
+            description: "Simulation time".into(),
+            causality: Causality::Independent,
+            ty: Type::Float64,
+            quantity: Some(Quantity::Time),
+            start: None,
+            min: None,
+            max: None,
+            len: 1,
+            array: false,
+            binding: Binding::Time,
+            raw: None,
+        }];
+        let n = field.zones.len();
+        for (i, z) in field.zones.iter().enumerate() {
+            for (k, (vr, what, q, d)) in [
+                (
+                    VR_INPUTS,
+                    "pressure",
+                    Quantity::Pressure,
+                    "Blast pressure on load zone",
+                ),
+                (
+                    VR_OUTPUTS,
+                    "impulse",
+                    Quantity::Impulse,
+                    "Impulse (time integral of the pressure since t = 0) on load zone",
+                ),
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                let name = format!("load.{}.{what}", element(&z.name));
+                let raw = format!("load.{}.{what}", z.name);
+                vars.push(Var {
+                    vr: vr + i as u32,
+                    description: format!("{d} {} ({} terms)", z.name, z.terms.len()),
+                    causality: Causality::Output,
+                    ty: Type::Float64,
+                    quantity: Some(q),
+                    start: None,
+                    min: Some(0.0),
+                    max: None,
+                    len: 1,
+                    array: false,
+                    binding: Binding::Output { column: k * n + i },
+                    raw: (raw != name).then_some(raw),
+                    name,
+                });
+            }
+        }
+        vars.sort_by_key(|v| v.vr);
+        Table {
+            vars,
+            row_len: 2 * n,
+        }
     }
 
     /// Checks that the value-reference blocks did not overflow into each other (more than 330

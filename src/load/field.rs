@@ -360,3 +360,73 @@ pub fn from_gauges(world: &World, gauges: &[Gauge], rule: GaugeRule) -> Vec<Zone
         })
         .collect()
 }
+
+/// Where a scene's load field comes from.
+#[derive(Clone, Debug)]
+pub enum FieldSource {
+    /// A charge, with the rule for zones and the policy for out-of-range Z.
+    Charge(Charge, ZoneRule, RangePolicy),
+    /// Gauges, with the mapping rule; `what` names the file in the field's description.
+    Gauges(Vec<Gauge>, GaugeRule, String),
+}
+
+/// The load field of `scene` (built once to find its zones' faces) from `source`, and the
+/// warnings to show (clamped scaled distances).
+pub fn for_scene(
+    scene: &crate::scene::Scene,
+    source: &FieldSource,
+) -> crate::Result<(LoadField, Vec<String>)> {
+    let (world, _) = crate::scene::build::build(scene)?;
+    let name = scene.scene.name.clone();
+    let bad = |message: String| crate::Error::Input {
+        name: "load field".into(),
+        message,
+    };
+    let (zones, warnings, what) = match source {
+        FieldSource::Charge(c, rule, policy) => {
+            let (z, w) = from_charge(&world, &name, c, *rule, *policy).map_err(bad)?;
+            let p = c.position;
+            let what = format!(
+                "Kingery-Bulmash {} burst of {} kg TNT at ({}, {}, {}), {} rule",
+                match c.burst {
+                    super::blast::Burst::FreeAir => "free-air",
+                    super::blast::Burst::Surface => "surface",
+                },
+                c.mass,
+                p.x,
+                p.y,
+                p.z,
+                match rule {
+                    ZoneRule::Area => "area-weighted",
+                    ZoneRule::Nearest => "nearest-face",
+                }
+            );
+            (z, w, what)
+        }
+        FieldSource::Gauges(g, rule, file) => (
+            from_gauges(&world, g, *rule),
+            vec![],
+            format!(
+                "{} gauges of {file}, {} mapping",
+                g.len(),
+                match rule {
+                    GaugeRule::InverseDistance => "inverse-distance",
+                    GaugeRule::Nearest => "nearest-gauge",
+                }
+            ),
+        ),
+    };
+    if zones.is_empty() {
+        return Err(bad(format!("scene {name} has no load zones")));
+    }
+    Ok((
+        LoadField {
+            scene: name,
+            source: what,
+            end_time: scene.scene.end_time,
+            output_interval: scene.scene.output_interval,
+            zones,
+        },
+        warnings,
+    ))
+}
