@@ -294,11 +294,13 @@ fn surface_duration_ms(z: f64) -> f64 {
     }
 }
 
-/// Valid scaled distances (m/kg^{1/3}) of the pressure, impulse and arrival fits.
+/// Valid scaled distances (m/kg^{1/3}) of the pressure, impulse and arrival fits, in the
+/// metric form UFC 3-340-02 states them (VERIFICATION.md §4.2; 0.134–100 and 0.17–100
+/// ft/lb^{1/3} rounded).
 pub fn z_range(burst: Burst) -> (f64, f64) {
     match burst {
-        Burst::FreeAir => (0.134 / M_TO_FT_SCALED, 100.0 / M_TO_FT_SCALED),
-        Burst::Surface => (0.17 / M_TO_FT_SCALED, 100.0 / M_TO_FT_SCALED),
+        Burst::FreeAir => (0.0531, 40.0),
+        Burst::Surface => (0.0674, 40.0),
     }
 }
 
@@ -376,7 +378,8 @@ pub fn kingery_bulmash(
             FA_PSO.eval(zf),
             FA_PR.eval(zf),
             FA_IR.eval(zf),
-            if lz < 0.30103 {
+            // The range split of the fit at Z = 2 ft/lb^{1/3} (log10 2).
+            if lz < std::f64::consts::LOG10_2 {
                 FA_IS_NEAR.eval(zf)
             } else {
                 FA_IS_FAR.eval(zf)
