@@ -257,10 +257,17 @@ def cosimulate(structure_fmu: Path, load_fmu: Path, stop: float, step: float, in
         structure.init(0.0, stop)
         structure.set(to_structure, load.get(from_load))
         res.rows.append([0.0] + structure.get(structure.outputs) + load.get(from_load))
-        t, h = 0.0, step
+        # Communication points on the grid k·step (as FMPy's simulate_fmu places them), so a
+        # run without retries meets the same times bit for bit; a retried step splits one
+        # grid interval into halves.
+        t, h_try, k = 0.0, step, 0
         eps = 1e-12 * stop
         while t < stop - eps:
-            h = min(h, stop - t)
+            grid = min((k + 1) * step, stop)
+            if grid - t <= h_try * (1 + 1e-9):
+                h, t_new = grid - t, grid
+            else:
+                h, t_new = h_try, t + h_try
             s_state, l_state = structure.fmu.getFMUState(), load.fmu.getFMUState()
             load.set(back_in, structure.get(back_out))
             structure.set(to_structure, load.get(from_load))
@@ -269,7 +276,7 @@ def cosimulate(structure_fmu: Path, load_fmu: Path, stop: float, step: float, in
                 structure.step(t, h)
                 if state["error"] is not None:
                     raise CosimError(f"load model failed inside the step from t = {t}: {state['error']}")
-                load.advance_to(t + h)
+                load.advance_to(t_new)
             except FMICallException as e:
                 if e.status != DISCARD:
                     raise CosimError(f"structure FMU failed at t = {t} s, h = {h} s: {e}\n" + "\n".join(structure.log[-5:]))
@@ -282,17 +289,20 @@ def cosimulate(structure_fmu: Path, load_fmu: Path, stop: float, step: float, in
                         f"fmi3Discard at t = {t} s even with h = {h} s (min step {min_step} s): "
                         + (structure.log[-1] if structure.log else "no message"))
                 res.retries.append((t, h / 2))
-                h /= 2
+                h_try = h / 2
                 continue
             finally:
                 structure.fmu.freeFMUState(s_state)
                 load.fmu.freeFMUState(l_state)
-            t = structure.time
+            t = t_new
+            structure.time = load.time = t
+            if t == grid:
+                k += 1
             res.steps += 1
             res.rows.append([t] + structure.get(structure.outputs) + load.get(from_load))
             if on_step is not None:
                 on_step(t, res)
-            h = min(2 * h, step)  # grow back after a retry
+            h_try = min(2 * h, step)  # grow back after a retry
     except CosimError as e:
         res.failure = str(e)
     finally:

@@ -903,7 +903,8 @@ impl Instance {
             }
         }
         if self.field.is_some() {
-            model.world.time = now + h;
+            // The importer's communication point is the time base: outputs at t + h exactly.
+            model.world.time = t + h;
             let t_new = model.world.time;
             core.outputs = Some(self.field_row(t_new));
             return Ok(StepOutcome {
