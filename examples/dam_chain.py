@@ -1,0 +1,193 @@
+#!/usr/bin/env python3
+"""Dam-safety scenario chain: charge scenario → load model → dam FMU → damage and fragment
+metrics → a downstream indicator → a results table and a plot.
+
+    python examples/dam_chain.py                          # examples/scenes/dam.toml if present, else slab.toml
+    python examples/dam_chain.py SCENE.toml --charge 10 --position 0,30,0 --surface --out out/dam_chain
+
+1. Scenario: TNT-equivalent mass, centre, free-air or surface burst.
+2. Load model: `demfem package-load` (Kingery–Bulmash, one pressure history per load zone of
+   the scene, area-weighted over the zone's faces) → load FMU.
+3. Structure: the scene's FMU (`demfem package`), coupled to the load FMU by
+   examples/cosim_master.py with intermediate update (pressures refreshed every subcycle).
+4. Metrics: at the end, damage.convertedFraction, damage.brokenBondFraction,
+   fragments.count/largestMass/ejectedMass/maxSpeed/kineticEnergy; over the run, the largest
+   damage.maxTrescaRatio and the peak pressure applied.
+5. Indicator (documented, deliberately simple; thresholds are options):
+   - `breach`  : convertedFraction ≥ --breach-fraction (default 0.05) AND
+                 ejectedMass ≥ --breach-mass (default 1 % of the structure's mass, from the
+                 scene's bodies: density × volume; 2D: × thickness) — material has both failed
+                 and left the structure;
+   - `damage`  : some element converted or some bond broke, below the breach thresholds;
+   - `elastic` : nothing converted (max Tresca ratio below the switch ratio).
+   With the charge at the crest, this is a crest-breach flag. The FMU's metrics are global:
+   the ejected mass is not filtered by position, so "near the crest" rests on where the
+   charge is, not on where the fragments come from.
+6. Output: OUT/scenario.csv (time series), OUT/summary.csv (one row), OUT/chain.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time as _time
+import tomllib
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import cosim_master as cm  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+DAM = ROOT / "examples" / "scenes" / "dam.toml"
+SLAB = ROOT / "examples" / "scenes" / "slab.toml"
+
+SUMMARY = ["damage.convertedFraction", "damage.brokenBondFraction", "fragments.count", "fragments.largestMass",
+           "fragments.ejectedMass", "fragments.maxSpeed", "fragments.kineticEnergy"]
+
+
+def default_scene() -> Path:
+    return DAM if DAM.exists() else SLAB
+
+
+def structure_mass(scene: Path) -> float:
+    """Mass of the scene's bodies (kg) from their meshes' nominal volumes (generators with a
+    size; Gmsh meshes and the arch dam are not measured here: NaN)."""
+    sc = tomllib.loads(scene.read_text())
+    dim = sc["scene"]["dimension"]
+    t = sc["scene"].get("thickness", 1.0) if dim == 2 else 1.0
+    rho = {m["name"]: m["density"] for m in sc.get("material", [])}
+    total = 0.0
+    for b in sc.get("body", []):
+        m = b["mesh"]
+        if m.get("generator") in ("rectangle", "box"):
+            v = math.prod(m["size"])
+            if "hole" in m:
+                v -= math.prod(m["hole"][1])
+        elif m.get("generator") == "annulus":
+            v = math.pi * (m["outer_radius"] ** 2 - m["inner_radius"] ** 2)
+        else:
+            return float("nan")
+        total += rho[b["material"]] * v * (t if dim == 2 else 1.0)
+    return total
+
+
+def indicator(m: dict, breach_fraction: float, breach_mass: float) -> str:
+    if m["damage.convertedFraction"] >= breach_fraction and m["fragments.ejectedMass"] >= breach_mass:
+        return "breach"
+    if m["damage.convertedFraction"] > 0 or m["damage.brokenBondFraction"] > 0:
+        return "damage"
+    return "elastic"
+
+
+def run_scenario(scene: Path, structure_fmu: Path, mass: float, position, surface: bool, workdir: Path,
+                 stop: float | None = None, step: float | None = None, breach_fraction: float = 0.05,
+                 breach_mass: float | None = None, clamp: bool = False) -> tuple[dict, "cm.Result"]:
+    """One scenario of the chain; returns (summary row, co-simulation result). Raises on a
+    bad scenario (e.g. a scaled distance out of the K-B range without --clamp)."""
+    t0 = _time.perf_counter()
+    workdir.mkdir(parents=True, exist_ok=True)
+    load = cm.package_load(scene, workdir / "load.fmu", mass, position, surface, clamp=clamp)
+    de = cm.read_model_description(str(structure_fmu)).defaultExperiment
+    stop = stop or float(de.stopTime)
+    step = step or float(de.stepSize)
+    res = cm.cosimulate(structure_fmu, load, stop, step, intermediate=True)
+    last = dict(zip(res.columns, res.rows[-1]))
+    arr = res.array()
+    pcols = [i for i, c in enumerate(res.columns) if c.startswith("applied.")]
+    row = {
+        "scene": scene.stem, "charge_kg": mass, "x": position[0], "y": position[1],
+        "z": position[2] if len(position) > 2 else 0.0, "burst": "surface" if surface else "free_air",
+        "stop_s": stop, "step_s": step, "t_reached_s": last["time"],
+        "peak_pressure_Pa": float(arr[:, pcols].max()) if pcols else 0.0,
+        "max_tresca_ratio": float(arr[:, res.columns.index("damage.maxTrescaRatio")].max()),
+    }
+    row.update({k: last[k] for k in SUMMARY})
+    if breach_mass is None:
+        breach_mass = 0.01 * structure_mass(scene)
+    row["indicator"] = indicator(last, breach_fraction, breach_mass) if not math.isnan(breach_mass) else "unknown"
+    row["discards"] = res.discards
+    row["status"] = "ok" if res.failure is None else "failed"
+    row["message"] = res.failure or ""
+    row["wall_s"] = _time.perf_counter() - t0
+    return row, res
+
+
+def write_table(rows: list[dict], path: Path):
+    cols = list(rows[0].keys())
+    for r in rows[1:]:
+        cols += [k for k in r if k not in cols]
+    with open(path, "w") as f:
+        f.write(",".join(cols) + "\n")
+        for r in rows:
+            f.write(",".join(_fmt(r.get(c, "")) for c in cols) + "\n")
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return repr(v)
+    s = str(v)
+    return '"' + s.replace('"', "'") + '"' if ("," in s or "\n" in s) else s
+
+
+def plot(res: "cm.Result", row: dict, path: Path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    t = res.column("time") * 1e3
+    fig, ax = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
+    for c in res.columns:
+        if c.startswith("applied."):
+            ax[0].plot(t, res.column(c) / 1e6, label=c.removeprefix("applied."))
+    ax[0].set_ylabel("pressure (MPa)")
+    ax[0].legend(fontsize=8)
+    ax[1].plot(t, res.column("damage.convertedFraction"), label="converted fraction")
+    ax[1].plot(t, res.column("damage.maxTrescaRatio"), label="max Tresca ratio")
+    ax[1].legend(fontsize=8)
+    ax[2].plot(t, res.column("fragments.ejectedMass"), label="ejected mass (kg)")
+    ax[2].plot(t, res.column("fragments.count"), label="fragments")
+    ax[2].legend(fontsize=8)
+    ax[2].set_xlabel("time (ms)")
+    fig.suptitle(f"{row['scene']}: {row['charge_kg']} kg TNT at ({row['x']}, {row['y']}, {row['z']}), "
+                 f"{row['burst']} -> {row['indicator']}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("scene", nargs="?", type=Path, default=None, help="scene (default: dam.toml if present, else slab.toml)")
+    ap.add_argument("--charge", type=float, default=0.5, help="TNT-equivalent mass (kg)")
+    ap.add_argument("--position", default=None, help="charge centre X,Y[,Z] (m); default: 0.6 m above the slab's centre")
+    ap.add_argument("--surface", action="store_true", help="hemispherical surface burst")
+    ap.add_argument("--stop", type=float, help="stop time (s)")
+    ap.add_argument("--step", type=float, help="communication step (s)")
+    ap.add_argument("--breach-fraction", type=float, default=0.05)
+    ap.add_argument("--breach-mass", type=float, help="kg (default: 1 %% of the structure's mass)")
+    ap.add_argument("--clamp", action="store_true", help="clamp out-of-range scaled distances (with a warning)")
+    ap.add_argument("--out", type=Path, default=ROOT / "out" / "dam_chain")
+    a = ap.parse_args(argv)
+    scene = a.scene or default_scene()
+    if a.position is None:
+        if scene != SLAB:
+            ap.error("--position is required for scenes other than slab.toml")
+        pos = [0.6, 0.72]
+    else:
+        pos = [float(x) for x in a.position.split(",")]
+    a.out.mkdir(parents=True, exist_ok=True)
+    structure = cm.package_structure(scene, a.out / f"{scene.stem}.fmu")
+    row, res = run_scenario(scene, structure, a.charge, pos, a.surface, a.out, a.stop, a.step,
+                            a.breach_fraction, a.breach_mass, a.clamp)
+    res.write_csv(a.out / "scenario.csv")
+    write_table([row], a.out / "summary.csv")
+    plot(res, row, a.out / "chain.png")
+    w = max(len(k) for k in row)
+    for k, v in row.items():
+        print(f"{k:<{w}}  {v}")
+    print(f"-> {a.out / 'summary.csv'}, {a.out / 'scenario.csv'}, {a.out / 'chain.png'}")
+    return 0 if row["status"] == "ok" else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
