@@ -126,8 +126,8 @@ def write_table(rows: list[dict], path: Path):
 def _fmt(v) -> str:
     if isinstance(v, float):
         return repr(v)
-    s = str(v)
-    return '"' + s.replace('"', "'") + '"' if ("," in s or "\n" in s) else s
+    s = " | ".join(x.strip() for x in str(v).splitlines() if x.strip())  # one line per row
+    return '"' + s.replace('"', "'") + '"' if "," in s else s
 
 
 def plot(res: "cm.Result", row: dict, path: Path):

@@ -202,3 +202,27 @@ def test_ssd_connection_file_round_trips(charge, slab_fmu, tmp_path):
     assert conns == [("load", "load.top.pressure", "structure", "load.top.pressure")]
     ssd = cm.write_ssd(tmp_path / "SystemStructure.ssd", slab_fmu, fmu, conns, 1e-3, 1e-4)
     assert cm.read_ssd(ssd) == conns
+
+
+def test_a_small_dask_sweep_records_every_scenario(tmp_path):
+    """2 workers, 3 scenarios, one of them out of the K-B range: three rows in grid order,
+    the failure with its reason; a distributed row equals the same scenario run serially."""
+    import dam_chain
+    import sweep
+
+    rows, wall = sweep.run_sweep(SLAB, tmp_path, [0.5], [[0.6, 0.72], [0.3, 0.72], [0.6, 40.0]],
+                                 workers=2, stop=3e-4, step=2e-5)
+    assert [r["case"] for r in rows] == [0, 1, 2]
+    assert [r["status"] for r in rows] == ["ok", "ok", "failed"]
+    assert "outside the Kingery-Bulmash" in rows[2]["message"]
+    for r in rows[:2]:
+        assert r["t_reached_s"] == pytest.approx(3e-4) and r["peak_pressure_Pa"] > 1e6
+        assert r["indicator"] in ("elastic", "damage", "breach") and r["wall_s"] > 0
+    assert len({r["worker"] for r in rows}) >= 1
+    paths = sweep.write(rows, tmp_path)
+    text = paths[0].read_text().splitlines()
+    assert len(text) == 4 and text[0].startswith("scene,charge_kg")
+    structure = tmp_path / "slab.fmu"
+    serial, _ = dam_chain.run_scenario(SLAB, structure, 0.5, [0.3, 0.72], False, tmp_path / "serial", 3e-4, 2e-5)
+    for k in dam_chain.SUMMARY + ["peak_pressure_Pa", "max_tresca_ratio", "indicator"]:
+        assert rows[1][k] == serial[k], k
