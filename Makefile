@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 CARGO ?= cargo
 SCENE ?= examples/scenes/wall.toml
 
-.PHONY: demo test lint rust-test python-test validate bench venv
+.PHONY: demo test lint rust-test python-test validate bench venv sweep
 
 # Main job: package the default scene as an FMU, drive it with FMPy through a blast pressure
 # history, print the damage and fragment metrics and save a plot (out/fmpy_blast/).
@@ -36,6 +36,11 @@ bench:
 	$(CARGO) build --release
 	./target/release/demfem bench --threads 1
 	./target/release/demfem bench --threads 2
+
+# The dam-safety chain over a grid of charges on Dask, on 1 then 2 workers (speed-up).
+sweep: venv
+	$(CARGO) build --release
+	$(PY) examples/sweep.py --masses 0.25,0.5,1.0,2.0 --positions "0.6,0.72;0.3,0.72" --stop 5e-3 --compare-workers 1,2
 
 venv: $(VENV)/.done
 $(VENV)/.done: tests/python/requirements.txt

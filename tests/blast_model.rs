@@ -533,3 +533,40 @@ faces = { below = 0.0 }
     close("load.top.normalDisplacement", -t);
     close("load.bottom.normalDisplacement", t);
 }
+
+#[test]
+fn load_fmu_model_description_declares_its_outputs() {
+    use fmi_schema::fmi3::Fmi3ModelDescription;
+    let scene = slab();
+    let charge = Charge {
+        mass: 1.0,
+        position: Vector3::new(0.6, 0.6, 0.0),
+        burst: Burst::FreeAir,
+    };
+    let (f, _) = field::for_scene(
+        &scene,
+        &field::FieldSource::Charge(charge, ZoneRule::Area, RangePolicy::Error),
+    )
+    .unwrap();
+    let token = demfem::fmi::token::token(&f.to_toml().unwrap());
+    let xml = demfem::package::load_model_description(&f, &token).unwrap();
+    let md: Fmi3ModelDescription = fmi_schema::deserialize(&xml).unwrap();
+    let vars: Vec<(u32, String)> = md
+        .model_variables
+        .iter_abstract()
+        .map(|v| (v.value_reference(), v.name().to_string()))
+        .collect();
+    // The structure FMU's input load.top.pressure has value reference 1000: the same here.
+    assert!(
+        vars.contains(&(1000, "load.top.pressure".into())),
+        "{vars:?}"
+    );
+    assert!(
+        vars.contains(&(2000, "load.top.impulse".into())),
+        "{vars:?}"
+    );
+    assert_eq!(vars.len(), 3, "time and the two outputs of the one zone");
+    assert!(
+        xml.contains(r#"unit="Pa.s""#) && xml.contains(r#"providesIntermediateUpdate="false""#)
+    );
+}
