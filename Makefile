@@ -40,7 +40,7 @@ bench:
 # The dam-safety chain over a grid of charges on Dask, on 1 then 2 workers (speed-up).
 sweep: venv
 	$(CARGO) build --release
-	$(PY) examples/sweep.py --masses 0.25,0.5,1.0,2.0 --positions "0.6,0.72;0.3,0.72" --stop 5e-3 --compare-workers 1,2
+	$(PY) examples/sweep.py --masses 0.25,0.5,1.0,2.0 --positions "0.6,0.72;0.3,0.72" --stop 2e-2 --compare-workers 1,2
 
 venv: $(VENV)/.done
 $(VENV)/.done: tests/python/requirements.txt
