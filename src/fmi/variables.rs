@@ -13,6 +13,7 @@
 //! | 1000…  | `load.<zone>.pressure`, one per zone                                       |
 //! | 2000…  | the 17 scalar outputs, in [`World::outputs`](crate::World::outputs) order   |
 //! | 2100…  | `monitor.<name>.displacement`, one array of the scene's dimension each      |
+//! | 3000…  | `load.<zone>.normalDisplacement`, `load.<zone>.normalVelocity`, 2 per zone   |
 //!
 //! Parameters have variability `fixed`: the scene (with them applied) is built when the
 //! importer leaves initialization mode, and a built world cannot take another strength or
@@ -37,6 +38,8 @@ pub const VR_INPUTS: u32 = 1000;
 pub const VR_OUTPUTS: u32 = 2000;
 /// First monitor array (monitor m: 2100 + m).
 pub const VR_MONITORS: u32 = 2100;
+/// First zone output (zone i: `normalDisplacement` 3000 + 2i, `normalVelocity` 3001 + 2i).
+pub const VR_ZONE_OUTPUTS: u32 = 3000;
 
 /// Causality of a variable (the subset this FMU uses).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -84,11 +87,13 @@ pub enum Quantity {
     Ratio,
     /// 1, a number of things.
     Count,
+    /// Pa·s.
+    Impulse,
 }
 
 impl Quantity {
     /// All of them, in declaration order.
-    pub const ALL: [Quantity; 10] = [
+    pub const ALL: [Quantity; 11] = [
         Quantity::Time,
         Quantity::Pressure,
         Quantity::Stress,
@@ -99,6 +104,7 @@ impl Quantity {
         Quantity::Fraction,
         Quantity::Ratio,
         Quantity::Count,
+        Quantity::Impulse,
     ];
 
     /// Name of the declared type (and of the quantity).
@@ -114,6 +120,7 @@ impl Quantity {
             Quantity::Fraction => "Fraction",
             Quantity::Ratio => "Ratio",
             Quantity::Count => "Count",
+            Quantity::Impulse => "Impulse",
         }
     }
 
@@ -127,6 +134,7 @@ impl Quantity {
             Quantity::Mass => "kg",
             Quantity::Energy => "J",
             Quantity::Fraction | Quantity::Ratio | Quantity::Count => "1",
+            Quantity::Impulse => "Pa.s",
         }
     }
 }
@@ -140,6 +148,7 @@ pub fn base_unit(unit: &str) -> [i32; 3] {
         "m/s" => [0, 1, -1],
         "kg" => [1, 0, 0],
         "J" => [1, 2, -2],
+        "Pa.s" => [1, -1, -1],
         _ => [0, 0, 0],
     }
 }
@@ -250,6 +259,9 @@ pub struct Var {
     pub array: bool,
     /// What it is bound to.
     pub binding: Binding,
+    /// Its column name in [`World::outputs`](crate::World::outputs) when that differs from
+    /// `name` (a zone output of a zone whose name needs quoting); None otherwise.
+    pub raw: Option<String>,
 }
 
 /// Name, quantity, min, max and description of an output.
@@ -425,6 +437,7 @@ impl Table {
             len: 1,
             array: false,
             binding: Binding::Time,
+            raw: None,
         }];
         let param =
             |vr, name: String, description: String, ty, quantity, start, min, max, binding| Var {
@@ -440,6 +453,7 @@ impl Table {
                 len: 1,
                 array: false,
                 binding,
+                raw: None,
             };
         vars.push(param(
             VR_DT_SAFETY,
@@ -512,6 +526,7 @@ impl Table {
                 len: 1,
                 array: false,
                 binding: Binding::Pressure { zone: i },
+                raw: None,
             });
         }
         for (k, (name, q, min, max, d)) in SCALAR_OUTPUTS.iter().enumerate() {
@@ -528,6 +543,7 @@ impl Table {
                 len: 1,
                 array: false,
                 binding: Binding::Output { column: k },
+                raw: None,
             });
         }
         let dim = scene.scene.dimension;
@@ -550,11 +566,113 @@ impl Table {
                 binding: Binding::Output {
                     column: SCALAR_OUTPUTS.len() + m * dim,
                 },
+                raw: None,
             });
         }
+        let zone0 = SCALAR_OUTPUTS.len() + scene.monitors.len() * dim;
+        for (i, z) in scene.zones.iter().enumerate() {
+            for (k, (what, q, d)) in [
+                (
+                    "normalDisplacement",
+                    Quantity::Length,
+                    "Mean normal displacement",
+                ),
+                ("normalVelocity", Quantity::Velocity, "Mean normal velocity"),
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                let name = format!("load.{}.{what}", element(&z.name));
+                let raw = format!("load.{}.{what}", z.name);
+                vars.push(Var {
+                    vr: VR_ZONE_OUTPUTS + 2 * i as u32 + k as u32,
+                    description: format!(
+                        "{d} of the faces of load zone {}, area-weighted, positive along the outward normal (two-way coupling)",
+                        z.name
+                    ),
+                    causality: Causality::Output,
+                    ty: Type::Float64,
+                    quantity: Some(q),
+                    start: None,
+                    min: None,
+                    max: None,
+                    len: 1,
+                    array: false,
+                    binding: Binding::Output {
+                        column: zone0 + 2 * i + k,
+                    },
+                    raw: (raw != name).then_some(raw),
+                    name,
+                });
+            }
+        }
         vars.sort_by_key(|v| v.vr);
-        let row_len = SCALAR_OUTPUTS.len() + scene.monitors.len() * dim;
+        let row_len = zone0 + 2 * scene.zones.len();
         Table { vars, row_len }
+    }
+
+    /// The table of a load FMU (`demfem package-load`): `time`, and per zone the outputs
+    /// `load.<zone>.pressure` (value reference 1000 + i, as the structure FMU's input of the
+    /// same name) and `load.<zone>.impulse` (∫p dt, 2000 + i), functions of time only.
+    pub fn for_load(field: &crate::load::field::LoadField) -> Table {
+        let mut vars = vec![Var {
+            vr: VR_TIME,
+            name: "time".into(),
+            description: "Simulation time".into(),
+            causality: Causality::Independent,
+            ty: Type::Float64,
+            quantity: Some(Quantity::Time),
+            start: None,
+            min: None,
+            max: None,
+            len: 1,
+            array: false,
+            binding: Binding::Time,
+            raw: None,
+        }];
+        let n = field.zones.len();
+        for (i, z) in field.zones.iter().enumerate() {
+            for (k, (vr, what, q, d)) in [
+                (
+                    VR_INPUTS,
+                    "pressure",
+                    Quantity::Pressure,
+                    "Blast pressure on load zone",
+                ),
+                (
+                    VR_OUTPUTS,
+                    "impulse",
+                    Quantity::Impulse,
+                    "Impulse (time integral of the pressure since t = 0) on load zone",
+                ),
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                let name = format!("load.{}.{what}", element(&z.name));
+                let raw = format!("load.{}.{what}", z.name);
+                vars.push(Var {
+                    vr: vr + i as u32,
+                    description: format!("{d} {} ({} terms)", z.name, z.terms.len()),
+                    causality: Causality::Output,
+                    ty: Type::Float64,
+                    quantity: Some(q),
+                    start: None,
+                    min: Some(0.0),
+                    max: None,
+                    len: 1,
+                    array: false,
+                    binding: Binding::Output { column: k * n + i },
+                    raw: (raw != name).then_some(raw),
+                    name,
+                });
+            }
+        }
+        vars.sort_by_key(|v| v.vr);
+        Table {
+            vars,
+            row_len: 2 * n,
+        }
     }
 
     /// Checks that the value-reference blocks did not overflow into each other (more than 330
@@ -606,7 +724,7 @@ impl Table {
                     names[column + k] = format!("{raw}.displacement[{}]", k + 1);
                 }
             } else {
-                names[column] = v.name.clone();
+                names[column] = v.raw.clone().unwrap_or_else(|| v.name.clone());
             }
         }
         names
