@@ -31,3 +31,4 @@ pub mod output;
 pub mod package;
 pub mod run;
 pub mod scene;
+pub mod spectral;

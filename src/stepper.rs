@@ -199,6 +199,7 @@ pub fn prime(world: &mut World) {
     world.energy.initial = e0 + stored0;
     world.energy.kinetic = e0;
     world.energy.strain = stored0;
+    world.refresh_spectral();
     world.dt_next = world.step_size();
 }
 
@@ -289,6 +290,10 @@ impl Stepper {
             world.contact = saved_contact;
             crate::coupling::apply(world);
             world.retarget_monitors();
+            if let Some(d) = &mut world.dem {
+                d.maybe_rebuild(true);
+            }
+            world.refresh_spectral();
             if let (Some(c), Some(f)) = (&mut world.contact, &world.fem) {
                 c.rebuild_faces(f);
             }

@@ -189,6 +189,16 @@ pub struct World {
     pub dem: Option<Dem>,
     /// Adaptive conversion and bridge coupling, if the scene has adaptive bodies.
     pub coupling: Option<crate::coupling::Coupling>,
+    /// ω_max² (rad²/s²) of the bonded and tied structure from the last conversion batch
+    /// (Lanczos on the coupled operator, with a margin), when the world couples an active DEM
+    /// part to a mesh; `None` otherwise (the stable step is then the minimum of the rigorous
+    /// bounds of its parts).
+    #[serde(default)]
+    pub spectral_omega2: Option<f64>,
+    /// The top Ritz vector of the last estimate, to start the next one from (in the state,
+    /// so that a restored run repeats the same estimates).
+    #[serde(default)]
+    pub spectral_mode: crate::spectral::Mode,
     /// Particle–face contact, if the scene has particles and elements of different bodies.
     pub contact: Option<crate::contact::FaceContact>,
     /// Load zones.
@@ -204,6 +214,12 @@ pub struct World {
     /// Tresca strengths per FEM material (Pa), for `damage.maxTrescaRatio`.
     pub tresca_strength: Vec<f64>,
 }
+
+/// Relative margin on the Lanczos estimate of ω_max² (the step is 1.5 % below 2/ω).
+pub const SPECTRAL_MARGIN: f64 = 0.03;
+
+/// Most Lanczos steps per estimate (it stops earlier once the top Ritz value settles).
+pub const SPECTRAL_ITERATIONS: usize = 80;
 
 /// One row of outputs: names as in DESIGN.md's public contract, values in SI units.
 pub type Outputs = Vec<(String, f64)>;
@@ -222,6 +238,8 @@ impl World {
             fem: None,
             dem: None,
             coupling: None,
+            spectral_omega2: None,
+            spectral_mode: Default::default(),
             contact: None,
             zones: vec![],
             monitors: vec![],
@@ -290,6 +308,18 @@ impl World {
 
     /// Stable step of the current state before the safety factor (s).
     pub fn stable_dt_raw(&self) -> f64 {
+        if let (Some(w2), Some(d)) = (self.spectral_omega2, &self.dem) {
+            // ω_max² ≤ ω²(structure, Lanczos) + ω²(contacts, Gershgorin) + ω²(particle–face
+            // contacts) (Weyl), reduced for damping and bulk viscosity.
+            let mut w2 = w2 + d.contact_w2;
+            if let Some(c) = &self.contact {
+                if c.dt_stable.is_finite() {
+                    w2 += (2.0 / c.dt_stable).powi(2);
+                }
+            }
+            let visc = self.fem.as_ref().map_or(1.0, |f| f.viscous_step_factor());
+            return 2.0 / w2.sqrt() * d.damp_factor * visc;
+        }
         let mut dt = f64::INFINITY;
         if let Some(f) = &self.fem {
             dt = dt.min(f.stable_dt());
@@ -304,6 +334,25 @@ impl World {
             dt = dt.min(c.dt_stable);
         }
         dt
+    }
+
+    /// Recomputes [`World::spectral_omega2`] for the current structure (after a conversion
+    /// batch, and when stepping starts): Lanczos on the coupled operator of the FEM elements,
+    /// intact bonds, ties and slaves, whose top Ritz value approaches ω_max² from below; the
+    /// margin `SPECTRAL_MARGIN` covers what it has not converged (CPL-DT measures it).
+    pub fn refresh_spectral(&mut self) {
+        self.spectral_omega2 = match (&self.fem, &self.dem, &self.coupling) {
+            (Some(f), Some(d), Some(c)) if d.active.iter().any(|&a| a) => Some(
+                crate::spectral::omega2_max(
+                    f,
+                    d,
+                    Some(c),
+                    SPECTRAL_ITERATIONS,
+                    &mut self.spectral_mode,
+                ) * (1.0 + SPECTRAL_MARGIN),
+            ),
+            _ => None,
+        };
     }
 
     /// The step the solver takes: the fixed one, or the safety factor times the stable step.

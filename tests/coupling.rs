@@ -1243,13 +1243,12 @@ fn growth(mut world: World, dt: f64, steps: usize) -> f64 {
     worst
 }
 
-/// CPL-DT: the code's stable step (`stable_dt_raw`: element bounds, DEM block Gershgorin with
-/// the tie rows, node-side tie bound) against 2/ω_max of the linearised coupled operator.
-/// Asserted: never above, and at least half of it (the code's bounds are rigorous but not
-/// tight: VERIFICATION asks for 5 %, the measured ratio is 0.69–0.89, set mostly by the DEM
-/// Gershgorin bound of the hex lattice with rotations, which is as far from its own exact
-/// value). Then the exact 2/ω_max is shown to be the stability limit of the code's
-/// integrator: at 1.02× it diverges, at 0.98× it stays bounded.
+/// CPL-DT: the code's stable step (`stable_dt_raw`) against 2/ω_max of the linearised
+/// coupled operator (this file's own operator, Lanczos to 300 steps). The code estimates
+/// ω_max² of the structure (FEM elements, bonds, ties, slaves) by its own Lanczos run after
+/// each conversion batch, with a 3 % margin, and bounds the contacts apart (Weyl). VERIFICATION
+/// §3.4: within 5 % and never above. Then the exact 2/ω_max is shown to be the stability
+/// limit of the code's integrator: at 1.02× it diverges, at 0.98× it stays bounded.
 #[test]
 fn cpl_dt_against_coupled_operator() {
     let cases: [(usize, usize, f64, f64); 9] = [
@@ -1287,7 +1286,10 @@ fn cpl_dt_against_coupled_operator() {
             ratio <= 1.0,
             "the code's step is above the stability limit: {ratio}"
         );
-        assert!(ratio >= 0.5, "the code's step is needlessly small: {ratio}");
+        assert!(
+            ratio >= 0.95,
+            "the code's step is more than 5 % below the limit: {ratio}"
+        );
     }
     let c = dt_case(2, 2, 4.0, 0.2, false);
     let above = growth(c.world.clone(), 1.02 * c.lanczos, 400);

@@ -216,6 +216,13 @@ pub struct Dem {
     pub rotation: bool,
     /// Stable step of the current pair set (s), from the Gershgorin bound.
     pub dt_stable: f64,
+    /// Gershgorin bound of ω_max² over the contacts alone at the last rebuild
+    /// ([`Dem::contact_omega2`]).
+    #[serde(default)]
+    pub contact_w2: f64,
+    /// Damped stable-step factor at the last rebuild ([`Dem::damping_step_factor`]).
+    #[serde(default = "unit")]
+    pub damp_factor: f64,
     /// Particle → slot gather: slot = 2·k + side, k over bonds then pairs.
     #[serde(skip)]
     pub gather: Gather,
@@ -418,6 +425,8 @@ impl Dem {
             x_build: vec![],
             rotation: false,
             dt_stable: f64::INFINITY,
+            contact_w2: 0.0,
+            damp_factor: 1.0,
             gather: Gather::default(),
             out: vec![],
             v_now: vec![],
@@ -577,6 +586,8 @@ impl Dem {
         self.rebuilds += 1;
         self.rebuild_gather();
         self.dt_stable = self.gershgorin_dt();
+        self.contact_w2 = self.contact_omega2();
+        self.damp_factor = self.damping_step_factor();
     }
 
     /// Rebuilds the particle → slot gather for the current bonds and pairs.
@@ -991,6 +1002,48 @@ impl Dem {
     /// pairs (touching or within the skin) and walls, with rotation; returns 2/ω_max reduced
     /// for damping, (√(1+4ζ²) − 2ζ)·2/ω (s).
     pub fn gershgorin_dt(&self) -> f64 {
+        let (lam, zeta_max) = self.gershgorin_parts(true);
+        if lam <= 0.0 {
+            return f64::INFINITY;
+        }
+        // The dashpot uses velocities predicted from the last accelerations, which moves the
+        // damped limit of central differences from √(1 + ζ²) − ζ to √(1 + 4ζ²) − 2ζ (modal
+        // analysis of v* = v^{n−½} + ½Δt aⁿ⁻¹; VERIFICATION.md §2.2 quotes the first form for
+        // the half-step velocity).
+        (2.0 / lam.sqrt()) * damped_factor(zeta_max)
+    }
+
+    /// Block-Gershgorin bound of ω_max² over the contacts only: neighbour pairs (touching or
+    /// within the skin), broken bonds and walls, without intact bonds and ties (rad²/s²). With
+    /// a spectral estimate of the bonded structure, Weyl's inequality λ_max(A + B) ≤
+    /// λ_max(A) + λ_max(B) bounds the whole.
+    pub fn contact_omega2(&self) -> f64 {
+        self.gershgorin_parts(false).0
+    }
+
+    /// Factor √(1 + 4ζ²) − 2ζ on the undamped stable step for the largest damping ratio of
+    /// bonds, materials and walls.
+    pub fn damping_step_factor(&self) -> f64 {
+        damped_factor(self.gershgorin_parts(false).1.max(self.bond_zeta_max()))
+    }
+
+    fn bond_zeta_max(&self) -> f64 {
+        let mut z: f64 = 0.0;
+        for b in &self.bonds {
+            let (i, j) = (b.i as usize, b.j as usize);
+            if self.active[i] && self.active[j] && !self.slave[i] && !self.slave[j] {
+                let meff = self.mass[i] * self.mass[j] / (self.mass[i] + self.mass[j]);
+                if b.kn > 0.0 && meff > 0.0 {
+                    z = z.max(b.cn / (2.0 * (meff * b.kn).sqrt()));
+                }
+            }
+        }
+        z
+    }
+
+    /// (λ bound, largest damping ratio) of the block-Gershgorin rows; `bonded` includes the
+    /// intact bonds and the tie rows, otherwise only broken bonds count (as contacts).
+    fn gershgorin_parts(&self, bonded: bool) -> (f64, f64) {
         let n = self.x.len();
         let mut row_t = vec![0.0f64; n];
         let mut row_r = vec![0.0f64; n];
@@ -1036,7 +1089,7 @@ impl Dem {
         let mut zeta_max: f64 = 0.0;
         for b in &self.bonds {
             let (i, j) = (b.i as usize, b.j as usize);
-            if self.active[i] && self.active[j] {
+            if self.active[i] && self.active[j] && (bonded || b.broken) {
                 let (ri, rj) = (self.radius[i], self.radius[j]);
                 let s = (b.l0 / (ri + rj)).max(1.0);
                 add(i, j, b.kn * b.weight, b.ks * b.weight, s * ri, s * rj);
@@ -1078,21 +1131,16 @@ impl Dem {
                 }
             }
         }
-        for (i, extra) in self.tie_row.iter().enumerate() {
-            row_t[i] += extra;
+        if bonded {
+            for (i, extra) in self.tie_row.iter().enumerate() {
+                row_t[i] += extra;
+            }
         }
         let lam = (0..n)
             .filter(|&i| self.active[i] && !self.fixed[i])
             .map(|i| row_t[i].max(row_r[i]))
             .fold(0.0, f64::max);
-        if lam <= 0.0 {
-            return f64::INFINITY;
-        }
-        // The dashpot uses velocities predicted from the last accelerations, which moves the
-        // damped limit of central differences from √(1 + ζ²) − ζ to √(1 + 4ζ²) − 2ζ (modal
-        // analysis of v* = v^{n−½} + ½Δt aⁿ⁻¹; VERIFICATION.md §2.2 quotes the first form for
-        // the half-step velocity).
-        (2.0 / lam.sqrt()) * ((1.0 + 4.0 * zeta_max * zeta_max).sqrt() - 2.0 * zeta_max)
+        (lam, zeta_max)
     }
 
     /// Applies the linearised stiffness of intact bonds, touching contacts and touching walls
@@ -1101,6 +1149,24 @@ impl Dem {
         &self,
         du: &[Vector3<f64>],
         dth: &[Vector3<f64>],
+    ) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
+        self.stiffness_product(du, dth, true)
+    }
+
+    /// [`Dem::apply_stiffness`] of the intact bonds alone (no contacts, no walls).
+    pub fn apply_bond_stiffness(
+        &self,
+        du: &[Vector3<f64>],
+        dth: &[Vector3<f64>],
+    ) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
+        self.stiffness_product(du, dth, false)
+    }
+
+    fn stiffness_product(
+        &self,
+        du: &[Vector3<f64>],
+        dth: &[Vector3<f64>],
+        contacts: bool,
     ) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
         let n = self.x.len();
         let mut f = vec![Vector3::zeros(); n];
@@ -1127,7 +1193,7 @@ impl Dem {
                 act(i, j, b.kn * b.weight, b.ks * b.weight);
             }
         }
-        for p in &self.pairs {
+        for p in self.pairs.iter().filter(|_| contacts) {
             let (i, j) = (p.i as usize, p.j as usize);
             if self.active[i] && self.active[j] {
                 let d = self.branch(i, j);
@@ -1142,7 +1208,7 @@ impl Dem {
             }
         }
         // Touching walls (fixed): the contact point sits at −r n from the centre.
-        for wl in &self.walls {
+        for wl in self.walls.iter().filter(|_| contacts) {
             for i in 0..n {
                 if !self.active[i] {
                     continue;
@@ -1276,6 +1342,16 @@ fn rotate_between(v: Vector3<f64>, a: &Vector3<f64>, b: &Vector3<f64>) -> Vector
     }
     let k = a.cross(b);
     v * c + k.cross(&v) + k * (k.dot(&v) / (1.0 + c))
+}
+
+fn unit() -> f64 {
+    1.0
+}
+
+/// √(1 + 4ζ²) − 2ζ: the damped stable-step factor of central differences with the
+/// predicted-velocity dashpot.
+fn damped_factor(zeta: f64) -> f64 {
+    (1.0 + 4.0 * zeta * zeta).sqrt() - 2.0 * zeta
 }
 
 /// Series combination of two particle stiffnesses: 2 k_i k_j/(k_i + k_j) (= k for equal ones).

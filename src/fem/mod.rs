@@ -352,6 +352,45 @@ impl Fem {
         self.state.iter().map(|s| s.visc_work).sum()
     }
 
+    /// K·du of the active (weighted) elements for a displacement perturbation `du`: the
+    /// internal forces of that field with zero velocity, so without bulk viscosity (N).
+    pub fn apply_stiffness(&self, du: &[Vector3<f64>]) -> Vec<Vector3<f64>> {
+        let npe = self.npe();
+        let zero = vec![Vector3::zeros(); du.len()];
+        let mut out = vec![Vector3::zeros(); du.len()];
+        let mut st = ElementState::default();
+        for e in self.elems.iter().filter(|e| e.active) {
+            element_kernel(
+                e,
+                &self.materials[e.material as usize],
+                self.viscosity,
+                du,
+                &zero,
+                self.dim,
+                npe,
+                &mut st,
+            );
+            for k in 0..npe {
+                out[e.nodes[k] as usize] += st.force[k];
+            }
+        }
+        out
+    }
+
+    /// Smallest ratio over active elements of the step with the bulk viscosity of the last
+    /// evaluation to the undamped one, c/(Q + √(Q² + c²)) (1 without compression).
+    pub fn viscous_step_factor(&self) -> f64 {
+        self.state
+            .iter()
+            .zip(&self.elems)
+            .filter(|(s, e)| e.active && s.dt.is_finite() && e.length > 0.0)
+            .map(|(s, e)| {
+                let c = self.materials[e.material as usize].wave_speed;
+                (s.dt * c / (e.dt_factor * e.length)).min(1.0)
+            })
+            .fold(1.0, f64::min)
+    }
+
     /// Smallest element stable step of the last force evaluation (s).
     pub fn stable_dt(&self) -> f64 {
         self.state

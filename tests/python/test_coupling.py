@@ -152,8 +152,8 @@ def test_master_with_intermediate_update_equals_the_structure_driven_directly(ch
 
 
 def test_a_discarded_step_is_retried_from_the_restored_state(tmp_path, slab_fmu):
-    """A 100 GPa pressure from t = 0.201 ms makes the structure FMU unstable: its energy guard
-    returns fmi3Discard. The master restores both FMUs' states and halves the step; a step
+    """A 100 GPa pressure from t = 0.201 ms makes the structure FMU unstable: a guard (energy
+    balance or overlap) returns fmi3Discard. The master restores both FMUs' states and halves the step; a step
     short enough succeeds and continues bit-equally to a run that never failed; when even
     the smallest step is discarded, the run stops with the FMU's reason recorded."""
     csv = tmp_path / "spike.csv"
@@ -162,7 +162,10 @@ def test_a_discarded_step_is_retried_from_the_restored_state(tmp_path, slab_fmu)
     res = cm.cosimulate(slab_fmu, fmu, 6e-4, 1e-4, intermediate=True)
     assert res.discards >= 2
     assert res.retries[0] == (pytest.approx(2e-4), pytest.approx(5e-5))
-    assert res.failure is not None and "fmi3Discard" in res.failure and "energy" in res.failure
+    # The guard that acts is the energy balance or the overlap guard (particles driven into
+    # each other by 100 GPa), whichever trips first; either names its cause.
+    assert res.failure is not None and "fmi3Discard" in res.failure
+    assert "energy" in res.failure or "overlap" in res.failure, res.failure
     times = res.column("time")
     assert times[2] == pytest.approx(2e-4) and len(times) >= 4, "a retried step succeeded"
     # Replay the successful steps without any failure: bit-equal rows.
