@@ -73,7 +73,7 @@ fn closest(fem: &Fem, f: &Face, x: &Vector3<f64>) -> ([f64; 3], Vector3<f64>) {
 }
 
 /// Closest point on triangle abc to x (Ericson, Real-Time Collision Detection, §5.1.5).
-fn closest_triangle(
+pub(crate) fn closest_triangle(
     x: &Vector3<f64>,
     a: &Vector3<f64>,
     b: &Vector3<f64>,

@@ -181,6 +181,51 @@ pub fn pack_mesh(mesh: &Mesh, r: f64) -> Vec<Site> {
         .collect()
 }
 
+/// The sites of `sites` whose particle (radius `r`) lies within the mesh's domain: centre at
+/// least `r` (less a round-off margin of 1e-6 r) from every boundary face. On a curved or
+/// slanted boundary the lattice leaves discs that stick out of the mesh by up to `r`; in a
+/// dormant packing such a disc would wake up overlapping whatever touches the face (a fragment
+/// pressed onto the intact mesh), with a spring energy ½k_nδ² the impact never supplied. On
+/// faces aligned with the lattice (the rectangle generator) nothing is removed.
+pub fn clear_of_boundary(mesh: &Mesh, sites: Vec<Site>, r: f64) -> Vec<Site> {
+    let faces = mesh.boundary_faces();
+    let nf = mesh.nodes_per_face();
+    let reach = r * (1.0 - 1e-6);
+    // Face boxes grown by r; a site is tested only against the faces whose box holds it.
+    let boxes: Vec<(Vector3<f64>, Vector3<f64>)> = faces
+        .iter()
+        .map(|f| {
+            let mut lo = Vector3::repeat(f64::INFINITY);
+            let mut hi = Vector3::repeat(f64::NEG_INFINITY);
+            for &n in &f.nodes[..nf] {
+                lo = lo.inf(&mesh.nodes[n]);
+                hi = hi.sup(&mesh.nodes[n]);
+            }
+            (lo - Vector3::repeat(r), hi + Vector3::repeat(r))
+        })
+        .collect();
+    sites
+        .into_iter()
+        .filter(|s| {
+            faces.iter().zip(&boxes).all(|(f, (lo, hi))| {
+                if (0..mesh.dim).any(|k| s.x[k] < lo[k] || s.x[k] > hi[k]) {
+                    return true;
+                }
+                let p = |k: usize| mesh.nodes[f.nodes[k]];
+                let q = if mesh.dim == 2 {
+                    let (a, b) = (p(0), p(1));
+                    let ab = b - a;
+                    let t = ((s.x - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
+                    a + ab * t
+                } else {
+                    crate::contact::closest_triangle(&s.x, &p(0), &p(1), &p(2)).1
+                };
+                (s.x - q).norm() >= reach
+            })
+        })
+        .collect()
+}
+
 /// Parameters of the bonds of one body.
 #[derive(Clone, Copy, Debug)]
 pub struct BondSpec {

@@ -338,7 +338,11 @@ fn pack_body(
     let k = stiffness(scene, mi, dim, e, m.young, m.poisson, d, t)?;
     let mass = m.density * packing::cell_volume(dim, d, t);
     let p0 = dem.len();
-    for site in packing::pack_mesh(mesh, r) {
+    let mut sites = packing::pack_mesh(mesh, r);
+    if elem0.is_some() {
+        sites = packing::clear_of_boundary(mesh, sites, r);
+    }
+    for site in sites {
         dem.add_particle(site.x, r, mass, k.kn, k.ks, mi as u32, bi as u32);
         owner.push(elem0.map_or(u32::MAX, |e0| (e0 + site.cell) as u32));
     }
@@ -538,11 +542,50 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
     if let Some(f) = &mut world.fem {
         f.rebuild_mass();
     }
+    preconvert(scene, &mut world, &built)?;
     if let (Some(f), Some(d)) = (&world.fem, &world.dem) {
         world.contact = crate::contact::FaceContact::new(f, d);
     }
     crate::stepper::prime(&mut world);
     Ok((world, built))
+}
+
+/// Converts, before the first step, the elements of adaptive bodies whose centroid lies in
+/// their `discrete_region` (same path as a conversion during the run: mass carriers, bridge
+/// weights, ties; everything is at rest, so no momentum or energy changes).
+fn preconvert(scene: &Scene, world: &mut World, built: &Built) -> Result<()> {
+    let mut queue: Vec<u32> = Vec::new();
+    for (bi, b) in scene.bodies.iter().enumerate() {
+        let (Some(region), Placement::Fem { elems, .. }) =
+            (&b.discrete_region, &built.placement[bi])
+        else {
+            continue;
+        };
+        let mesh = &built.meshes[bi];
+        let before = queue.len();
+        for c in 0..mesh.cells.len() {
+            if in_region(region, &mesh.cell_centroid(c), mesh.dim) {
+                queue.push((elems.start + c) as u32);
+            }
+        }
+        if queue.len() == before {
+            return Err(Error::scene(
+                &scene.path,
+                format!("body[{bi}].discrete_region"),
+                format!("holds no element centroid of body \"{}\": expected a region around part of the body", b.name),
+            ));
+        }
+    }
+    if queue.is_empty() {
+        return Ok(());
+    }
+    world
+        .coupling
+        .as_mut()
+        .expect("adaptive bodies are coupled")
+        .queue = queue;
+    crate::coupling::apply(world);
+    Ok(())
 }
 
 fn resolve_zones(scene: &Scene, world: &mut World, built: &Built) -> Result<()> {

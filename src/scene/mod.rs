@@ -330,6 +330,10 @@ pub struct Body {
     /// Bond the packing (default true); false gives a loose granular body.
     #[serde(default = "yes")]
     pub bonded: bool,
+    /// `adaptive` bodies: the elements whose centroid lies in this region start converted
+    /// (bonded particles from t = 0), e.g. the zone next to a charge.
+    #[serde(default)]
+    pub discrete_region: Option<Region>,
 }
 
 /// A region of space.
@@ -615,6 +619,15 @@ impl Scene {
             self.validate_mesh(i, &b.mesh)?;
             if let Some(v) = &b.initial_velocity {
                 vector(self, &k("initial_velocity"), v, dim)?;
+            }
+            if let Some(r) = &b.discrete_region {
+                if b.method != Method::Adaptive {
+                    return Err(self.err(
+                        k("discrete_region"),
+                        "only an `adaptive` body starts partly converted: remove discrete_region or use method = \"adaptive\"",
+                    ));
+                }
+                self.validate_region(&k("discrete_region"), r)?;
             }
             match b.method {
                 Method::Fem => {
