@@ -28,6 +28,9 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Resolution factor: generator cell counts × N, particle radii ÷ N.
+        #[arg(long, default_value_t = 1)]
+        refine: usize,
     },
     /// Measure throughput of whole subcycles on synthetic scenes.
     Bench {
@@ -65,8 +68,13 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Run { scene, out, quiet } => {
-            let sc = match Scene::load(&scene) {
+        Command::Run {
+            scene,
+            out,
+            quiet,
+            refine,
+        } => {
+            let sc = match Scene::load(&scene).and_then(|s| s.refined(refine)) {
                 Ok(s) => s,
                 Err(e) => {
                     eprintln!("error: {e}");

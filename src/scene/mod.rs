@@ -468,6 +468,41 @@ impl Scene {
         Error::scene(&self.path, key, msg)
     }
 
+    /// The scene at `factor` times its resolution: every generator's cell counts × `factor`,
+    /// every particle radius ÷ `factor` (geometry, loads and times unchanged), validated again.
+    /// A Gmsh mesh cannot be refined: an error names the body.
+    pub fn refined(mut self, factor: usize) -> Result<Scene> {
+        if factor == 0 {
+            return Err(self.err("--refine", "expected a factor ≥ 1, got 0"));
+        }
+        if factor == 1 {
+            return Ok(self);
+        }
+        let f = factor;
+        for (i, b) in self.bodies.iter_mut().enumerate() {
+            match &mut b.mesh {
+                MeshCfg::Rectangle { cells, .. } | MeshCfg::Annulus { cells, .. } => {
+                    cells.iter_mut().for_each(|c| *c *= f)
+                }
+                MeshCfg::Box { cells, .. } | MeshCfg::ArchDam { cells, .. } => {
+                    cells.iter_mut().for_each(|c| *c *= f)
+                }
+                MeshCfg::File { .. } => {
+                    return Err(Error::scene(
+                        &self.path,
+                        format!("body[{i}].mesh"),
+                        "a Gmsh mesh cannot be refined by --refine: mesh it finer in Gmsh",
+                    ))
+                }
+            }
+            if let Some(r) = &mut b.particle_radius {
+                *r /= f as f64;
+            }
+        }
+        self.validate()?;
+        Ok(self)
+    }
+
     /// The material called `name`.
     pub fn material(&self, name: &str) -> Option<(usize, &Material)> {
         self.materials
