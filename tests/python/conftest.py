@@ -8,8 +8,19 @@ from helpers import DEMFEM, ROOT, VERIFY_SCENES, package
 
 
 def pytest_configure(config):
+    config.addinivalue_line("markers", "slow: full-length case runs, only with `-m slow` (make cases-fmu)")
     if not DEMFEM.exists():
         pytest.exit(f"{DEMFEM} is missing: run `cargo build --release` first (or set DEMFEM_BIN)", returncode=2)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Slow tests run only when `-m` names them."""
+    if "slow" in (config.getoption("markexpr") or ""):
+        return
+    slow = [i for i in items if "slow" in i.keywords]
+    if slow:
+        config.hook.pytest_deselected(items=slow)
+        items[:] = [i for i in items if "slow" not in i.keywords]
 
 
 @pytest.fixture(scope="session")
