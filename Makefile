@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 CARGO ?= cargo
 SCENE ?= examples/scenes/wall.toml
 
-.PHONY: demo test lint rust-test python-test validate bench venv
+.PHONY: demo test lint rust-test python-test validate bench venv figures cases-fmu
 
 # Main job: package the default scene as an FMU, drive it with FMPy through a blast pressure
 # history, print the damage and fragment metrics and save a plot (out/fmpy_blast/).
@@ -36,6 +36,19 @@ bench:
 	$(CARGO) build --release
 	./target/release/demfem bench --threads 1
 	./target/release/demfem bench --threads 2
+
+# The paper's three cases (wall, tunnel, dam) run with the CLI into out/cases/<case>, then
+# docs/figures/<case>_frames.png and <case>_metrics.png from their output.
+CASES ?= wall tunnel dam
+figures: venv
+	$(CARGO) build --release
+	for c in $(CASES); do ./target/release/demfem run examples/scenes/$$c.toml --out out/cases/$$c --quiet || exit 1; done
+	$(PY) examples/figures.py out/cases docs/figures $(CASES)
+
+# The full-length FMU-vs-CLI runs of the tunnel and dam (the default python-test runs short copies).
+cases-fmu: venv
+	$(CARGO) build --release
+	$(PY) -m pytest tests/python/test_cases.py -q -s -m slow
 
 venv: $(VENV)/.done
 $(VENV)/.done: tests/python/requirements.txt

@@ -249,6 +249,14 @@ fn dem_vtu(world: &World) -> String {
         }),
     );
     array(&mut s, "body", 1, ids.iter().map(|&i| d.body[i] as f64));
+    // 1 for particles slaved to the mesh at the bridge's edge (they follow the elements and
+    // carry no mass of their own), 0 for integrated ones.
+    array(
+        &mut s,
+        "slave",
+        1,
+        ids.iter().map(|&i| if d.slave[i] { 1.0 } else { 0.0 }),
+    );
     s.push_str("</PointData>\n<Cells>\n<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n");
     for k in 0..ids.len() {
         let _ = write!(s, "{k} ");
