@@ -246,7 +246,7 @@ def metrics_figure(case: str, case_dir: Path, fig_path: Path):
     a2.set_ylabel("mass (kg" + ("/m)" if case != "dam" else ")") + ", log scale")
     h1, l1 = a.get_legend_handles_labels()
     h2, l2 = a2.get_legend_handles_labels()
-    a.legend(h1 + h2, l1 + l2, loc="upper left", fontsize=8)
+    a.legend(h1 + h2, l1 + l2, loc="center right", fontsize=8)
     a.set_title("fragments")
     a.set_xlabel("time (ms)")
     a = ax[1, 1]
