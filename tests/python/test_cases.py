@@ -76,7 +76,7 @@ def triangle_table(peak: float, duration: float, h: float, stop: float, name: st
     return sig
 
 
-def check_case(name: str, end: float, pressure: float, tmp_path: Path):
+def check_case(name: str, end: float, pressure: float, tmp_path: Path, tol_fracture: float = TOL):
     # 1. Same history, bit for bit.
     scene = scene_copy(name, tmp_path / f"{name}_const.toml", end, f"{{ step = {{ value = {pressure!r} }} }}")
     cli = run_cli(scene, tmp_path / "cli_const")
@@ -123,8 +123,11 @@ def check_case(name: str, end: float, pressure: float, tmp_path: Path):
     print(f"{name}: max relative FMU–CLI difference over the run: " +
           ", ".join(f"{k} {v:.1e}" for k, v in diffs.items()))
     # The loads are equal up to the round-off of two averaging formulas (Python's and the
-    # CLI's), the steps are the same: the outputs agree to round-off.
-    assert all(v <= TOL for v in diffs.values()), diffs
+    # CLI's), the steps are the same: the work of the loads agrees to round-off, and so does
+    # everything else until fracture thresholds (bond strengths, the conversion trigger) turn
+    # round-off into a different crack path (`tol_fracture`).
+    assert diffs["energy.externalWork"] <= TOL, diffs
+    assert all(v <= tol_fracture for v in diffs.values()), diffs
 
 
 @pytest.mark.parametrize("name", sorted(CASES))
@@ -137,4 +140,7 @@ def test_case_fmu_equals_cli_short(name, tmp_path):
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_case_fmu_equals_cli_full(name, tmp_path):
     end = scene_toml(ROOT / "examples" / "scenes" / f"{name}.toml")["scene"]["end_time"]
-    check_case(name, end, CASES[name][1], tmp_path)
+    # Over the full runs the fragments of the tunnel's box hit the lining (from 1 ms): the crack
+    # paths of the two runs part from round-off on, and the damage outputs differ by a few
+    # per cent (measured: 2.1 % in convertedFraction at most); the dam's stay at round-off.
+    check_case(name, end, CASES[name][1], tmp_path, tol_fracture=0.05)
