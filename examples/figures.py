@@ -246,7 +246,13 @@ def metrics_figure(case: str, case_dir: Path, fig_path: Path):
     a2.set_ylabel("mass (kg" + ("/m)" if case != "dam" else ")") + ", log scale")
     h1, l1 = a.get_legend_handles_labels()
     h2, l2 = a2.get_legend_handles_labels()
-    a.legend(h1 + h2, l1 + l2, loc="center right", fontsize=8)
+    # Head room for the legend above the curves.
+    a.set_ylim(0, 1.45 * max(np.max(s["fragments.count"]), 1.0))
+    m = np.concatenate([s["fragments.largestMass"], s["fragments.ejectedMass"]])
+    m = m[m > 0]
+    if len(m):
+        a2.set_ylim(0.5 * m.min(), 60.0 * m.max())
+    a.legend(h1 + h2, l1 + l2, loc="upper center", ncol=3, fontsize=7.5)
     a.set_title("fragments")
     a.set_xlabel("time (ms)")
     a = ax[1, 1]
