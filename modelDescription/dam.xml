@@ -79,6 +79,8 @@
     <Float64 name="monitor.crown_mid.displacement" valueReference="2102" description="Displacement of monitor point crown_mid at [0.0, 0.0, 15.0] (3 components)" causality="output" variability="continuous" declaredType="Length" initial="calculated">
       <Dimension start="3"/>
     </Float64>
+    <Float64 name="load.crest.normalDisplacement" valueReference="3000" description="Mean normal displacement of the faces of load zone crest, area-weighted, positive along the outward normal (two-way coupling)" causality="output" variability="continuous" declaredType="Length" initial="calculated"/>
+    <Float64 name="load.crest.normalVelocity" valueReference="3001" description="Mean normal velocity of the faces of load zone crest, area-weighted, positive along the outward normal (two-way coupling)" causality="output" variability="continuous" declaredType="Velocity" initial="calculated"/>
   </ModelVariables>
   <ModelStructure>
     <Output valueReference="2000" dependencies=""/>
@@ -101,6 +103,8 @@
     <Output valueReference="2100" dependencies=""/>
     <Output valueReference="2101" dependencies=""/>
     <Output valueReference="2102" dependencies=""/>
+    <Output valueReference="3000" dependencies=""/>
+    <Output valueReference="3001" dependencies=""/>
     <InitialUnknown valueReference="2000"/>
     <InitialUnknown valueReference="2001"/>
     <InitialUnknown valueReference="2002"/>
@@ -121,5 +125,7 @@
     <InitialUnknown valueReference="2100"/>
     <InitialUnknown valueReference="2101"/>
     <InitialUnknown valueReference="2102"/>
+    <InitialUnknown valueReference="3000"/>
+    <InitialUnknown valueReference="3001"/>
   </ModelStructure>
 </fmiModelDescription>

@@ -79,6 +79,8 @@
     <Float64 name="monitor.crown.displacement" valueReference="2101" description="Displacement of monitor point crown at [0.0, 1.5] (2 components)" causality="output" variability="continuous" declaredType="Length" initial="calculated">
       <Dimension start="2"/>
     </Float64>
+    <Float64 name="load.cavity.normalDisplacement" valueReference="3000" description="Mean normal displacement of the faces of load zone cavity, area-weighted, positive along the outward normal (two-way coupling)" causality="output" variability="continuous" declaredType="Length" initial="calculated"/>
+    <Float64 name="load.cavity.normalVelocity" valueReference="3001" description="Mean normal velocity of the faces of load zone cavity, area-weighted, positive along the outward normal (two-way coupling)" causality="output" variability="continuous" declaredType="Velocity" initial="calculated"/>
   </ModelVariables>
   <ModelStructure>
     <Output valueReference="2000" dependencies=""/>
@@ -100,6 +102,8 @@
     <Output valueReference="2016" dependencies=""/>
     <Output valueReference="2100" dependencies=""/>
     <Output valueReference="2101" dependencies=""/>
+    <Output valueReference="3000" dependencies=""/>
+    <Output valueReference="3001" dependencies=""/>
     <InitialUnknown valueReference="2000"/>
     <InitialUnknown valueReference="2001"/>
     <InitialUnknown valueReference="2002"/>
@@ -119,5 +123,7 @@
     <InitialUnknown valueReference="2016"/>
     <InitialUnknown valueReference="2100"/>
     <InitialUnknown valueReference="2101"/>
+    <InitialUnknown valueReference="3000"/>
+    <InitialUnknown valueReference="3001"/>
   </ModelStructure>
 </fmiModelDescription>
