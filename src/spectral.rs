@@ -271,7 +271,11 @@ pub fn omega2_max(
     if nr == 0.0 {
         return 0.0;
     }
-    if let Some(w) = mode.0.as_ref().filter(|w| w.node.len() == nn && w.pu.len() == np) {
+    if let Some(w) = mode
+        .0
+        .as_ref()
+        .filter(|w| w.node.len() == nn && w.pu.len() == np)
+    {
         let mut w = w.clone();
         free(&mut w);
         let nw = w.dot(&w).sqrt();
