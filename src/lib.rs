@@ -22,6 +22,7 @@ pub use error::{Error, Result};
 pub use stepper::Stepper;
 pub use world::World;
 pub mod bench;
+pub mod checkpoint;
 pub mod contact;
 pub mod coupling;
 #[allow(unsafe_code)]

@@ -37,6 +37,47 @@ impl Series {
         Ok(s)
     }
 
+    /// Reopens `dir/series.csv` for a run resumed at `world`'s time: keeps the header and the
+    /// rows before that time (refusing a file with other columns), then writes the row at that
+    /// time. Without a file, starts one with the header. Either way the file ends up as the
+    /// uninterrupted run's would be.
+    pub fn resume(dir: &Path, world: &World) -> Result<Self> {
+        let path = dir.join("series.csv");
+        let mut kept = String::new();
+        if path.exists() {
+            let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+            let mut lines = text.lines();
+            let want = std::iter::once("time".to_string())
+                .chain(world.outputs().into_iter().map(|(n, _)| n))
+                .collect::<Vec<_>>()
+                .join(",");
+            if lines.next() != Some(want.as_str()) {
+                return Err(Error::Input {
+                    name: path.display().to_string(),
+                    message: "has other columns than this scene's outputs: resume into another --out folder".into(),
+                });
+            }
+            let columns = want.split(',').count();
+            for l in lines {
+                // A row cut short by a crash has fewer columns: it and what follows go.
+                let t: Option<f64> = l.split(',').next().and_then(|t| t.parse().ok());
+                match t.filter(|_| l.split(',').count() == columns) {
+                    Some(t) if t < world.time => {
+                        kept.push_str(l);
+                        kept.push('\n');
+                    }
+                    _ => break,
+                }
+            }
+        }
+        let mut s = Series::create(dir, world)?;
+        s.out
+            .write_all(kept.as_bytes())
+            .map_err(|e| Error::io(&s.path, e))?;
+        s.row(world)?;
+        Ok(s)
+    }
+
     /// Appends the row of `world` at its current time.
     pub fn row(&mut self, world: &World) -> Result<()> {
         let o = world.outputs();
@@ -65,6 +106,20 @@ impl Frames {
             entries: vec![],
             count: 0,
         }
+    }
+
+    /// Frames go to `dir`, after `entries` written earlier in `count` sets (a resumed run).
+    pub fn resume(dir: &Path, entries: Vec<(f64, String)>, count: usize) -> Self {
+        Frames {
+            dir: dir.to_path_buf(),
+            entries,
+            count,
+        }
+    }
+
+    /// The frames written so far (time, file name) and the number of sets.
+    pub fn written(&self) -> (&[(f64, String)], usize) {
+        (&self.entries, self.count)
     }
 
     /// Writes the frames of `world` at its current time and rewrites `frames.pvd`.

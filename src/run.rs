@@ -1,11 +1,12 @@
 //! A whole CLI run: build the scene's world, advance it output interval by output interval,
 //! write `series.csv` and VTK frames, and report a summary. Used by `demfem run` and by tests.
 
+use crate::checkpoint;
 use crate::error::{Error, Result};
 use crate::output::{Frames, Series};
 use crate::scene::{build, Scene};
 use crate::stepper::Stepper;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 /// What a run reports at its end.
@@ -62,28 +63,81 @@ impl std::fmt::Display for Summary {
     }
 }
 
+/// Checkpoint and restart settings of a run.
+#[derive(Clone, Debug, Default)]
+pub struct Options {
+    /// Write `out/checkpoint-<time>.ckpt` every this many seconds of simulated time (at the
+    /// first output row at or after each multiple).
+    pub checkpoint_every: Option<f64>,
+    /// Carry on from this checkpoint instead of starting at t = 0.
+    pub resume: Option<PathBuf>,
+}
+
 /// Runs `scene` writing into `out`; `progress(t, end)` is called after every output row.
-pub fn run(scene: &Scene, out: &Path, mut progress: impl FnMut(f64, f64)) -> Result<Summary> {
+pub fn run(scene: &Scene, out: &Path, progress: impl FnMut(f64, f64)) -> Result<Summary> {
+    run_with(scene, out, &Options::default(), progress)
+}
+
+/// [`run`] with checkpoints and/or a restart.
+pub fn run_with(
+    scene: &Scene,
+    out: &Path,
+    opts: &Options,
+    mut progress: impl FnMut(f64, f64),
+) -> Result<Summary> {
+    if let Some(every) = opts.checkpoint_every {
+        if !(every.is_finite() && every > 0.0) {
+            return Err(Error::Input {
+                name: "--checkpoint-every".into(),
+                message: format!("expected a finite time > 0 s, got {every}"),
+            });
+        }
+    }
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
-    let (mut world, _built) = build::build(scene)?;
-    let mut series = Series::create(out, &world)?;
-    let mut frames = Frames::new(out);
+    let identity = match (opts.checkpoint_every, &opts.resume) {
+        (None, None) => String::new(),
+        _ => checkpoint::scene_identity(scene)?,
+    };
     let end = scene.scene.end_time;
     let dt_out = scene.scene.output_interval;
     let vtk = scene.scene.vtk_interval.unwrap_or(end / 10.0);
+    let (mut world, mut series, mut frames, first_row, mut next_vtk, mut worst, mut peak) =
+        match &opts.resume {
+            None => {
+                let (world, _built) = build::build(scene)?;
+                let mut series = Series::create(out, &world)?;
+                let mut frames = Frames::new(out);
+                series.row(&world)?;
+                if vtk > 0.0 {
+                    frames.write(&world)?;
+                }
+                (world, series, frames, 1, vtk, 0.0f64, 0.0f64)
+            }
+            Some(file) => {
+                let ck = checkpoint::read(file, &identity)?;
+                let series = Series::resume(out, &ck.world)?;
+                let frames = Frames::resume(out, ck.frames, ck.frame_count);
+                (
+                    ck.world,
+                    series,
+                    frames,
+                    ck.next_row,
+                    ck.next_vtk,
+                    ck.worst_balance,
+                    ck.peak_scale,
+                )
+            }
+        };
     let start = Instant::now();
     let mut stepper = Stepper::new();
-    series.row(&world)?;
-    if vtk > 0.0 {
-        frames.write(&world)?;
-    }
-    let mut next_vtk = vtk;
+    // The first multiple of the checkpoint interval after the start (or the restart) time.
+    let mut next_ck = opts
+        .checkpoint_every
+        .map(|e| ((world.time / e) * (1.0 + 1e-9)).floor() + 1.0);
     let n_out = (end / dt_out - 1e-9).ceil() as u64;
-    let mut worst: f64 = 0.0;
-    let mut peak: f64 = 0.0;
     let mut stopped = None;
-    let mut substeps = 0u64;
-    for k in 1..=n_out {
+    let mut substeps = world.steps;
+    for k in first_row..=n_out {
         let target = (k as f64 * dt_out).min(end);
         let h = target - world.time;
         if h <= 0.0 {
@@ -104,6 +158,24 @@ pub fn run(scene: &Scene, out: &Path, mut progress: impl FnMut(f64, f64)) -> Res
         if vtk > 0.0 && world.time >= next_vtk * (1.0 - 1e-9) {
             frames.write(&world)?;
             next_vtk += vtk;
+        }
+        if let (Some(every), Some(n)) = (opts.checkpoint_every, next_ck.as_mut()) {
+            if world.time >= *n * every * (1.0 - 1e-9) && k < n_out {
+                let (entries, count) = frames.written();
+                let ck = checkpoint::CheckpointRef {
+                    world: &world,
+                    next_row: k + 1,
+                    next_vtk,
+                    frames: entries,
+                    frame_count: count,
+                    worst_balance: worst,
+                    peak_scale: peak,
+                };
+                checkpoint::write(out, &ck, &identity)?;
+                while *n * every * (1.0 - 1e-9) <= world.time {
+                    *n += 1.0;
+                }
+            }
         }
         progress(world.time, end);
     }

@@ -28,6 +28,12 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Write DIR/checkpoint-<time>.ckpt every T seconds of simulated time.
+        #[arg(long, value_name = "T")]
+        checkpoint_every: Option<f64>,
+        /// Carry on from a checkpoint written by --checkpoint-every.
+        #[arg(long, value_name = "FILE")]
+        resume: Option<PathBuf>,
     },
     /// Measure throughput of whole subcycles on synthetic scenes.
     Bench {
@@ -65,7 +71,13 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Run { scene, out, quiet } => {
+        Command::Run {
+            scene,
+            out,
+            quiet,
+            checkpoint_every,
+            resume,
+        } => {
             let sc = match Scene::load(&scene) {
                 Ok(s) => s,
                 Err(e) => {
@@ -86,7 +98,11 @@ fn main() -> ExitCode {
                 );
                 b
             };
-            let res = demfem::run::run(&sc, &out, |t, end| {
+            let opts = demfem::run::Options {
+                checkpoint_every,
+                resume,
+            };
+            let res = demfem::run::run_with(&sc, &out, &opts, |t, end| {
                 bar.set_position((1000.0 * t / end) as u64);
                 bar.set_message(format!("{t:.4e} s"));
             });

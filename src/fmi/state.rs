@@ -3,9 +3,12 @@
 //! [`FmuState`] is the `fmi3FMUState` the importer holds.
 //!
 //! Serialized form: `DEMFEMst` (8 bytes), format version (u32 LE), the instantiation token
-//! (u16 LE length + UTF-8), then the snapshot in bincode 1 (fixed-width little-endian
-//! integers, f64 bit patterns as they are). A state of another scene, solver version or format
-//! is refused with a message rather than misread. The world's caches, which serde does not
+//! (u16 LE length + UTF-8), an FNV-1a 64 checksum of the payload (u64 LE), then the snapshot
+//! in bincode 1 (fixed-width little-endian integers, f64 bit patterns as they are). A state of
+//! another scene, solver version or format is refused with a message rather than misread, and
+//! truncated or altered bytes fail the checksum before they are decoded (the decoder trusts
+//! the indices inside a world; the checksum is what keeps corrupt ones out). CLI checkpoints
+//! ([`crate::checkpoint`]) use the same framing. The world's caches, which serde does not
 //! store, are rebuilt after deserialization, so a restored world steps bit-equally.
 
 use super::instance::{Mode, Value};
@@ -18,7 +21,8 @@ use std::collections::BTreeMap;
 /// Magic bytes of a serialized state.
 pub const MAGIC: &[u8; 8] = b"DEMFEMst";
 /// Version of the serialized layout.
-pub const FORMAT: u32 = 1;
+/// 2: payload checksum added.
+pub const FORMAT: u32 = 2;
 
 /// Everything an instance needs to carry on.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -95,61 +99,134 @@ impl FmuState {
     }
 }
 
-fn options() -> impl Options {
+/// The bincode options of every serialized demfem state (FMU states and CLI checkpoints):
+/// fixed-width little-endian integers, f64 bit patterns as they are, no trailing bytes.
+pub fn options() -> impl Options {
     bincode::DefaultOptions::new()
         .with_fixint_encoding()
         .with_little_endian()
         .reject_trailing_bytes()
 }
 
-/// Serializes `s` for the FMU with instantiation token `token`.
-pub fn serialize(s: &Snapshot, token: &str) -> Result<Vec<u8>, String> {
+/// Bytes before the token: magic (8), format (u32), token length (u16).
+const HEAD: usize = 14;
+
+/// FNV-1a 64-bit hash, the payload checksum of a framed state.
+pub fn fnv1a_64(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325_u64, |h, &b| {
+        (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
+/// Frames `value`: `magic`, `format` (u32 LE), `token` (u16 LE length + UTF-8), the FNV-1a 64
+/// checksum of the payload (u64 LE), then the payload in bincode ([`options`]).
+pub fn encode<T: Serialize>(
+    value: &T,
+    magic: &[u8; 8],
+    format: u32,
+    token: &str,
+) -> Result<Vec<u8>, String> {
     let payload = options()
-        .serialize(s)
-        .map_err(|e| format!("cannot serialize the FMU state: {e}"))?;
+        .serialize(value)
+        .map_err(|e| format!("cannot serialize the state: {e}"))?;
     let t = token.as_bytes();
     let tlen = u16::try_from(t.len()).map_err(|_| "instantiation token too long".to_string())?;
-    let mut out = Vec::with_capacity(14 + t.len() + payload.len());
-    out.extend_from_slice(MAGIC);
-    out.extend_from_slice(&FORMAT.to_le_bytes());
+    let mut out = Vec::with_capacity(HEAD + t.len() + 8 + payload.len());
+    out.extend_from_slice(magic);
+    out.extend_from_slice(&format.to_le_bytes());
     out.extend_from_slice(&tlen.to_le_bytes());
     out.extend_from_slice(t);
+    out.extend_from_slice(&fnv1a_64(&payload).to_le_bytes());
     out.extend_from_slice(&payload);
     Ok(out)
 }
 
-/// Reads a state serialized by [`serialize`] for the FMU with token `token`.
-pub fn deserialize(bytes: &[u8], token: &str) -> Result<Snapshot, String> {
-    let head = bytes.get(..14).ok_or_else(|| {
-        format!(
-            "{} bytes are too few for a serialized FMU state",
-            bytes.len()
-        )
-    })?;
-    if &head[..8] != MAGIC {
-        return Err("these bytes are not a serialized demfem FMU state (wrong magic)".into());
+/// Why framed bytes were refused.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum FrameError {
+    /// Not this kind of file (too short or wrong magic).
+    NotOurs,
+    /// Another format version: (found, expected).
+    Format(u32, u32),
+    /// Another scene or solver build: the token found.
+    Token(String),
+    /// Truncated, checksum mismatch, or undecodable payload.
+    Corrupt(String),
+}
+
+/// Reads bytes framed by [`encode`]: checks magic, format, token and checksum before the
+/// payload is decoded, so corrupt bytes never reach the decoder. The decoder's allocations
+/// are bounded by the payload's length ([`decode_payload`]).
+pub fn decode<T: serde::de::DeserializeOwned>(
+    bytes: &[u8],
+    magic: &[u8; 8],
+    format: u32,
+    token: &str,
+) -> Result<T, FrameError> {
+    let Some(head) = bytes.get(..HEAD) else {
+        return Err(FrameError::NotOurs);
+    };
+    if &head[..8] != magic {
+        return Err(FrameError::NotOurs);
     }
-    let format = u32::from_le_bytes(head[8..12].try_into().expect("4 bytes"));
-    if format != FORMAT {
-        return Err(format!(
-            "serialized FMU state of format {format}; this FMU reads format {FORMAT}"
-        ));
+    let found = u32::from_le_bytes(head[8..12].try_into().expect("4 bytes"));
+    if found != format {
+        return Err(FrameError::Format(found, format));
     }
     let tlen = u16::from_le_bytes(head[12..14].try_into().expect("2 bytes")) as usize;
     let t = bytes
-        .get(14..14 + tlen)
-        .ok_or("truncated serialized FMU state")?;
+        .get(HEAD..HEAD + tlen)
+        .ok_or_else(|| FrameError::Corrupt(format!("truncated at {} bytes", bytes.len())))?;
     if t != token.as_bytes() {
-        return Err(format!(
-            "the serialized FMU state belongs to the FMU with token {}, not to this one ({token})",
-            String::from_utf8_lossy(t)
-        ));
+        return Err(FrameError::Token(String::from_utf8_lossy(t).into_owned()));
     }
-    let payload = &bytes[14 + tlen..];
-    let mut s: Snapshot = options()
+    let sum = bytes
+        .get(HEAD + tlen..HEAD + tlen + 8)
+        .ok_or_else(|| FrameError::Corrupt(format!("truncated at {} bytes", bytes.len())))?;
+    let sum = u64::from_le_bytes(sum.try_into().expect("8 bytes"));
+    let payload = &bytes[HEAD + tlen + 8..];
+    if fnv1a_64(payload) != sum {
+        return Err(FrameError::Corrupt(format!(
+            "checksum mismatch over {} payload bytes (truncated or altered)",
+            payload.len()
+        )));
+    }
+    decode_payload(payload).map_err(FrameError::Corrupt)
+}
+
+/// Decodes a bincode payload. The limit is the payload's own length: bincode refuses any
+/// length prefix that asks for more bytes than remain, so no input makes it allocate more than
+/// a small multiple of its size (the fuzz target `state` runs this on arbitrary bytes).
+pub fn decode_payload<T: serde::de::DeserializeOwned>(payload: &[u8]) -> Result<T, String> {
+    options()
         .with_limit(payload.len() as u64)
         .deserialize(payload)
-        .map_err(|e| format!("corrupt serialized FMU state: {e}"))?;
+        .map_err(|e| e.to_string())
+}
+
+/// Serializes `s` for the FMU with instantiation token `token`.
+pub fn serialize(s: &Snapshot, token: &str) -> Result<Vec<u8>, String> {
+    encode(s, MAGIC, FORMAT, token).map_err(|e| format!("cannot serialize the FMU state: {e}"))
+}
+
+/// Reads a state serialized by [`serialize`] for the FMU with token `token`.
+pub fn deserialize(bytes: &[u8], token: &str) -> Result<Snapshot, String> {
+    let mut s: Snapshot = decode(bytes, MAGIC, FORMAT, token).map_err(|e| match e {
+        FrameError::NotOurs if bytes.len() < HEAD => format!(
+            "{} bytes are too few for a serialized FMU state",
+            bytes.len()
+        ),
+        FrameError::NotOurs => {
+            "these bytes are not a serialized demfem FMU state (wrong magic)".into()
+        }
+        FrameError::Format(f, want) => {
+            format!("serialized FMU state of format {f}; this FMU reads format {want}")
+        }
+        FrameError::Token(t) => format!(
+            "the serialized FMU state belongs to the FMU with token {t}, not to this one ({token})"
+        ),
+        FrameError::Corrupt(m) => format!("corrupt serialized FMU state: {m}"),
+    })?;
     if !matches!(
         s.mode,
         Mode::Instantiated | Mode::InitializationMode | Mode::StepMode | Mode::Terminated

@@ -18,11 +18,16 @@ pub fn fnv1a_128(bytes: &[u8]) -> u128 {
 
 /// The token of a scene text: `{xxxxxxxx-xxxx-xxxx-xxxx-xxxxxxxxxxxx}`.
 pub fn token(scene_text: &str) -> String {
-    let mut bytes = Vec::with_capacity(scene_text.len() + 32);
+    token_of_bytes(scene_text.as_bytes())
+}
+
+/// The token of arbitrary bytes (the crate version is hashed in first, as for [`token`]).
+pub fn token_of_bytes(content: &[u8]) -> String {
+    let mut bytes = Vec::with_capacity(content.len() + 32);
     bytes.extend_from_slice(b"demfem ");
     bytes.extend_from_slice(env!("CARGO_PKG_VERSION").as_bytes());
     bytes.push(0);
-    bytes.extend_from_slice(scene_text.as_bytes());
+    bytes.extend_from_slice(content);
     let h = format!("{:032x}", fnv1a_128(&bytes));
     format!(
         "{{{}-{}-{}-{}-{}}}",
