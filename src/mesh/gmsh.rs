@@ -45,8 +45,24 @@ pub fn read_msh(path: &Path, dim: usize) -> Result<Mesh> {
             "cannot read a mesh of dimension {dim}: only 2 and 3 are supported"
         )));
     }
+    // Only regular files: a device or a FIFO (`/dev/zero`) would be read without end.
+    let meta = std::fs::metadata(path).map_err(|e| fail(format!("cannot read the file: {e}")))?;
+    if !meta.is_file() {
+        return Err(fail("not a regular file".into()));
+    }
     let bytes = std::fs::read(path).map_err(|e| fail(format!("cannot read the file: {e}")))?;
     convert(&bytes, dim).map_err(fail)
+}
+
+/// [`read_msh`] on bytes already read (the `gmsh` fuzz target's entry): the mesh, or what is
+/// wrong with it.
+pub fn read_msh_bytes(bytes: &[u8], dim: usize) -> std::result::Result<Mesh, String> {
+    if dim != 2 && dim != 3 {
+        return Err(format!(
+            "cannot read a mesh of dimension {dim}: only 2 and 3 are supported"
+        ));
+    }
+    convert(bytes, dim)
 }
 
 /// Parses `bytes` with `mshio`, turning its errors and any panic into a message.

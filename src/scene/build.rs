@@ -338,6 +338,21 @@ fn pack_body(
     let k = stiffness(scene, mi, dim, e, m.young, m.poisson, d, t)?;
     let mass = m.density * packing::cell_volume(dim, d, t);
     let p0 = dem.len();
+    // The lattice covers the mesh's bounding box: bound its size before generating it.
+    let (lo, hi) = mesh.bounds();
+    let lattice = (0..dim).map(|k| (hi[k] - lo[k]) / d + 2.0).product::<f64>()
+        * if dim == 2 { 2.0 / 3f64.sqrt() } else { 4.0 };
+    let (_, max) = super::size_limits();
+    if !(lattice.is_finite() && p0 as f64 + lattice <= max as f64) {
+        return Err(Error::scene(
+            &scene.path,
+            format!("body[{bi}].particle_radius"),
+            format!(
+                "radius {r} m in a mesh of extent {:?} m makes about {lattice:.3e} particles; a scene may hold at most {max} (over all its bodies)",
+                (0..dim).map(|k| hi[k] - lo[k]).collect::<Vec<_>>()
+            ),
+        ));
+    }
     for site in packing::pack_mesh(mesh, r) {
         dem.add_particle(site.x, r, mass, k.kn, k.ks, mi as u32, bi as u32);
         owner.push(elem0.map_or(u32::MAX, |e0| (e0 + site.cell) as u32));

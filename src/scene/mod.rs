@@ -12,6 +12,7 @@ use crate::load::History;
 use crate::mesh::generators;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// A whole scene file.
 #[derive(Clone, Debug, Deserialize, Serialize)]
@@ -588,6 +589,8 @@ impl Scene {
             }
         }
         let mut radii = Vec::new();
+        // Elements of the generated meshes so far (Gmsh meshes are bounded by their file).
+        let mut elements = 0usize;
         for (i, b) in self.bodies.iter().enumerate() {
             let k = |f: &str| format!("body[{i}].{f}");
             if self.bodies[..i].iter().any(|o| o.name == b.name) {
@@ -612,7 +615,7 @@ impl Scene {
                 }
                 _ => {}
             }
-            self.validate_mesh(i, &b.mesh)?;
+            self.validate_mesh(i, &b.mesh, &mut elements)?;
             if let Some(v) = &b.initial_velocity {
                 vector(self, &k("initial_velocity"), v, dim)?;
             }
@@ -756,7 +759,7 @@ impl Scene {
         Ok(())
     }
 
-    fn validate_mesh(&self, i: usize, m: &MeshCfg) -> Result<()> {
+    fn validate_mesh(&self, i: usize, m: &MeshCfg, total: &mut usize) -> Result<()> {
         let k = |f: &str| format!("body[{i}].mesh.{f}");
         let finite = |key: &str, v: &[f64]| -> Result<()> {
             if v.iter().all(|c| c.is_finite()) {
@@ -780,7 +783,7 @@ impl Scene {
                 for (c, v) in size.iter().enumerate() {
                     positive(self, &format!("{}[{c}]", k("size")), *v)?;
                 }
-                cells_ok(self, &k("cells"), cells)?;
+                cells_ok(self, &k("cells"), cells, 2, total)?;
                 if let Some([_, hs]) = hole {
                     for (c, v) in hs.iter().enumerate() {
                         positive(self, &format!("{}[1][{c}]", k("hole")), *v)?;
@@ -806,7 +809,7 @@ impl Scene {
                         ),
                     ));
                 }
-                cells_ok(self, &k("cells"), cells)?;
+                cells_ok(self, &k("cells"), cells, 2, total)?;
                 if cells[1] < 3 {
                     return Err(self.err(k("cells"), "expected at least 3 cells around"));
                 }
@@ -820,7 +823,7 @@ impl Scene {
                 for (c, v) in size.iter().enumerate() {
                     positive(self, &format!("{}[{c}]", k("size")), *v)?;
                 }
-                cells_ok(self, &k("cells"), cells)?;
+                cells_ok(self, &k("cells"), cells, 6, total)?;
             }
             MeshCfg::ArchDam {
                 height,
@@ -858,7 +861,7 @@ impl Scene {
                 if base_thickness >= radius_base {
                     return Err(self.err(k("base_thickness"), "must be smaller than radius_base"));
                 }
-                cells_ok(self, &k("cells"), cells)?;
+                cells_ok(self, &k("cells"), cells, 6, total)?;
             }
             MeshCfg::File { path } => {
                 let full = self.resolve(path);
@@ -982,17 +985,60 @@ fn vector(s: &Scene, key: &str, v: &[f64], dim: usize) -> Result<()> {
     Ok(())
 }
 
-fn cells_ok<const N: usize>(s: &Scene, key: &str, c: &[usize; N]) -> Result<()> {
+fn cells_ok<const N: usize>(
+    s: &Scene,
+    key: &str,
+    c: &[usize; N],
+    per_cell: usize,
+    total: &mut usize,
+) -> Result<()> {
     if c.contains(&0) {
         return Err(s.err(
             key,
             format!("expected at least 1 cell in every direction, got {c:?}"),
         ));
     }
-    if c.iter().product::<usize>() > 50_000_000 {
-        return Err(s.err(key, format!("{c:?} makes more than 5·10⁷ cells")));
+    let (max, _) = size_limits();
+    let n = c
+        .iter()
+        .try_fold(per_cell, |a, &b| a.checked_mul(b))
+        .and_then(|n| n.checked_add(*total))
+        .filter(|&n| n <= max);
+    match n {
+        Some(n) => {
+            *total = n;
+            Ok(())
+        }
+        None => Err(s.err(
+            key,
+            format!(
+                "{c:?} makes more than the {max} elements a scene may hold (over all its bodies)"
+            ),
+        )),
     }
-    Ok(())
+}
+
+/// Default of the most elements, and of the most particles, a scene may hold (over all its
+/// bodies): 10⁷ of either is several GB of state, beyond any scene this solver is meant for;
+/// the bound turns a mistyped cell count or particle radius into a message instead of an
+/// allocation that takes the machine down.
+pub const MAX_ENTITIES: usize = 10_000_000;
+
+static MAX_ELEMENTS: AtomicUsize = AtomicUsize::new(MAX_ENTITIES);
+static MAX_PARTICLES: AtomicUsize = AtomicUsize::new(MAX_ENTITIES);
+
+/// The most elements and the most particles a scene may hold (process-wide).
+pub fn size_limits() -> (usize, usize) {
+    (
+        MAX_ELEMENTS.load(Ordering::Relaxed),
+        MAX_PARTICLES.load(Ordering::Relaxed),
+    )
+}
+
+/// Sets [`size_limits`] (the fuzz targets lower them to keep every input cheap).
+pub fn set_size_limits(elements: usize, particles: usize) {
+    MAX_ELEMENTS.store(elements, Ordering::Relaxed);
+    MAX_PARTICLES.store(particles, Ordering::Relaxed);
 }
 
 fn identifier(s: &Scene, key: &str, name: &str) -> Result<()> {
