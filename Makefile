@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 CARGO ?= cargo
 SCENE ?= examples/scenes/wall.toml
 
-.PHONY: demo test lint rust-test python-test validate bench venv
+.PHONY: demo test lint rust-test python-test validate bench venv fuzz leak soak
 
 # Main job: package the default scene as an FMU, drive it with FMPy through a blast pressure
 # history, print the damage and fragment metrics and save a plot (out/fmpy_blast/).
@@ -43,3 +43,39 @@ $(VENV)/.done: tests/python/requirements.txt
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -r tests/python/requirements.txt
 	touch $@
+
+# Reliability (issue 8, docs/reliability.md); none of these is part of `make test`.
+# `make fuzz`: every cargo-fuzz target for FUZZ_SECONDS each (nightly toolchain, cargo-fuzz;
+# both installed when missing). New inputs go to fuzz/work/ (ignored), crashes to
+# fuzz/artifacts/; fuzz/corpus/ (kept in the repo) is read, not written.
+FUZZ_SECONDS ?= 300
+FUZZ_TARGETS ?= scene gmsh state
+fuzz:
+	command -v cargo-fuzz >/dev/null || $(CARGO) install cargo-fuzz --locked
+	rustup toolchain list | grep -q '^nightly' || rustup toolchain install nightly --profile minimal
+	cd fuzz && for t in $(FUZZ_TARGETS); do \
+	  mkdir -p work/$$t && \
+	  $(CARGO) +nightly fuzz run $$t work/$$t corpus/$$t regressions/$$t -- \
+	    -max_total_time=$(FUZZ_SECONDS) -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=1024 \
+	    -print_final_stats=1 || exit 1; \
+	done
+
+# `make leak`: LEAK_CYCLES instantiate/initialize/step/state/free cycles of the FMU of
+# LEAK_SCENE in one process under valgrind; fails on any definitely or indirectly lost block.
+LEAK_CYCLES ?= 1000
+LEAK_SCENE ?= examples/scenes/verify/bar_wave.toml
+leak:
+	$(CARGO) build --release
+	command -v valgrind >/dev/null || (apt-get update -qq && apt-get install -y -qq valgrind)
+	rm -rf target/leak && mkdir -p target/leak/fmu
+	./target/release/demfem package $(LEAK_SCENE) -o target/leak/leak.fmu
+	cd target/leak/fmu && python3 -m zipfile -e ../leak.fmu .
+	cc -O2 -g -Wall -Wextra -o target/leak/fmu_cycles tests/leak/fmu_cycles.c -ldl
+	valgrind --leak-check=full --show-leak-kinds=definite,indirect \
+	  --errors-for-leak-kinds=definite,indirect --error-exitcode=9 \
+	  target/leak/fmu_cycles target/leak/fmu $(LEAK_CYCLES) 5 2e-6 1e6 100
+
+# `make soak`: ~10⁶ subcycles of tests/scenes/soak/elastic_soak.toml; energy drift and RSS.
+soak:
+	$(CARGO) build --release
+	python3 tests/soak/soak.py
