@@ -75,7 +75,13 @@ leak:
 	  --errors-for-leak-kinds=definite,indirect --error-exitcode=9 \
 	  target/leak/fmu_cycles target/leak/fmu $(LEAK_CYCLES) 5 2e-6 1e6 100
 
-# `make soak`: ~10⁶ subcycles of tests/scenes/soak/elastic_soak.toml; energy drift and RSS.
+# `make soak`: ~10⁶ subcycles of tests/scenes/soak/elastic_soak.toml with the CLI (energy drift,
+# RSS), then the same through one FMU instance (19000 steps of 10 µs, RSS and balance printed).
 soak:
 	$(CARGO) build --release
 	python3 tests/soak/soak.py
+	rm -rf target/soak && mkdir -p target/soak/fmu
+	./target/release/demfem package tests/scenes/soak/elastic_soak.toml -o target/soak/soak.fmu
+	cd target/soak/fmu && python3 -m zipfile -e ../soak.fmu .
+	cc -O2 -Wall -Wextra -o target/soak/fmu_cycles tests/leak/fmu_cycles.c -ldl
+	target/soak/fmu_cycles target/soak/fmu 1 19000 1e-5 1e5 1900

@@ -92,3 +92,73 @@ fn the_soak_scene_keeps_its_energy_balance_over_5e4_subcycles() {
     assert!(worst <= 1e-2, "energy drift {worst}");
     assert!(world.energy.external > 0.0, "the loads did work");
 }
+
+#[test]
+fn a_cli_run_that_goes_unstable_stops_with_a_message_and_writes_no_nan() {
+    let d = std::env::temp_dir().join(format!("demfem-unstable-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    // A fixed step 50× the stable one: central differences blow up within a few steps.
+    let text = std::fs::read_to_string(root().join("tests/scenes/good/adaptive_impact_small.toml"))
+        .unwrap()
+        .replace("[scene]", "[solver]\ndt = 1e-5\n\n[scene]");
+    let scene = d.join("unstable.toml");
+    std::fs::write(&scene, text).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_demfem"))
+        .arg("run")
+        .arg(&scene)
+        .arg("--out")
+        .arg(d.join("out"))
+        .arg("--quiet")
+        .output()
+        .unwrap();
+    let msg =
+        String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{msg}");
+    assert!(
+        msg.contains("STOPPED") && msg.contains("unstable at t = "),
+        "{msg}"
+    );
+    let csv = std::fs::read_to_string(d.join("out/series.csv")).unwrap();
+    assert!(csv.lines().count() >= 1);
+    for l in csv.lines().skip(1) {
+        for v in l.split(',') {
+            let x: f64 = v.parse().unwrap();
+            assert!(x.is_finite(), "series.csv holds {v}: {l}");
+        }
+    }
+    println!("{}", msg.lines().last().unwrap_or(""));
+    // A scene file that is not there.
+    let out = Command::new(env!("CARGO_BIN_EXE_demfem"))
+        .args(["run", "no/such/scene.toml", "--quiet"])
+        .output()
+        .unwrap();
+    let msg = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{msg}");
+    assert!(
+        msg.contains("no/such/scene.toml") && msg.contains("No such file"),
+        "{msg}"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// docs/reliability.md's bad-input matrix lists every bad scene of tests/scenes/bad/.
+#[test]
+fn the_bad_input_matrix_lists_every_bad_scene() {
+    let doc =
+        std::fs::read_to_string(root().join("docs/reliability.md")).expect("docs/reliability.md");
+    let mut missing = Vec::new();
+    for e in std::fs::read_dir(root().join("tests/scenes/bad")).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "toml") {
+            let name = p.file_name().unwrap().to_string_lossy().to_string();
+            if !doc.contains(&format!("`{name}`")) {
+                missing.push(name);
+            }
+        }
+    }
+    assert!(
+        missing.is_empty(),
+        "not in docs/reliability.md: {missing:?}"
+    );
+}

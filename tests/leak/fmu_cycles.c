@@ -6,6 +6,9 @@
  *
  *   fmu_cycles FMU_DIR CYCLES STEPS H PRESSURE [EVERY]
  *
+ * With CYCLES = 1 it is a soak of one instance: the RSS and the balance error are printed every
+ * EVERY steps instead.
+ *
  * FMU_DIR is an extracted FMU (modelDescription.xml, binaries/x86_64-linux/demfem.so,
  * resources/). The FMI 3.0 prototypes are restated here (fmi3FunctionTypes.h) so the harness
  * needs no headers. Exit code 0 only if every call returned the status it should. */
@@ -38,8 +41,8 @@ static unsigned long errors_logged = 0;
 static void logger(void *env, status_t st, const char *cat, const char *msg) {
     (void)env;
     (void)cat;
-    (void)msg;
     if (st >= 3) errors_logged++;
+    if (st == 2) fprintf(stderr, "discard: %s\n", msg); /* never expected: say why */
 }
 
 static void *sym(void *lib, const char *name) {
@@ -147,6 +150,12 @@ int main(int argc, char **argv) {
             CHECK(do_step(in, tc, h, true, &ev, &term, &early, &last), 0);
             tc = last;
             if (s == steps / 2) CHECK(get_state(in, &st), 0);
+            /* One long cycle (a soak of the FMU): the RSS along the steps. */
+            if (cycles == 1 && every > 0 && (s + 1) % every == 0) {
+                CHECK(get(in, vr_out, 17, out, 17), 0);
+                printf("step %ld t %.6e subcycles %g balance %.3e rss_kb %ld\n", s + 1, tc,
+                       out[13], out[12], rss_kb());
+            }
         }
         CHECK(get(in, vr_out, 17, out, 17), 0);
         /* Serialize the state, read it back into a second one, restore, and refuse bad bytes. */
