@@ -1,7 +1,8 @@
 //! The fuzz targets' inputs in the default suite (issue 8): every file of `fuzz/corpus/<target>/`
 //! (seeds and a minimised sample of what `make fuzz` found) and of `fuzz/regressions/<target>/`
 //! (inputs that once crashed, hung or over-allocated) goes through the same entry points as
-//! `fuzz/fuzz_targets/<target>.rs`, and must give a value or an error message, with no panic.
+//! `fuzz/fuzz_targets/<target>.rs`, and must give a value or an error message, with no panic
+//! (not even one caught inside, as libFuzzer's panic hook would report it).
 //!
 //! A counting global allocator checks "no unbounded allocation": the peak of live heap bytes
 //! during one input stays below 64 × the input's length + 8 MB for the Gmsh and state targets
@@ -83,13 +84,25 @@ fn drive(
     let files = inputs(target);
     let mut bad = Vec::new();
     let mut accepted = 0;
+    // As under libFuzzer, a panic counts even when the code catches it (the Gmsh reader wraps
+    // mshio in catch_unwind): a panic hook sees every one.
+    static PANICS: AtomicUsize = AtomicUsize::new(0);
+    let default_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(|info| {
+        PANICS.fetch_add(1, Ordering::Relaxed);
+        eprintln!("{info}");
+    }));
     for p in &files {
         let bytes = std::fs::read(p).expect("input");
         let base = LIVE.load(Ordering::Relaxed);
         PEAK.store(base, Ordering::Relaxed);
+        let before = PANICS.load(Ordering::Relaxed);
         match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(&bytes))) {
             Ok(ok) => accepted += ok as usize,
             Err(_) => bad.push(format!("{}: panicked", p.display())),
+        }
+        if PANICS.load(Ordering::Relaxed) != before {
+            bad.push(format!("{}: panicked (caught inside)", p.display()));
         }
         let peak = PEAK.load(Ordering::Relaxed).saturating_sub(base);
         if peak > bound(bytes.len()) {
@@ -100,6 +113,7 @@ fn drive(
             ));
         }
     }
+    std::panic::set_hook(default_hook);
     assert!(bad.is_empty(), "{target}:\n{}", bad.join("\n"));
     println!(
         "{target}: {} inputs, {accepted} accepted, the rest refused with a message",

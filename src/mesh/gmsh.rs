@@ -111,11 +111,47 @@ fn parse(bytes: &[u8]) -> std::result::Result<mshio::MshFile<u64, i32, f64>, Str
     }
 }
 
+/// Checks the line after `$MeshFormat` (`4.1 <file type> <data size>`) before `mshio` reads
+/// it: `mshio` 0.4 unwraps the two integers (a number beyond i32 panics) and has no binary
+/// reader for other data sizes (it panics too). Found by the `gmsh` fuzz target.
+fn check_format_line(bytes: &[u8]) -> std::result::Result<(), String> {
+    let start = bytes.trim_ascii_start();
+    let rest = &start[b"$MeshFormat".len()..];
+    let line = rest
+        .trim_ascii_start()
+        .split(|&b| b == b'\n')
+        .next()
+        .unwrap_or_default();
+    let words: Vec<&[u8]> = line
+        .split(|b| b.is_ascii_whitespace())
+        .filter(|w| !w.is_empty())
+        .collect();
+    let bad = |what: &str| {
+        Err(format!(
+            "not a valid MSH 4.1 file: the $MeshFormat line \"{}\" {what}",
+            String::from_utf8_lossy(&line[..line.len().min(80)]).trim_end()
+        ))
+    };
+    match words.as_slice() {
+        [_, ft, ds] => {
+            if !matches!(*ft, b"0" | b"1") {
+                return bad("has a file type other than 0 (ASCII) or 1 (binary)");
+            }
+            if !matches!(*ds, b"4" | b"8") {
+                return bad("has a data size other than 4 or 8 bytes");
+            }
+            Ok(())
+        }
+        _ => bad("is not `version file-type data-size`"),
+    }
+}
+
 /// Builds the mesh of dimension `dim` from the bytes of an MSH file.
 fn convert(bytes: &[u8], dim: usize) -> std::result::Result<Mesh, String> {
     if !bytes.trim_ascii_start().starts_with(b"$MeshFormat") {
         return Err("not a Gmsh MSH file: it does not start with $MeshFormat".into());
     }
+    check_format_line(bytes)?;
     let msh = parse(bytes)?;
     let names = physical_names(bytes)?;
     let dim_i = dim as i32;
