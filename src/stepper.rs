@@ -46,7 +46,14 @@ struct Eval {
 /// Right-hand trapezoid term ½Σ Δd·f_ext of the step that led to tⁿ.
 fn work_right(world: &World, dt_prev: f64) -> f64 {
     world.fem.as_ref().map_or(0.0, |f| f.work_right(dt_prev))
-        + world.dem.as_ref().map_or(0.0, |d| d.work_right(dt_prev))
+        + live_dem(world).map_or(0.0, |d| d.work_right(dt_prev))
+}
+
+/// The DEM part when it has a particle to step: an adaptive body's dormant packing costs
+/// nothing per subcycle until its first element converts (its particles, bonds and grid are
+/// not visited; they would contribute exact zeros).
+fn live_dem(world: &World) -> Option<&crate::dem::Dem> {
+    world.dem.as_ref().filter(|d| d.active.iter().any(|&a| a))
 }
 
 /// Σ ½ m v·(v + h a) = K + h P over the integrated degrees of freedom, with K = Σ½mv² and
@@ -123,6 +130,37 @@ fn shadow_parts(world: &World) -> (f64, f64) {
     (k, p)
 }
 
+/// Overlap ratio δ/(r_i + r_j) of two particles beyond which a step stops (VERIFICATION.md §7
+/// STB-3: flag at 0.2). Linear springs let particles interpenetrate without bound under
+/// extreme pressure (δ/d ≈ (1–3)·p/E); past 0.2 contact normals can flip and particles tunnel,
+/// and the linear contact model no longer describes the material. Stable runs stay far below
+/// (the wall scene at 600 MPa reaches 0.027).
+pub const MAX_OVERLAP_RATIO: f64 = 0.2;
+
+/// The deepest overlap beyond [`MAX_OVERLAP_RATIO`] among the neighbour pairs and intact bonds
+/// of active particles: (i, j, δ/(r_i + r_j)).
+fn deepest_overlap(d: &crate::dem::Dem) -> Option<(usize, usize, f64)> {
+    let keep = 1.0 - MAX_OVERLAP_RATIO;
+    let mut worst: Option<(usize, usize, f64)> = None;
+    let pairs = d.pairs.iter().map(|p| (p.i, p.j));
+    let bonds = d.bonds.iter().filter(|b| !b.broken).map(|b| (b.i, b.j));
+    for (i, j) in pairs.chain(bonds) {
+        let (i, j) = (i as usize, j as usize);
+        if !(d.active[i] && d.active[j]) {
+            continue;
+        }
+        let s = d.radius[i] + d.radius[j];
+        let l2 = crate::dem::grid::min_image(d.x[j] - d.x[i], &d.period).norm_squared();
+        if l2 < keep * keep * s * s {
+            let r = 1.0 - l2.sqrt() / s;
+            if worst.is_none_or(|w| r > w.2) {
+                worst = Some((i, j, r));
+            }
+        }
+    }
+    worst
+}
+
 /// Advances worlds; holds only per-stage timers.
 #[derive(Clone, Debug, Default)]
 pub struct Stepper {
@@ -161,6 +199,7 @@ pub fn prime(world: &mut World) {
     world.energy.initial = e0 + stored0;
     world.energy.kinetic = e0;
     world.energy.strain = stored0;
+    world.refresh_spectral();
     world.dt_next = world.step_size();
 }
 
@@ -223,8 +262,10 @@ impl Stepper {
         let dt_prev = world.dt_prev;
         let mut dt = dt;
         let t0 = Instant::now();
-        if let Some(d) = &mut world.dem {
-            d.maybe_rebuild(false);
+        if live_dem(world).is_some() {
+            if let Some(d) = &mut world.dem {
+                d.maybe_rebuild(false);
+            }
         }
         self.timers.neighbours += t0.elapsed();
         // Conversions queued by the last subcycle. Their energy jump is measured in the metric
@@ -248,6 +289,11 @@ impl Stepper {
             }
             world.contact = saved_contact;
             crate::coupling::apply(world);
+            world.retarget_monitors();
+            if let Some(d) = &mut world.dem {
+                d.maybe_rebuild(true);
+            }
+            world.refresh_spectral();
             if let (Some(c), Some(f)) = (&mut world.contact, &world.fem) {
                 c.rebuild_faces(f);
             }
@@ -290,8 +336,10 @@ impl Stepper {
         if let Some(f) = &mut world.fem {
             k += f.update(dt_prev, dt);
         }
-        if let Some(d) = &mut world.dem {
-            k += d.update(dt_prev, dt);
+        if live_dem(world).is_some() {
+            if let Some(d) = &mut world.dem {
+                k += d.update(dt_prev, dt);
+            }
         }
         world.energy.pending = k.work_left;
         world.energy.kinetic = k.kinetic;
@@ -320,7 +368,10 @@ impl Stepper {
         let par = world.settings.parallel;
         let dt_prev = world.dt_prev;
         let t1 = Instant::now();
-        if let (Some(c), Some(f), Some(d)) = (&world.coupling, &world.fem, &mut world.dem) {
+        let live = live_dem(world).is_some();
+        if let (Some(c), Some(f), Some(d), true) =
+            (&world.coupling, &world.fem, &mut world.dem, live)
+        {
             c.prepare(f, d);
         }
         world.external_forces(dt);
@@ -333,7 +384,7 @@ impl Stepper {
         }
         let t3 = Instant::now();
         self.timers.fem += t3 - t2;
-        if let Some(d) = &mut world.dem {
+        if let (Some(d), true) = (&mut world.dem, live) {
             let r = d.forces(dt_prev, par);
             ev.strain += r.stored;
             ev.damping += r.damping;
@@ -342,10 +393,14 @@ impl Stepper {
         }
         let t4 = Instant::now();
         self.timers.dem += t4 - t3;
-        if let (Some(c), Some(f), Some(d)) = (&world.coupling, &mut world.fem, &mut world.dem) {
+        if let (Some(c), Some(f), Some(d), true) =
+            (&world.coupling, &mut world.fem, &mut world.dem, live)
+        {
             ev.strain += c.forces(f, d);
         }
-        if let (Some(c), Some(f), Some(d)) = (&mut world.contact, &mut world.fem, &mut world.dem) {
+        if let (Some(c), Some(f), Some(d), true) =
+            (&mut world.contact, &mut world.fem, &mut world.dem, live)
+        {
             c.maybe_rebuild(f, d);
             let (s, dd, fr) = c.forces(f, d, dt_prev);
             ev.strain += s;
@@ -366,13 +421,26 @@ impl Stepper {
                 });
             }
         }
-        if let Some(d) = &world.dem {
+        if let Some(d) = live_dem(world) {
             if let Some((i, what)) = d.non_finite() {
                 return Err(Error::Unstable {
                     time: world.time,
                     entity: format!("particle {i}"),
                     quantity: format!("non-finite {what}"),
                 });
+            }
+        }
+        if let Some(d) = live_dem(world) {
+            if world.settings.energy_guard.is_finite() {
+                if let Some((i, j, r)) = deepest_overlap(d) {
+                    return Err(Error::Unstable {
+                        time: world.time,
+                        entity: format!("particles {i} and {j}"),
+                        quantity: format!(
+                            "overlap δ/(r_i + r_j) = {r:.3} beyond {MAX_OVERLAP_RATIO}: the particles interpenetrate (a load far beyond the linear contact model)"
+                        ),
+                    });
+                }
             }
         }
         let e = &world.energy;

@@ -189,6 +189,16 @@ pub struct World {
     pub dem: Option<Dem>,
     /// Adaptive conversion and bridge coupling, if the scene has adaptive bodies.
     pub coupling: Option<crate::coupling::Coupling>,
+    /// ω_max² (rad²/s²) of the bonded and tied structure from the last conversion batch
+    /// (Lanczos on the coupled operator, with a margin), when the world couples an active DEM
+    /// part to a mesh; `None` otherwise (the stable step is then the minimum of the rigorous
+    /// bounds of its parts).
+    #[serde(default)]
+    pub spectral_omega2: Option<f64>,
+    /// The top Ritz vector of the last estimate, to start the next one from (in the state,
+    /// so that a restored run repeats the same estimates).
+    #[serde(default)]
+    pub spectral_mode: crate::spectral::Mode,
     /// Particle–face contact, if the scene has particles and elements of different bodies.
     pub contact: Option<crate::contact::FaceContact>,
     /// Load zones.
@@ -204,6 +214,12 @@ pub struct World {
     /// Tresca strengths per FEM material (Pa), for `damage.maxTrescaRatio`.
     pub tresca_strength: Vec<f64>,
 }
+
+/// Relative margin on the Lanczos estimate of ω_max² (the step is 1.5 % below 2/ω).
+pub const SPECTRAL_MARGIN: f64 = 0.03;
+
+/// Most Lanczos steps per estimate (it stops earlier once the top Ritz value settles).
+pub const SPECTRAL_ITERATIONS: usize = 80;
 
 /// One row of outputs: names as in DESIGN.md's public contract, values in SI units.
 pub type Outputs = Vec<(String, f64)>;
@@ -222,6 +238,8 @@ impl World {
             fem: None,
             dem: None,
             coupling: None,
+            spectral_omega2: None,
+            spectral_mode: Default::default(),
             contact: None,
             zones: vec![],
             monitors: vec![],
@@ -246,6 +264,38 @@ impl World {
         }
     }
 
+    /// Points every monitor whose node lost its last active element (converted to particles)
+    /// at the nearest active particle, so the output keeps following the material: a node
+    /// without elements is no longer integrated and its displacement would freeze. Woken
+    /// particles take x from the element's displacement field and keep their packing position
+    /// as reference, so the followed displacement carries on continuously.
+    pub fn retarget_monitors(&mut self) {
+        let (Some(f), Some(d)) = (&self.fem, &self.dem) else {
+            return;
+        };
+        let npe = f.npe();
+        for m in &mut self.monitors {
+            let Target::Node(i) = m.target else {
+                continue;
+            };
+            let held = f
+                .elems
+                .iter()
+                .any(|e| e.active && e.nodes[..npe].contains(&(i as u32)));
+            if held {
+                continue;
+            }
+            let p = f.x0[i] + f.u[i];
+            let best = (0..d.len())
+                .filter(|&j| d.active[j])
+                .map(|j| (j, (d.x[j] - p).norm_squared()))
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            if let Some((j, _)) = best {
+                m.target = Target::Particle(j);
+            }
+        }
+    }
+
     /// Number of active particles.
     pub fn particles(&self) -> usize {
         self.dem.as_ref().map_or(0, |d| d.active_count())
@@ -258,6 +308,18 @@ impl World {
 
     /// Stable step of the current state before the safety factor (s).
     pub fn stable_dt_raw(&self) -> f64 {
+        if let (Some(w2), Some(d)) = (self.spectral_omega2, &self.dem) {
+            // ω_max² ≤ ω²(structure, Lanczos) + ω²(contacts, Gershgorin) + ω²(particle–face
+            // contacts) (Weyl), reduced for damping and bulk viscosity.
+            let mut w2 = w2 + d.contact_w2;
+            if let Some(c) = &self.contact {
+                if c.dt_stable.is_finite() {
+                    w2 += (2.0 / c.dt_stable).powi(2);
+                }
+            }
+            let visc = self.fem.as_ref().map_or(1.0, |f| f.viscous_step_factor());
+            return 2.0 / w2.sqrt() * d.damp_factor * visc;
+        }
         let mut dt = f64::INFINITY;
         if let Some(f) = &self.fem {
             dt = dt.min(f.stable_dt());
@@ -272,6 +334,25 @@ impl World {
             dt = dt.min(c.dt_stable);
         }
         dt
+    }
+
+    /// Recomputes [`World::spectral_omega2`] for the current structure (after a conversion
+    /// batch, and when stepping starts): Lanczos on the coupled operator of the FEM elements,
+    /// intact bonds, ties and slaves, whose top Ritz value approaches ω_max² from below; the
+    /// margin `SPECTRAL_MARGIN` covers what it has not converged (CPL-DT measures it).
+    pub fn refresh_spectral(&mut self) {
+        self.spectral_omega2 = match (&self.fem, &self.dem, &self.coupling) {
+            (Some(f), Some(d), Some(c)) if d.active.iter().any(|&a| a) => Some(
+                crate::spectral::omega2_max(
+                    f,
+                    d,
+                    Some(c),
+                    SPECTRAL_ITERATIONS,
+                    &mut self.spectral_mode,
+                ) * (1.0 + SPECTRAL_MARGIN),
+            ),
+            _ => None,
+        };
     }
 
     /// The step the solver takes: the fixed one, or the safety factor times the stable step.
@@ -456,6 +537,70 @@ impl World {
                 o.push((format!("monitor.{}.displacement[{}]", m.name, k + 1), u[k]));
             }
         }
+        for z in &self.zones {
+            let (un, vn) = self.zone_normal_motion(z);
+            o.push((format!("load.{}.normalDisplacement", z.name), un));
+            o.push((format!("load.{}.normalVelocity", z.name), vn));
+        }
         o
+    }
+
+    /// Mean normal displacement (m) and velocity (m/s) of a zone, for two-way coupling:
+    /// Σ A_f n_f·u_f / Σ A_f over its facets, n_f the unit outward normal (positive = the
+    /// surface moves out of the structure, towards the fluid or the charge). A mesh face
+    /// uses the mean of its nodes (velocity v^{n−½}); once its element has converted and its
+    /// particles carry the load, the area-weighted particles under it; a surface particle its
+    /// own displacement and velocity.
+    pub fn zone_normal_motion(&self, z: &Zone) -> (f64, f64) {
+        let (mut su, mut sv, mut sa) = (0.0, 0.0, 0.0);
+        let mut add = |a: &Vector3<f64>, u: Vector3<f64>, v: Vector3<f64>| {
+            // a = A n, so a·u = A (n·u).
+            su += a.dot(&u);
+            sv += a.dot(&v);
+            sa += a.norm();
+        };
+        if let Some(f) = &self.fem {
+            for (k, (nodes, area)) in z.faces.iter().enumerate() {
+                if let (Some((e, parts)), Some(d)) = (z.face_particles.get(k), self.dem.as_ref()) {
+                    let converted = *e != u32::MAX
+                        && !f.elems[*e as usize].active
+                        && !parts.is_empty()
+                        && parts.iter().all(|(i, _)| d.active[*i as usize]);
+                    if converted {
+                        let w: f64 = parts.iter().map(|(_, a)| a.norm()).sum();
+                        if w > 0.0 {
+                            let (mut u, mut v) = (Vector3::zeros(), Vector3::zeros());
+                            for (i, a) in parts {
+                                let i = *i as usize;
+                                u += (d.x[i] - d.x_ref[i]) * a.norm();
+                                v += d.v[i] * a.norm();
+                            }
+                            add(area, u / w, v / w);
+                            continue;
+                        }
+                    }
+                }
+                let used: Vec<usize> = nodes
+                    .iter()
+                    .filter(|&&n| n != u32::MAX)
+                    .map(|&n| n as usize)
+                    .collect();
+                let n = used.len() as f64;
+                let u = used.iter().map(|&i| f.u[i]).sum::<Vector3<f64>>() / n;
+                let v = used.iter().map(|&i| f.v[i]).sum::<Vector3<f64>>() / n;
+                add(area, u, v);
+            }
+        }
+        if let Some(d) = &self.dem {
+            for (i, area) in &z.particles {
+                let i = *i as usize;
+                add(area, d.x[i] - d.x_ref[i], d.v[i]);
+            }
+        }
+        if sa > 0.0 {
+            (su / sa, sv / sa)
+        } else {
+            (0.0, 0.0)
+        }
     }
 }

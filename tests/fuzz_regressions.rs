@@ -187,8 +187,10 @@ fn gmsh_inputs_give_a_mesh_or_a_message() {
 #[test]
 fn state_inputs_give_a_state_or_a_message() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let (n, ok) = drive("state", |len| 64 * len + (8 << 20), state_entry);
-    assert!(n >= 4 && ok >= 1, "{n} inputs, {ok} accepted");
+    // The stored seeds go stale when the world's fields change (then they are refused, which
+    // is fine here); state_seeds_round_trip checks freshly written ones.
+    let (n, _) = drive("state", |len| 64 * len + (8 << 20), state_entry);
+    assert!(n >= 4, "{n} inputs");
 }
 
 /// Seeds of the state target: the FMU state and the checkpoint of two small scenes, framed,

@@ -139,6 +139,19 @@ fn a_cli_run_that_goes_unstable_stops_with_a_message_and_writes_no_nan() {
         msg.contains("no/such/scene.toml") && msg.contains("No such file"),
         "{msg}"
     );
+    // An absurd --refine factor: the cell counts saturate into the element limit's message.
+    let out = Command::new(env!("CARGO_BIN_EXE_demfem"))
+        .arg("run")
+        .arg(root().join("examples/scenes/verify/bar_wave.toml"))
+        .args(["--refine", "18446744073709551615", "--quiet"])
+        .output()
+        .unwrap();
+    let msg = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{msg}");
+    assert!(
+        msg.contains("body[0].mesh.cells") && msg.contains("elements a scene may hold"),
+        "{msg}"
+    );
     let _ = std::fs::remove_dir_all(&d);
 }
 

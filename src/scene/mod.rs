@@ -331,6 +331,10 @@ pub struct Body {
     /// Bond the packing (default true); false gives a loose granular body.
     #[serde(default = "yes")]
     pub bonded: bool,
+    /// `adaptive` bodies: the elements whose centroid lies in this region start converted
+    /// (bonded particles from t = 0), e.g. the zone next to a charge.
+    #[serde(default)]
+    pub discrete_region: Option<Region>,
 }
 
 /// A region of space.
@@ -463,6 +467,43 @@ impl Scene {
 
     fn err(&self, key: impl Into<String>, msg: impl Into<String>) -> Error {
         Error::scene(&self.path, key, msg)
+    }
+
+    /// The scene at `factor` times its resolution: every generator's cell counts × `factor`,
+    /// every particle radius ÷ `factor` (geometry, loads and times unchanged), validated again.
+    /// A Gmsh mesh cannot be refined: an error names the body.
+    pub fn refined(mut self, factor: usize) -> Result<Scene> {
+        if factor == 0 {
+            return Err(self.err("--refine", "expected a factor ≥ 1, got 0"));
+        }
+        if factor == 1 {
+            return Ok(self);
+        }
+        let f = factor;
+        // Saturating: an absurd factor ends in the element limit's message, not in a wrapped
+        // (release) or panicking (debug) cell count.
+        for (i, b) in self.bodies.iter_mut().enumerate() {
+            match &mut b.mesh {
+                MeshCfg::Rectangle { cells, .. } | MeshCfg::Annulus { cells, .. } => {
+                    cells.iter_mut().for_each(|c| *c = c.saturating_mul(f))
+                }
+                MeshCfg::Box { cells, .. } | MeshCfg::ArchDam { cells, .. } => {
+                    cells.iter_mut().for_each(|c| *c = c.saturating_mul(f))
+                }
+                MeshCfg::File { .. } => {
+                    return Err(Error::scene(
+                        &self.path,
+                        format!("body[{i}].mesh"),
+                        "a Gmsh mesh cannot be refined by --refine: mesh it finer in Gmsh",
+                    ))
+                }
+            }
+            if let Some(r) = &mut b.particle_radius {
+                *r /= f as f64;
+            }
+        }
+        self.validate()?;
+        Ok(self)
     }
 
     /// The material called `name`.
@@ -618,6 +659,15 @@ impl Scene {
             self.validate_mesh(i, &b.mesh, &mut elements)?;
             if let Some(v) = &b.initial_velocity {
                 vector(self, &k("initial_velocity"), v, dim)?;
+            }
+            if let Some(r) = &b.discrete_region {
+                if b.method != Method::Adaptive {
+                    return Err(self.err(
+                        k("discrete_region"),
+                        "only an `adaptive` body starts partly converted: remove discrete_region or use method = \"adaptive\"",
+                    ));
+                }
+                self.validate_region(&k("discrete_region"), r)?;
             }
             match b.method {
                 Method::Fem => {
