@@ -31,6 +31,12 @@ enum Command {
         /// Resolution factor: generator cell counts × N, particle radii ÷ N.
         #[arg(long, default_value_t = 1)]
         refine: usize,
+        /// Write DIR/checkpoint-<time>.ckpt every T seconds of simulated time.
+        #[arg(long, value_name = "T")]
+        checkpoint_every: Option<f64>,
+        /// Carry on from a checkpoint written by --checkpoint-every.
+        #[arg(long, value_name = "FILE")]
+        resume: Option<PathBuf>,
     },
     /// Measure throughput of whole subcycles on synthetic scenes.
     Bench {
@@ -114,6 +120,8 @@ fn main() -> ExitCode {
             out,
             quiet,
             refine,
+            checkpoint_every,
+            resume,
         } => {
             let sc = match Scene::load(&scene).and_then(|s| s.refined(refine)) {
                 Ok(s) => s,
@@ -135,7 +143,11 @@ fn main() -> ExitCode {
                 );
                 b
             };
-            let res = demfem::run::run(&sc, &out, |t, end| {
+            let opts = demfem::run::Options {
+                checkpoint_every,
+                resume,
+            };
+            let res = demfem::run::run_with(&sc, &out, &opts, |t, end| {
                 bar.set_position((1000.0 * t / end) as u64);
                 bar.set_message(format!("{t:.4e} s"));
             });
