@@ -328,6 +328,7 @@ impl Stepper {
         }
         let e = &mut world.energy;
         e.external += e.pending + right;
+        e.input_peak = e.input_peak.max((e.external + e.initial).abs());
         e.damping += visc + ev.damping;
         e.friction += ev.friction;
         e.strain = ev.strain;
@@ -455,9 +456,11 @@ impl Stepper {
         }
         // The balance's shadow kinetic energy is indefinite beyond ωΔt = 2, so a linear blow-up
         // keeps it balanced: also bound the physical energy. Its averaged-velocity ripple is at
-        // most (ωΔt)²/4 ≤ 0.81 of the content at the cut-off (dt_safety 0.9), so 2× the input
-        // never trips a stable run and catches an exponential growth within a few steps.
-        let input = (e.external + e.initial).abs();
+        // most (ωΔt)²/4 ≤ 0.81 of the content at the cut-off (dt_safety 0.9), so 2× the largest
+        // input so far never trips a stable run and catches an exponential growth within a few
+        // steps. (Not the current input: under a step load the work flows back out each
+        // period, and the bar's dispersive ringing then outlasts it.)
+        let input = e.input_peak.max((e.external + e.initial).abs());
         let physical = e.kinetic + e.strain.abs() + e.dissipated();
         let guarded = world.settings.energy_guard.is_finite();
         if guarded

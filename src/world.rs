@@ -114,6 +114,10 @@ pub struct Energy {
     pub strain: f64,
     /// External work (trapezoidal).
     pub external: f64,
+    /// Largest |initial energy + external work| so far: what the state can hold at most (the
+    /// work of a load can flow back out, so the current input is no bound).
+    #[serde(default)]
+    pub input_peak: f64,
     /// Dissipated by damping and bulk viscosity.
     pub damping: f64,
     /// Dissipated by friction.

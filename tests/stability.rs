@@ -546,3 +546,49 @@ point = [0.2, 0.1]
     assert!(matches!(target, demfem::world::Target::Particle(_)));
     assert!(e <= 0.25);
 }
+
+/// The physical-energy sentinel (kinetic + stored + dissipated ≤ 2 × input) must not trip a
+/// stable run. Under a step load the bar's work flows back out every period (u returns near
+/// zero), while its dispersive ringing stays; measured against the current input the sentinel
+/// stopped this run at t = 0.259 s (386 077 subcycles) with a balance error of 1e-11. Measured
+/// against the largest input so far it runs through, and a real blow-up is still caught (the
+/// CPL-DT and STB tests). The bar of `verify/bar_wave.toml` under 1 MPa for 0.3 s.
+#[test]
+fn a_step_loaded_bar_rings_for_0_3_s_without_a_false_stop() {
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/scenes/verify/bar_wave.toml"),
+    )
+    .unwrap();
+    let text: String = text
+        .lines()
+        .map(|l| {
+            if l.starts_with("end_time") {
+                "end_time = 0.3".to_string()
+            } else if l.starts_with("history") {
+                "history = { step = { value = 1e6 } }".to_string()
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let mut w = world_of(&text);
+    let mut st = Stepper::new();
+    // Communication steps of the scene's output interval, as the CLI takes them.
+    let h: f64 = text
+        .lines()
+        .find(|l| l.starts_with("output_interval"))
+        .and_then(|l| l.split('=').nth(1))
+        .and_then(|v| v.split('#').next())
+        .and_then(|v| v.trim().parse().ok())
+        .expect("output_interval");
+    let n = (0.3 / h).round() as usize;
+    for _ in 0..n {
+        st.advance(&mut w, h)
+            .unwrap_or_else(|e| panic!("stopped: {e}"));
+    }
+    let b = w.energy.balance_error();
+    println!("step-loaded bar: {} subcycles, balance {b:.2e}", w.steps);
+    // VERIFICATION.md §1.6: the balance of a stable run stays within 1 %.
+    assert!(b.abs() < 1e-2 && all_finite(&w));
+}
