@@ -30,6 +30,8 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
+import subprocess
 import sys
 import time as _time
 import tomllib
@@ -52,7 +54,7 @@ def default_scene() -> Path:
 
 def structure_mass(scene: Path) -> float:
     """Mass of the scene's bodies (kg) from their meshes' nominal volumes (generators with a
-    size; Gmsh meshes and the arch dam are not measured here: NaN)."""
+    size; Gmsh meshes and the arch dam from `demfem check`)."""
     sc = tomllib.loads(scene.read_text())
     dim = sc["scene"]["dimension"]
     t = sc["scene"].get("thickness", 1.0) if dim == 2 else 1.0
@@ -67,9 +69,22 @@ def structure_mass(scene: Path) -> float:
         elif m.get("generator") == "annulus":
             v = math.pi * (m["outer_radius"] ** 2 - m["inner_radius"] ** 2)
         else:
-            return float("nan")
+            return checked_mass(scene)
         total += rho[b["material"]] * v * (t if dim == 2 else 1.0)
     return total
+
+
+def checked_mass(scene: Path) -> float:
+    """The model's mass as `demfem check` reports it (Gmsh meshes, the arch dam); NaN when the
+    binary is missing or says nothing."""
+    exe = ROOT / "target" / "release" / "demfem"
+    try:
+        out = subprocess.run([str(exe), "check", str(scene)], capture_output=True, text=True,
+                             check=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return float("nan")
+    m = re.search(r"mass ([0-9.eE+-]+) kg", out)
+    return float(m.group(1)) if m else float("nan")
 
 
 def indicator(m: dict, breach_fraction: float, breach_mass: float) -> str:

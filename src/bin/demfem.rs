@@ -271,15 +271,25 @@ fn main() -> ExitCode {
             };
             match demfem::scene::build::build(&sc) {
                 Ok((w, _)) => {
+                    // Mass of the model: nodal masses (dormant packings' carriers included)
+                    // and integrated particles (kg; per thickness in 2D).
+                    let mass = w.fem.as_ref().map_or(0.0, |f| f.mass.iter().sum::<f64>())
+                        + w.dem.as_ref().map_or(0.0, |d| {
+                            (0..d.len())
+                                .filter(|&p| d.active[p] && !d.slave[p])
+                                .map(|p| d.mass[p])
+                                .sum::<f64>()
+                        });
                     println!(
-                        "{}: dimension {}, {} elements, {} particles, {} bonds, {} zones, stable step {:.4e} s",
+                        "{}: dimension {}, {} elements, {} particles, {} bonds, {} zones, stable step {:.4e} s, mass {:.6e} kg",
                         sc.scene.name,
                         w.dim,
                         w.elements(),
                         w.particles(),
                         w.dem.as_ref().map_or(0, |d| d.bonds.len()),
                         w.zones.len(),
-                        w.step_size()
+                        w.step_size(),
+                        mass
                     );
                     ExitCode::SUCCESS
                 }
