@@ -292,3 +292,39 @@ fn writing_a_checkpoint_leaves_the_earlier_ones_intact() {
     assert_eq!(ck.world.steps, world.steps);
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// A checkpoint forged with a valid checksum and scene identity but a bond pointing past the
+/// particle arrays: `--resume` refuses it with a message naming the file (exit 2), it does not
+/// crash.
+#[test]
+fn a_forged_checkpoint_is_refused_not_a_crash() {
+    use demfem::checkpoint::{self, CheckpointRef};
+    use demfem::scene::{build, Scene};
+    let dir = scratch("forged");
+    let sc = Scene::load(&scene()).expect("scene");
+    let (mut w, _) = build::build(&sc).expect("builds");
+    demfem::stepper::prime(&mut w);
+    let np = w.dem.as_ref().expect("particles").len() as u32;
+    w.dem.as_mut().unwrap().bonds[0].j = np + 1000;
+    let identity = checkpoint::scene_identity(&sc).expect("identity");
+    let file = checkpoint::write(
+        &dir,
+        &CheckpointRef {
+            world: &w,
+            next_row: 0,
+            next_vtk: 0.0,
+            frames: &[],
+            frame_count: 0,
+            worst_balance: 0.0,
+            peak_scale: 0.0,
+        },
+        &identity,
+    )
+    .expect("written");
+    let (code, text) = demfem(&[s(&scene()), "--out", s(&dir), "--resume", s(&file)]);
+    assert_eq!(code, 2, "{text}");
+    assert!(
+        text.contains("--resume") && text.contains("inconsistent state"),
+        "{text}"
+    );
+}

@@ -143,13 +143,31 @@ fn main() -> ExitCode {
                 );
                 b
             };
+            let resuming = resume.clone();
             let opts = demfem::run::Options {
                 checkpoint_every,
                 resume,
             };
-            let res = demfem::run::run_with(&sc, &out, &opts, |t, end| {
-                bar.set_position((1000.0 * t / end) as u64);
-                bar.set_message(format!("{t:.4e} s"));
+            // A checkpoint passes its checksum and scene identity, but one forged on purpose
+            // could still hold indices the solver trips on: that is a refused input, not a
+            // crash.
+            let res = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                demfem::run::run_with(&sc, &out, &opts, |t, end| {
+                    bar.set_position((1000.0 * t / end) as u64);
+                    bar.set_message(format!("{t:.4e} s"));
+                })
+            }))
+            .unwrap_or_else(|p| {
+                let why = p
+                    .downcast_ref::<String>()
+                    .map(String::as_str)
+                    .or_else(|| p.downcast_ref::<&str>().copied())
+                    .unwrap_or("internal error");
+                Err(demfem::Error::Input {
+                    name: resuming
+                        .map_or_else(|| "run".into(), |f| format!("--resume {}", f.display())),
+                    message: format!("the run failed on an inconsistent state: {why}"),
+                })
             });
             bar.finish_and_clear();
             match res {
