@@ -19,6 +19,8 @@ pub struct Summary {
     pub particles: usize,
     /// Elements (active at the end).
     pub elements: usize,
+    /// Touching particle pairs (not bonded) at the last force evaluation.
+    pub contacts: usize,
     /// Largest |energy.balanceError| over the output rows whose energy scale is at least 1 % of
     /// its running peak.
     pub worst_balance: f64,
@@ -39,6 +41,7 @@ impl std::fmt::Display for Summary {
         writeln!(f, "substeps         {}", self.substeps)?;
         writeln!(f, "particles        {}", self.particles)?;
         writeln!(f, "elements         {}", self.elements)?;
+        writeln!(f, "contacts         {}", self.contacts)?;
         writeln!(
             f,
             "energy balance   final {:.3e}, worst {:.3e}",
@@ -112,6 +115,7 @@ pub fn run(scene: &Scene, out: &Path, mut progress: impl FnMut(f64, f64)) -> Res
         substeps,
         particles: world.particles(),
         elements: world.elements(),
+        contacts: world.dem.as_ref().map_or(0, |d| d.touching()),
         worst_balance: worst,
         final_balance: world.energy.balance_error(),
         end_time: world.time,

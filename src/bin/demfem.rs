@@ -28,6 +28,9 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Threads of the force loops (default: all cores; 1 = serial loops).
+        #[arg(long)]
+        threads: Option<usize>,
     },
     /// Measure throughput of whole subcycles on synthetic scenes.
     Bench {
@@ -65,14 +68,33 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Run { scene, out, quiet } => {
-            let sc = match Scene::load(&scene) {
+        Command::Run {
+            scene,
+            out,
+            quiet,
+            threads,
+        } => {
+            let mut sc = match Scene::load(&scene) {
                 Ok(s) => s,
                 Err(e) => {
                     eprintln!("error: {e}");
                     return ExitCode::from(2);
                 }
             };
+            if let Some(n) = threads {
+                if n == 0 {
+                    eprintln!("error: --threads must be at least 1");
+                    return ExitCode::from(2);
+                }
+                if let Err(e) = rayon::ThreadPoolBuilder::new()
+                    .num_threads(n)
+                    .build_global()
+                {
+                    eprintln!("error: thread pool: {e}");
+                    return ExitCode::from(2);
+                }
+                sc.solver.parallel = sc.solver.parallel && n > 1;
+            }
             let out = out.unwrap_or_else(|| PathBuf::from("out").join(&sc.scene.name));
             let bar = if quiet {
                 indicatif::ProgressBar::hidden()

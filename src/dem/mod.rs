@@ -192,6 +192,10 @@ pub struct Dem {
     pub active: Vec<bool>,
     /// Contact materials.
     pub materials: Vec<ContactMaterial>,
+    /// Normal damping rate γ_n per contact material (1/s), adding c_n = γ_n m_eff (mean of
+    /// the two materials) to a contact's dashpot; empty when no material has one.
+    #[serde(default)]
+    pub contact_gamma: Vec<f64>,
     /// Bonds.
     pub bonds: Vec<Bond>,
     /// Bond failure counters.
@@ -407,6 +411,7 @@ impl Dem {
             tie_row: vec![],
             active: vec![],
             materials: vec![],
+            contact_gamma: vec![],
             bonds: vec![],
             bond_stats: BondStats::default(),
             pairs: vec![],
@@ -469,6 +474,11 @@ impl Dem {
         self.x.is_empty()
     }
 
+    /// Touching neighbour pairs (overlap > 0 at the last force evaluation; bonds not counted).
+    pub fn touching(&self) -> usize {
+        self.pairs.iter().filter(|p| p.gap > 0.0).count()
+    }
+
     /// Number of active particles.
     pub fn active_count(&self) -> usize {
         self.active.iter().filter(|&&a| a).count()
@@ -490,10 +500,17 @@ impl Dem {
         );
         let zeta = 0.5 * (mi.damping_ratio + mj.damping_ratio);
         let meff = self.mass[i] * self.mass[j] / (self.mass[i] + self.mass[j]);
+        let mut cn = 2.0 * zeta * (meff * kn).sqrt();
+        if !self.contact_gamma.is_empty() {
+            let g = 0.5
+                * (self.contact_gamma[self.material[i] as usize]
+                    + self.contact_gamma[self.material[j] as usize]);
+            cn += g * meff;
+        }
         Law {
             kn,
             ks,
-            cn: 2.0 * zeta * (meff * kn).sqrt(),
+            cn,
             mu: Some(0.5 * (mi.friction + mj.friction)),
             tension: false,
         }
@@ -1050,6 +1067,14 @@ impl Dem {
             let (i, j) = (p.i as usize, p.j as usize);
             if self.active[i] && self.active[j] {
                 let (ri, rj) = (self.radius[i], self.radius[j]);
+                if !self.contact_gamma.is_empty() {
+                    // A damping rate γ_n: its ratio depends on the pair's m_eff and k_n.
+                    let law = self.contact_law(i, j);
+                    let meff = self.mass[i] * self.mass[j] / (self.mass[i] + self.mass[j]);
+                    if law.kn > 0.0 && meff > 0.0 {
+                        zeta_max = zeta_max.max(law.cn / (2.0 * (meff * law.kn).sqrt()));
+                    }
+                }
                 add(
                     i,
                     j,

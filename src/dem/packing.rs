@@ -68,6 +68,35 @@ pub fn lattice_points(dim: usize, r: f64, lo: Vector3<f64>, hi: Vector3<f64>) ->
     pts
 }
 
+/// Sites of the fcc lattice of cube edge `a` from `lo`: lo + (i, j, k)·a + basis·a, every
+/// coordinate in [lo, hi) (LAMMPS's `create_atoms` convention, so a periodic box of whole
+/// cells holds each site once).
+pub fn fcc_points(a: f64, lo: Vector3<f64>, hi: Vector3<f64>) -> Vec<Vector3<f64>> {
+    let basis = [
+        Vector3::new(0.0, 0.0, 0.0),
+        Vector3::new(0.5, 0.5, 0.0),
+        Vector3::new(0.5, 0.0, 0.5),
+        Vector3::new(0.0, 0.5, 0.5),
+    ];
+    let n: Vec<usize> = (0..3)
+        .map(|k| ((hi[k] - lo[k]) / a).ceil().max(0.0) as usize + 1)
+        .collect();
+    let mut pts = Vec::new();
+    for k in 0..n[2] {
+        for j in 0..n[1] {
+            for i in 0..n[0] {
+                for b in &basis {
+                    let p = lo + (Vector3::new(i as f64, j as f64, k as f64) + b) * a;
+                    if (0..3).all(|c| p[c] < hi[c] - 1e-9 * a) {
+                        pts.push(p);
+                    }
+                }
+            }
+        }
+    }
+    pts
+}
+
 /// Barycentric test: the cell of `mesh` containing `p`, if any (on an edge: the first found).
 pub struct Locator<'a> {
     mesh: &'a Mesh,
@@ -171,12 +200,16 @@ pub fn barycentric(mesh: &Mesh, c: usize, p: &Vector3<f64>) -> [f64; 4] {
     }
 }
 
-/// Lattice sites of radius `r` whose centres lie inside `mesh`.
-pub fn pack_mesh(mesh: &Mesh, r: f64) -> Vec<Site> {
+/// Lattice sites of radius `r` whose centres lie inside `mesh`: touching spheres, or the fcc
+/// lattice of cube edge `a` when given ([`fcc_points`], 3D).
+pub fn pack_mesh(mesh: &Mesh, r: f64, a: Option<f64>) -> Vec<Site> {
     let (lo, hi) = mesh.bounds();
     let loc = Locator::new(mesh);
-    lattice_points(mesh.dim, r, lo, hi)
-        .into_iter()
+    let pts = match a {
+        Some(a) => fcc_points(a, lo, hi),
+        None => lattice_points(mesh.dim, r, lo, hi),
+    };
+    pts.into_iter()
         .filter_map(|x| loc.locate(&x, 1e-9).map(|cell| Site { x, cell }))
         .collect()
 }

@@ -335,10 +335,23 @@ fn pack_body(
     let t = if dim == 2 { scene.scene.thickness } else { 1.0 };
     let r = b.particle_radius.expect("validated");
     let d = 2.0 * r;
-    let k = stiffness(scene, mi, dim, e, m.young, m.poisson, d, t)?;
-    let mass = m.density * packing::cell_volume(dim, d, t);
+    let mut k = stiffness(scene, mi, dim, e, m.young, m.poisson, d, t)?;
+    if let Some(c) = &m.contact {
+        // Given stiffnesses; the per-particle values combine in series to themselves.
+        k.kn = c.kn;
+        k.ks = c.kt.unwrap_or(2.0 / 7.0 * c.kn);
+    }
+    let volume = match b.particle_mass {
+        super::ParticleMass::Lattice => match b.lattice_constant {
+            Some(a) => a * a * a / 4.0,
+            None => packing::cell_volume(dim, d, t),
+        },
+        super::ParticleMass::Sphere if dim == 2 => std::f64::consts::PI * r * r * t,
+        super::ParticleMass::Sphere => 4.0 / 3.0 * std::f64::consts::PI * r * r * r,
+    };
+    let mass = m.density * volume;
     let p0 = dem.len();
-    for site in packing::pack_mesh(mesh, r) {
+    for site in packing::pack_mesh(mesh, r, b.lattice_constant) {
         dem.add_particle(site.x, r, mass, k.kn, k.ks, mi as u32, bi as u32);
         owner.push(elem0.map_or(u32::MAX, |e0| (e0 + site.cell) as u32));
     }
@@ -415,6 +428,17 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
     let mut cells: Vec<([usize; 4], u32, u32)> = Vec::new();
     let mut dem = Dem::new(dim);
     dem.dashpot = scene.solver.dashpot;
+    if let Some(pb) = &h.periodic_box {
+        dem.origin = vec3(&pb.min);
+        dem.period = vec3(&pb.max) - dem.origin;
+    }
+    if scene.materials.iter().any(|m| m.contact.is_some()) {
+        dem.contact_gamma = scene
+            .materials
+            .iter()
+            .map(|m| m.contact.as_ref().map_or(0.0, |c| c.gamma_n))
+            .collect();
+    }
     dem.materials = scene
         .materials
         .iter()

@@ -72,6 +72,47 @@ pub struct Header {
     /// Gravity vector (m/s²), of the scene's dimension.
     #[serde(default)]
     pub gravity: Option<Vec<f64>>,
+    /// A box periodic along every axis (DEM-only scenes): branches take the minimum image
+    /// and the neighbour grid wraps; positions are not wrapped.
+    #[serde(default)]
+    pub periodic_box: Option<PeriodicBox>,
+}
+
+/// `[scene] periodic_box = { min = [...], max = [...] }`.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PeriodicBox {
+    /// Lower corner (m), of the scene's dimension.
+    pub min: Vec<f64>,
+    /// Upper corner (m); each side must exceed twice the interaction reach 2 r_max + skin.
+    pub max: Vec<f64>,
+}
+
+/// `[[material]] contact = { kn = ..., kt = ..., gamma_n = ... }`: a contact law given by its
+/// stiffnesses instead of the lattice relations from E, ν (granular bodies only).
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactCfg {
+    /// Normal stiffness k_n of a contact between two particles of this material (N/m).
+    pub kn: f64,
+    /// Tangential stiffness k_T (N/m); default 2/7 k_n (LAMMPS's default for a NULL k_t).
+    #[serde(default)]
+    pub kt: Option<f64>,
+    /// Normal damping rate γ_n (1/s): the dashpot is c_n = γ_n m_eff, m_eff = m_i m_j/(m_i + m_j)
+    /// (LAMMPS's `gran/hooke` convention), added to the `damping_ratio` one. Default 0.
+    #[serde(default)]
+    pub gamma_n: f64,
+}
+
+/// `[[body]] particle_mass`: how a particle's mass follows from the density.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, Default, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ParticleMass {
+    /// Density × the lattice volume per particle (the packing fills the body's volume).
+    #[default]
+    Lattice,
+    /// Density × the sphere's (3D) or disc's (2D, times thickness) own volume.
+    Sphere,
 }
 
 fn one() -> f64 {
@@ -215,6 +256,9 @@ pub struct Material {
     /// Normal damping ratio of contacts and bonds (default 0).
     #[serde(default)]
     pub damping_ratio: f64,
+    /// Contact law by stiffnesses (granular bodies), replacing the lattice relations.
+    #[serde(default)]
+    pub contact: Option<ContactCfg>,
 }
 fn default_friction() -> f64 {
     0.5
@@ -330,6 +374,14 @@ pub struct Body {
     /// Bond the packing (default true); false gives a loose granular body.
     #[serde(default = "yes")]
     pub bonded: bool,
+    /// Edge a of the fcc cube (m, 3D granular bodies): sites at lo + (i, j, k)·a + basis·a
+    /// from the mesh's lower corner, upper bounds excluded (as LAMMPS's `create_atoms`);
+    /// default: touching spheres, a = 2√2 r, first site at lo + r.
+    #[serde(default)]
+    pub lattice_constant: Option<f64>,
+    /// Mass from the lattice volume per particle (default) or from the particle's own volume.
+    #[serde(default)]
+    pub particle_mass: ParticleMass,
 }
 
 /// A region of space.
@@ -586,6 +638,13 @@ impl Scene {
                     format!("expected 0 ≤ ζ < 1, got {}", m.damping_ratio),
                 ));
             }
+            if let Some(c) = &m.contact {
+                positive(self, &k("contact.kn"), c.kn)?;
+                if let Some(kt) = c.kt {
+                    nonneg(self, &k("contact.kt"), kt)?;
+                }
+                nonneg(self, &k("contact.gamma_n"), c.gamma_n)?;
+            }
         }
         let mut radii = Vec::new();
         for (i, b) in self.bodies.iter().enumerate() {
@@ -615,6 +674,25 @@ impl Scene {
             self.validate_mesh(i, &b.mesh)?;
             if let Some(v) = &b.initial_velocity {
                 vector(self, &k("initial_velocity"), v, dim)?;
+            }
+            let granular = b.method == Method::Dem && !b.bonded;
+            if m.contact.is_some() && !granular {
+                return Err(self.err(k("material"), format!("material \"{}\" has a `contact` law (k_n, k_T given), which only granular bodies take: use method = \"dem\" with bonded = false, or a material without `contact`", m.name)));
+            }
+            if let Some(a) = b.lattice_constant {
+                if !granular {
+                    return Err(self.err(k("lattice_constant"), "only granular bodies (method = \"dem\", bonded = false) take a lattice_constant"));
+                }
+                if dim != 3 {
+                    return Err(self.err(
+                        k("lattice_constant"),
+                        "lattice_constant is the fcc cube edge of 3D packings; a 2D scene has none",
+                    ));
+                }
+                positive(self, &k("lattice_constant"), a)?;
+            }
+            if b.particle_mass != ParticleMass::Lattice && !granular {
+                return Err(self.err(k("particle_mass"), "only granular bodies (method = \"dem\", bonded = false) take particle_mass = \"sphere\": bonded packings need the lattice mass of their wave speed"));
             }
             match b.method {
                 Method::Fem => {
@@ -684,6 +762,28 @@ impl Scene {
                         self.solver.max_radius_ratio
                     ),
                 ));
+            }
+        }
+        if let Some(pb) = &h.periodic_box {
+            vector(self, "scene.periodic_box.min", &pb.min, dim)?;
+            vector(self, "scene.periodic_box.max", &pb.max, dim)?;
+            if let Some(i) = self.bodies.iter().position(|b| b.method != Method::Dem) {
+                return Err(self.err(
+                    format!("body[{i}].method"),
+                    "a scene with a periodic_box holds `dem` bodies only (elements do not wrap)",
+                ));
+            }
+            let r_max = radii.iter().map(|r| r.1).fold(0.0, f64::max);
+            let r_min = radii.iter().map(|r| r.1).fold(f64::INFINITY, f64::min);
+            let reach = 2.0 * r_max + self.solver.verlet_skin * r_min;
+            for c in 0..dim {
+                let side = pb.max[c] - pb.min[c];
+                if side.is_nan() || side <= 2.0 * reach {
+                    return Err(self.err(
+                        "scene.periodic_box.max",
+                        format!("side {c} is {side} m: expected more than twice the interaction reach 2 r_max + skin = {reach} m (the minimum image sees one copy of each neighbour)"),
+                    ));
+                }
             }
         }
         for (i, z) in self.zones.iter().enumerate() {
