@@ -11,7 +11,8 @@ use nalgebra::Vector3;
 pub fn min_image(mut d: Vector3<f64>, period: &Vector3<f64>) -> Vector3<f64> {
     for k in 0..3 {
         let l = period[k];
-        if l > 0.0 {
+        // Within half a period already: round(d/l) = 0 (and skipping keeps −0.0 as it was).
+        if l > 0.0 && d[k].abs() >= 0.5 * l {
             d[k] -= l * (d[k] / l).round();
         }
     }

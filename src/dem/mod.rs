@@ -223,7 +223,8 @@ pub struct Dem {
     /// Particle → slot gather: slot = 2·k + side, k over bonds then pairs.
     #[serde(skip)]
     pub gather: Gather,
-    /// Pair results of the last evaluation (bonds first, then pairs).
+    /// Pair results of the last evaluation (bonds first, then pairs); the serial pass
+    /// ([`Dem::forces`] with `parallel` false) fills the bond part only.
     #[serde(skip)]
     pub out: Vec<PairOut>,
     /// Scratch: velocities and spins predicted at tⁿ for the dashpots (see
@@ -309,8 +310,36 @@ pub fn pair_force(
     gap_prev: &mut f64,
     fd_prev: &mut f64,
 ) -> PairOut {
+    pair_force_len(
+        law,
+        (d, d.norm()),
+        ri,
+        rj,
+        vel,
+        vel_now,
+        overlap,
+        dt_prev,
+        dashpot,
+        (ft, gap_prev, fd_prev),
+    )
+}
+
+/// [`pair_force`] with the branch length |d| already known.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn pair_force_len(
+    law: &Law,
+    (d, len): (Vector3<f64>, f64),
+    ri: f64,
+    rj: f64,
+    vel: [Vector3<f64>; 4],
+    vel_now: [Vector3<f64>; 4],
+    overlap: f64,
+    dt_prev: f64,
+    dashpot: Dashpot,
+    (ft, gap_prev, fd_prev): (&mut Vector3<f64>, &mut f64, &mut f64),
+) -> PairOut {
     let [vi, wi, vj, wj] = vel;
-    let len = d.norm();
     let n = d / len;
     // Lever arms summing to the distance, so angular momentum is conserved exactly.
     let ai = len * ri / (ri + rj);
@@ -361,12 +390,17 @@ pub fn pair_force(
             None => None,
         };
         let f = match lim {
-            Some(lim) if trial.norm() > lim => {
-                let f = trial * (lim / trial.norm());
-                friction += slip_work(&f_prev, &f, &trial, law.ks);
-                f
+            Some(lim) => {
+                let tn = trial.norm();
+                if tn > lim {
+                    let f = trial * (lim / tn);
+                    friction += slip_work(&f_prev, &f, &trial, law.ks);
+                    f
+                } else {
+                    trial
+                }
             }
-            _ => trial,
+            None => trial,
         };
         *ft = f;
         fts = f;
@@ -500,7 +534,11 @@ impl Dem {
         );
         let zeta = 0.5 * (mi.damping_ratio + mj.damping_ratio);
         let meff = self.mass[i] * self.mass[j] / (self.mass[i] + self.mass[j]);
-        let mut cn = 2.0 * zeta * (meff * kn).sqrt();
+        let mut cn = if zeta > 0.0 {
+            2.0 * zeta * (meff * kn).sqrt()
+        } else {
+            0.0
+        };
         if !self.contact_gamma.is_empty() {
             let g = 0.5
                 * (self.contact_gamma[self.material[i] as usize]
@@ -623,6 +661,16 @@ impl Dem {
         let mut out = std::mem::take(&mut self.out);
         let mut bonds = std::mem::take(&mut self.bonds);
         let mut pairs = std::mem::take(&mut self.pairs);
+        if !parallel {
+            let r = self.forces_serial(dt_prev, &now, &mut bonds, &mut pairs, &mut out);
+            self.bonds = bonds;
+            self.pairs = pairs;
+            self.out = out;
+            let mut r = r;
+            self.wall_forces(dt_prev, &now, &mut r);
+            self.v_now = now;
+            return r;
+        }
         {
             let s: &Dem = self;
             let now = &now;
@@ -669,6 +717,52 @@ impl Dem {
         self.out = out;
         self.wall_forces(dt_prev, &now, &mut r);
         self.v_now = now;
+        r
+    }
+
+    /// The serial force pass: each bond's and pair's result goes straight into `f` and `t`
+    /// in slot order (bond results also into `out`; pair results are not stored, which saves
+    /// a write and a read of every pair's slot per subcycle). Per particle that is the order in which the gather of
+    /// the parallel pass adds the same terms (slots sorted by pair index, from zero), so both
+    /// passes give the same bits; the energy sums run in the same pair order too.
+    fn forces_serial(
+        &mut self,
+        dt_prev: f64,
+        now: &[[Vector3<f64>; 2]],
+        bonds: &mut [Bond],
+        pairs: &mut [Pair],
+        out: &mut [PairOut],
+    ) -> ForceResult {
+        let mut f = std::mem::take(&mut self.f);
+        let mut t = std::mem::take(&mut self.t);
+        f.fill(Vector3::zeros());
+        t.fill(Vector3::zeros());
+        let mut r = ForceResult::default();
+        let nb = bonds.len();
+        let out_b = &mut out[..nb];
+        let mut add = |o: &PairOut, i: usize, j: usize, r: &mut ForceResult| {
+            f[i] += o.f;
+            t[i] += o.ti;
+            f[j] -= o.f;
+            t[j] += o.tj;
+            r.stored += o.stored;
+            r.damping += o.dissipated;
+            r.friction += o.friction;
+        };
+        for (k, (b, slot)) in bonds.iter_mut().zip(out_b.iter_mut()).enumerate() {
+            let o = self.bond_force(b, dt_prev, now);
+            add(&o, b.i as usize, b.j as usize, &mut r);
+            if o.breaks > 0 {
+                r.breaks.push((k, o.breaks));
+            }
+            *slot = o;
+        }
+        for p in pairs.iter_mut() {
+            let o = self.contact_force(p, dt_prev, now);
+            add(&o, p.i as usize, p.j as usize, &mut r);
+        }
+        self.f = f;
+        self.t = t;
         r
     }
 
@@ -772,9 +866,9 @@ impl Dem {
             return PairOut::default();
         }
         let law = self.contact_law(i, j);
-        pair_force(
+        pair_force_len(
             &law,
-            d,
+            (d, len),
             ri,
             rj,
             [self.v[i], self.w[i], self.v[j], self.w[j]],
@@ -782,9 +876,7 @@ impl Dem {
             overlap,
             dt_prev,
             self.dashpot,
-            &mut p.ft,
-            &mut p.gap,
-            &mut p.fd,
+            (&mut p.ft, &mut p.gap, &mut p.fd),
         )
     }
 
