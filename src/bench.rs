@@ -37,7 +37,9 @@ friction = 0.5
 damping_ratio = 0.05
 "#;
 
-fn texts(size: usize) -> Vec<(&'static str, String)> {
+/// The scene texts of the cases at linear resolution `size`: tet4, tri3, bonded DEM lattice,
+/// loose granular packing (also used by `benches/`).
+pub fn texts(size: usize) -> Vec<(&'static str, String)> {
     let n3 = size;
     let n2 = size * 5;
     let tet = format!(
@@ -147,4 +149,47 @@ pub fn run(size: usize, threads: usize, steps: usize, repeats: usize) -> Vec<Cas
         });
     }
     out
+}
+
+/// The periodic granular fcc packing of `examples/scenes/bench/granular_fcc.toml` with
+/// `cells`³ fcc cells (4 spheres each, every one touching its 12 neighbours), at rest.
+pub fn granular_fcc(cells: usize) -> String {
+    let a = 0.0141421356;
+    let l = cells as f64 * a;
+    format!(
+        r#"[scene]
+name = "bench_granular_fcc"
+dimension = 3
+end_time = 1.0
+output_interval = 1.0
+vtk_interval = 0.0
+periodic_box = {{ min = [0.0, 0.0, 0.0], max = [{l}, {l}, {l}] }}
+[solver]
+dt = 1.0e-6
+verlet_skin = 0.198019802
+dashpot = "overlap_end"
+energy_guard = 1.0
+[[material]]
+name = "grain"
+density = 2500.0
+young = 1.0e9
+poisson = 0.25
+friction = 0.5
+contact = {{ kn = 1.0e5, gamma_n = 50.0 }}
+[[body]]
+name = "grains"
+material = "grain"
+method = "dem"
+bonded = false
+particle_radius = 0.00505
+lattice_constant = {a}
+particle_mass = "sphere"
+mesh = {{ generator = "box", origin = [0.0, 0.0, 0.0], size = [{l}, {l}, {l}], cells = [1, 1, 1] }}
+"#
+    )
+}
+
+/// A parsed scene of bench text (panics on an invalid one: bench texts are fixed).
+pub fn parse(text: &str) -> Scene {
+    scene(text)
 }

@@ -340,9 +340,11 @@ fn pair_force_len(
     (ft, gap_prev, fd_prev): (&mut Vector3<f64>, &mut f64, &mut f64),
 ) -> PairOut {
     let [vi, wi, vj, wj] = vel;
-    let n = d / len;
+    // Reciprocals: one division per normalisation instead of three.
+    let n = d * (1.0 / len);
     // Lever arms summing to the distance, so angular momentum is conserved exactly.
-    let ai = len * ri / (ri + rj);
+    let fi_arm = ri / (ri + rj);
+    let ai = len * fi_arm;
     let aj = len - ai;
     // Contact-point velocity: the half-step velocities belong to t^{n−½}, where the branch is
     // d − ½Δt(v_j − v_i); the rolling terms ω × a n use that mid-step geometry. With the
@@ -350,8 +352,9 @@ fn pair_force_len(
     // the bond, tilting) gains energy without bound at a quarter of the critical step.
     let dm = d - (vj - vi) * (0.5 * dt_prev);
     let lm = dm.norm();
-    let nm = if lm > 0.0 { dm / lm } else { n };
-    let (aim, ajm) = (lm * ri / (ri + rj), lm * rj / (ri + rj));
+    let nm = if lm > 0.0 { dm * (1.0 / lm) } else { n };
+    let aim = lm * fi_arm;
+    let ajm = lm - aim;
     let vrel = (vj + wj.cross(&(-ajm * nm))) - (vi + wi.cross(&(aim * nm)));
     let vt = rotate_between(vrel - vrel.dot(&nm) * nm, &nm, &n);
     // Normal: positive f_n repels (contact) — overlap δ > 0; for bonds δ = −elongation.
@@ -377,7 +380,7 @@ fn pair_force_len(
         let dp = d - (vj - vi) * dt_prev;
         let np = dp.norm();
         let mut f_prev = if np > 0.0 {
-            rotate_between(*ft, &(dp / np), &n)
+            rotate_between(*ft, &(dp * (1.0 / np)), &n)
         } else {
             *ft
         };
@@ -409,10 +412,11 @@ fn pair_force_len(
         *ft = Vector3::zeros();
     }
     let fi = -fn_ * n + fts;
+    let c = n.cross(&fts);
     PairOut {
         f: fi,
-        ti: (ai * n).cross(&fts),
-        tj: (aj * n).cross(&fts),
+        ti: ai * c,
+        tj: aj * c,
         stored,
         dissipated,
         friction,
@@ -525,6 +529,7 @@ impl Dem {
     }
 
     /// Contact law of two particles (series springs, mean friction and damping ratio).
+    #[inline]
     pub fn contact_law(&self, i: usize, j: usize) -> Law {
         let kn = series(self.kn[i], self.kn[j]);
         let ks = series(self.ks[i], self.ks[j]);
@@ -533,7 +538,12 @@ impl Dem {
             &self.materials[self.material[j] as usize],
         );
         let zeta = 0.5 * (mi.damping_ratio + mj.damping_ratio);
-        let meff = self.mass[i] * self.mass[j] / (self.mass[i] + self.mass[j]);
+        let (ma, mb) = (self.mass[i], self.mass[j]);
+        let meff = if ma == mb {
+            0.5 * ma
+        } else {
+            ma * mb / (ma + mb)
+        };
         let mut cn = if zeta > 0.0 {
             2.0 * zeta * (meff * kn).sqrt()
         } else {
@@ -1398,7 +1408,9 @@ fn rotate_between(v: Vector3<f64>, a: &Vector3<f64>, b: &Vector3<f64>) -> Vector
 /// Series combination of two particle stiffnesses: 2 k_i k_j/(k_i + k_j) (= k for equal ones).
 #[inline]
 pub fn series(a: f64, b: f64) -> f64 {
-    if a + b > 0.0 {
+    if a == b {
+        a
+    } else if a + b > 0.0 {
         2.0 * a * b / (a + b)
     } else {
         0.0
