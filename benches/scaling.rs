@@ -60,15 +60,21 @@ fn measure(text: &str) -> Row {
     st.subcycle(&mut w, dt).expect("warm-up");
     let bytes = (LIVE.load(Ordering::Relaxed) - before) as f64;
     let n = w.elements().max(w.particles());
-    // About 2e7 entity-steps per size, at least 3 subcycles; the median of 3 runs.
-    let steps = (2e7 / n as f64).clamp(3.0, 2000.0) as usize;
+    // About 5e6 entity-steps per run, at least 3 subcycles; the median of 3 runs.
+    let steps = (5e6 / n as f64).clamp(3.0, 2000.0) as usize;
     let mut t = Vec::new();
     for _ in 0..3 {
-        let t0 = Instant::now();
+        let (c0, t0) = (cpu_time(), Instant::now());
         for _ in 0..steps {
             st.subcycle(&mut w, dt).expect("bench step");
         }
-        t.push(t0.elapsed().as_secs_f64() / steps as f64);
+        let cpu = cpu_time().zip(c0).map(|(a, b)| a - b);
+        // CPU time (robust on a shared machine) when it has resolution, else wall time.
+        let s = match cpu {
+            Some(c) if c >= 0.5 => c,
+            _ => t0.elapsed().as_secs_f64(),
+        };
+        t.push(s / steps as f64);
     }
     t.sort_by(f64::total_cmp);
     Row {
@@ -76,6 +82,17 @@ fn measure(text: &str) -> Row {
         step: t[1],
         bytes: bytes / n as f64,
     }
+}
+
+/// CPU time of this process (user + system, s) from /proc/self/stat (ticks of 1/100 s), the
+/// benches being single-threaded; None where /proc is missing.
+fn cpu_time() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // Fields after the parenthesised command: state is field 3, utime 14, stime 15.
+    let rest = &s[s.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
 }
 
 /// Least-squares slope of ln t against ln n.
@@ -104,7 +121,7 @@ fn main() {
         ),
         (
             "bonded fcc lattice (particles)",
-            [7, 11, 17, 27, 43, 68]
+            [12, 20, 32, 49, 80, 125]
                 .map(|s| texts(s)[2].1.clone())
                 .to_vec(),
         ),
