@@ -1,9 +1,10 @@
 //! Whole-subcycle cost against entity count, 1e3 to 1e6, one thread (`cargo bench --bench
 //! scaling`): the granular periodic fcc packing (particles), the bonded fcc lattice
 //! (particles) and the tet4 box (elements). For each size it prints the time per subcycle, per
-//! entity-step (CPU time of the process, so that other load on the machine does not count), and the live heap bytes per entity that the built world holds (a counting
-//! allocator: bytes allocated minus freed between before and after the build), then the
-//! least-squares exponent p of t ∝ nᵖ. `DEMFEM_SCALING_SIZES=k` runs the k smallest sizes
+//! entity-step (CPU time of the process, so that other load on the machine does not count;
+//! wall time where a run is too short for its 10 ms ticks), and the live heap bytes per
+//! entity that the built world holds (a counting allocator: bytes allocated minus freed
+//! between before and after the build), then the least-squares exponent p of t ∝ nᵖ. `DEMFEM_SCALING_SIZES=k` runs the k smallest sizes
 //! only (default all 6, up to 1e6).
 //! Not a criterion bench: one 1e6 case takes seconds per step, and the fit needs the table.
 
