@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 CARGO ?= cargo
 SCENE ?= examples/scenes/wall.toml
 
-.PHONY: demo test lint rust-test python-test validate bench venv
+.PHONY: demo test lint rust-test python-test validate bench bench-lammps lammps venv
 
 # Main job: package the default scene as an FMU, drive it with FMPy through a blast pressure
 # history, print the damage and fragment metrics and save a plot (out/fmpy_blast/).
@@ -32,10 +32,23 @@ python-test: venv
 validate:
 	$(CARGO) test --release -- --ignored --nocapture
 
-bench:
+# Criterion kernel benches, the 1e3–1e6 scaling bench and the LAMMPS comparison
+# (docs/performance.md). `make bench-lammps` runs only the comparison.
+bench: lammps
 	$(CARGO) build --release
 	./target/release/demfem bench --threads 1
 	./target/release/demfem bench --threads 2
+	$(CARGO) bench --bench kernels
+	$(CARGO) bench --bench scaling
+	examples/bench/lammps_compare.sh
+
+bench-lammps: lammps
+	examples/bench/lammps_compare.sh
+
+# LAMMPS (Debian package, with Open MPI for the two-rank run) for the comparison.
+lammps:
+	@command -v lmp >/dev/null || { \
+		if [ "$$(id -u)" = 0 ]; then apt-get install -y lammps; else sudo apt-get install -y lammps; fi; }
 
 venv: $(VENV)/.done
 $(VENV)/.done: tests/python/requirements.txt

@@ -83,3 +83,47 @@ fn parallel_equals_serial_bonded_dem() {
     assert_same(&serial, &run(p, true, 2, 1e-4));
     assert_same(&serial, &run(p, true, 7, 1e-4));
 }
+
+/// The granular periodic fcc packing (864 spheres, 5184 contacts: more than one chunk of the
+/// energy sums), stirred with deterministic velocities so that dashpots and friction act; the
+/// serial pass (forces straight into f/t) against the parallel one (slots and gather).
+#[test]
+fn parallel_equals_serial_granular_contacts() {
+    let text = demfem::bench::granular_fcc(6);
+    let go = |parallel: bool, threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("pool");
+        pool.install(|| {
+            let mut sc = demfem::bench::parse(&text);
+            sc.solver.parallel = parallel;
+            let (mut w, _) = build(&sc).expect("builds");
+            let d = w.dem.as_mut().unwrap();
+            for (i, v) in d.v.iter_mut().enumerate() {
+                let s = (i as f64 * 0.7).sin();
+                *v = nalgebra::Vector3::new(s, (i as f64 * 1.3).cos(), s * s - 0.5) * 2.0;
+            }
+            // The stirred kinetic energy is the input of the energy account.
+            demfem::stepper::prime(&mut w);
+            Stepper::new().advance(&mut w, 2e-4).expect("runs");
+            w
+        })
+    };
+    let serial = go(false, 1);
+    let d = serial.dem.as_ref().unwrap();
+    assert!(
+        d.pairs.len() > 4096 && d.touching() > 0,
+        "contacts: {}",
+        d.touching()
+    );
+    let e = &serial.energy;
+    assert!(
+        e.friction > 0.0 && e.damping > 0.0,
+        "friction {} J, damping {} J",
+        e.friction,
+        e.damping
+    );
+    assert_same(&serial, &go(true, 2));
+    assert_same(&serial, &go(true, 3));
+}

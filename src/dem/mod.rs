@@ -235,6 +235,10 @@ pub struct Dem {
     pub rebuilds: u64,
 }
 
+/// Slots per partial sum of the energy terms (both force passes sum the same chunks in the
+/// same order, so their totals agree bit for bit).
+const ENERGY_CHUNK: usize = 4096;
+
 /// Normal and tangential contact law shared by bonds and contacts.
 pub struct Law {
     /// k_n (N/m).
@@ -716,11 +720,29 @@ impl Dem {
             });
         }
         let mut r = ForceResult::default();
-        for (k, o) in out.iter().enumerate() {
-            r.stored += o.stored;
-            r.damping += o.dissipated;
-            r.friction += o.friction;
-            if k < nb && o.breaks > 0 {
+        // Energy sums by fixed chunks of slots, in parallel; the serial pass sums the same
+        // chunks in the same order.
+        let partials: Vec<[f64; 3]> = {
+            use rayon::prelude::*;
+            out.par_chunks(ENERGY_CHUNK)
+                .map(|c| {
+                    let mut e = [0.0; 3];
+                    for o in c {
+                        e[0] += o.stored;
+                        e[1] += o.dissipated;
+                        e[2] += o.friction;
+                    }
+                    e
+                })
+                .collect()
+        };
+        for e in partials {
+            r.stored += e[0];
+            r.damping += e[1];
+            r.friction += e[2];
+        }
+        for (k, o) in out[..nb].iter().enumerate() {
+            if o.breaks > 0 {
                 r.breaks.push((k, o.breaks));
             }
         }
@@ -750,14 +772,25 @@ impl Dem {
         let mut r = ForceResult::default();
         let nb = bonds.len();
         let out_b = &mut out[..nb];
+        // Energy sums chunk by chunk of ENERGY_CHUNK slots, as the parallel pass adds them.
+        let mut e = [0.0f64; 3];
+        let mut in_chunk = 0usize;
         let mut add = |o: &PairOut, i: usize, j: usize, r: &mut ForceResult| {
             f[i] += o.f;
             t[i] += o.ti;
             f[j] -= o.f;
             t[j] += o.tj;
-            r.stored += o.stored;
-            r.damping += o.dissipated;
-            r.friction += o.friction;
+            e[0] += o.stored;
+            e[1] += o.dissipated;
+            e[2] += o.friction;
+            in_chunk += 1;
+            if in_chunk == ENERGY_CHUNK {
+                r.stored += e[0];
+                r.damping += e[1];
+                r.friction += e[2];
+                e = [0.0; 3];
+                in_chunk = 0;
+            }
         };
         for (k, (b, slot)) in bonds.iter_mut().zip(out_b.iter_mut()).enumerate() {
             let o = self.bond_force(b, dt_prev, now);
@@ -770,6 +803,11 @@ impl Dem {
         for p in pairs.iter_mut() {
             let o = self.contact_force(p, dt_prev, now);
             add(&o, p.i as usize, p.j as usize, &mut r);
+        }
+        if in_chunk > 0 {
+            r.stored += e[0];
+            r.damping += e[1];
+            r.friction += e[2];
         }
         self.f = f;
         self.t = t;
