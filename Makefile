@@ -40,6 +40,7 @@ bench: lammps
 	./target/release/demfem bench --threads 2
 	$(CARGO) bench --bench kernels
 	$(CARGO) bench --bench scaling
+	$(CARGO) bench --bench contact_kernel
 	examples/bench/lammps_compare.sh
 
 bench-lammps: lammps
