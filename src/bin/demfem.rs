@@ -37,6 +37,9 @@ enum Command {
         /// Carry on from a checkpoint written by --checkpoint-every.
         #[arg(long, value_name = "FILE")]
         resume: Option<PathBuf>,
+        /// Threads of the force loops (default: all cores; 1 = serial loops).
+        #[arg(long)]
+        threads: Option<usize>,
     },
     /// Measure throughput of whole subcycles on synthetic scenes.
     Bench {
@@ -122,14 +125,29 @@ fn main() -> ExitCode {
             refine,
             checkpoint_every,
             resume,
+            threads,
         } => {
-            let sc = match Scene::load(&scene).and_then(|s| s.refined(refine)) {
+            let mut sc = match Scene::load(&scene).and_then(|s| s.refined(refine)) {
                 Ok(s) => s,
                 Err(e) => {
                     eprintln!("error: {e}");
                     return ExitCode::from(2);
                 }
             };
+            if let Some(n) = threads {
+                if n == 0 {
+                    eprintln!("error: --threads must be at least 1");
+                    return ExitCode::from(2);
+                }
+                if let Err(e) = rayon::ThreadPoolBuilder::new()
+                    .num_threads(n)
+                    .build_global()
+                {
+                    eprintln!("error: thread pool: {e}");
+                    return ExitCode::from(2);
+                }
+                sc.solver.parallel = sc.solver.parallel && n > 1;
+            }
             let out = out.unwrap_or_else(|| PathBuf::from("out").join(&sc.scene.name));
             let bar = if quiet {
                 indicatif::ProgressBar::hidden()

@@ -192,6 +192,10 @@ pub struct Dem {
     pub active: Vec<bool>,
     /// Contact materials.
     pub materials: Vec<ContactMaterial>,
+    /// Normal damping rate γ_n per contact material (1/s), adding c_n = γ_n m_eff (mean of
+    /// the two materials) to a contact's dashpot; empty when no material has one.
+    #[serde(default)]
+    pub contact_gamma: Vec<f64>,
     /// Bonds.
     pub bonds: Vec<Bond>,
     /// Bond failure counters.
@@ -226,7 +230,8 @@ pub struct Dem {
     /// Particle → slot gather: slot = 2·k + side, k over bonds then pairs.
     #[serde(skip)]
     pub gather: Gather,
-    /// Pair results of the last evaluation (bonds first, then pairs).
+    /// Pair results of the last evaluation (bonds first, then pairs); the serial pass
+    /// ([`Dem::forces`] with `parallel` false) fills the bond part only.
     #[serde(skip)]
     pub out: Vec<PairOut>,
     /// Scratch: velocities and spins predicted at tⁿ for the dashpots (see
@@ -236,6 +241,10 @@ pub struct Dem {
     /// Number of neighbour-list rebuilds.
     pub rebuilds: u64,
 }
+
+/// Slots per partial sum of the energy terms (both force passes sum the same chunks in the
+/// same order, so their totals agree bit for bit).
+const ENERGY_CHUNK: usize = 4096;
 
 /// Normal and tangential contact law shared by bonds and contacts.
 pub struct Law {
@@ -312,11 +321,41 @@ pub fn pair_force(
     gap_prev: &mut f64,
     fd_prev: &mut f64,
 ) -> PairOut {
+    pair_force_len(
+        law,
+        (d, d.norm()),
+        ri,
+        rj,
+        vel,
+        vel_now,
+        overlap,
+        dt_prev,
+        dashpot,
+        (ft, gap_prev, fd_prev),
+    )
+}
+
+/// [`pair_force`] with the branch length |d| already known.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn pair_force_len(
+    law: &Law,
+    (d, len): (Vector3<f64>, f64),
+    ri: f64,
+    rj: f64,
+    vel: [Vector3<f64>; 4],
+    vel_now: [Vector3<f64>; 4],
+    overlap: f64,
+    dt_prev: f64,
+    dashpot: Dashpot,
+    (ft, gap_prev, fd_prev): (&mut Vector3<f64>, &mut f64, &mut f64),
+) -> PairOut {
     let [vi, wi, vj, wj] = vel;
-    let len = d.norm();
-    let n = d / len;
+    // Reciprocals: one division per normalisation instead of three.
+    let n = d * (1.0 / len);
     // Lever arms summing to the distance, so angular momentum is conserved exactly.
-    let ai = len * ri / (ri + rj);
+    let fi_arm = ri / (ri + rj);
+    let ai = len * fi_arm;
     let aj = len - ai;
     // Contact-point velocity: the half-step velocities belong to t^{n−½}, where the branch is
     // d − ½Δt(v_j − v_i); the rolling terms ω × a n use that mid-step geometry. With the
@@ -324,8 +363,9 @@ pub fn pair_force(
     // the bond, tilting) gains energy without bound at a quarter of the critical step.
     let dm = d - (vj - vi) * (0.5 * dt_prev);
     let lm = dm.norm();
-    let nm = if lm > 0.0 { dm / lm } else { n };
-    let (aim, ajm) = (lm * ri / (ri + rj), lm * rj / (ri + rj));
+    let nm = if lm > 0.0 { dm * (1.0 / lm) } else { n };
+    let aim = lm * fi_arm;
+    let ajm = lm - aim;
     let vrel = (vj + wj.cross(&(-ajm * nm))) - (vi + wi.cross(&(aim * nm)));
     let vt = rotate_between(vrel - vrel.dot(&nm) * nm, &nm, &n);
     // Normal: positive f_n repels (contact) — overlap δ > 0; for bonds δ = −elongation.
@@ -351,7 +391,7 @@ pub fn pair_force(
         let dp = d - (vj - vi) * dt_prev;
         let np = dp.norm();
         let mut f_prev = if np > 0.0 {
-            rotate_between(*ft, &(dp / np), &n)
+            rotate_between(*ft, &(dp * (1.0 / np)), &n)
         } else {
             *ft
         };
@@ -364,12 +404,17 @@ pub fn pair_force(
             None => None,
         };
         let f = match lim {
-            Some(lim) if trial.norm() > lim => {
-                let f = trial * (lim / trial.norm());
-                friction += slip_work(&f_prev, &f, &trial, law.ks);
-                f
+            Some(lim) => {
+                let tn = trial.norm();
+                if tn > lim {
+                    let f = trial * (lim / tn);
+                    friction += slip_work(&f_prev, &f, &trial, law.ks);
+                    f
+                } else {
+                    trial
+                }
             }
-            _ => trial,
+            None => trial,
         };
         *ft = f;
         fts = f;
@@ -378,10 +423,11 @@ pub fn pair_force(
         *ft = Vector3::zeros();
     }
     let fi = -fn_ * n + fts;
+    let c = n.cross(&fts);
     PairOut {
         f: fi,
-        ti: (ai * n).cross(&fts),
-        tj: (aj * n).cross(&fts),
+        ti: ai * c,
+        tj: aj * c,
         stored,
         dissipated,
         friction,
@@ -414,6 +460,7 @@ impl Dem {
             tie_row: vec![],
             active: vec![],
             materials: vec![],
+            contact_gamma: vec![],
             bonds: vec![],
             bond_stats: BondStats::default(),
             pairs: vec![],
@@ -478,6 +525,11 @@ impl Dem {
         self.x.is_empty()
     }
 
+    /// Touching neighbour pairs (overlap > 0 at the last force evaluation; bonds not counted).
+    pub fn touching(&self) -> usize {
+        self.pairs.iter().filter(|p| p.gap > 0.0).count()
+    }
+
     /// Number of active particles.
     pub fn active_count(&self) -> usize {
         self.active.iter().filter(|&&a| a).count()
@@ -490,6 +542,7 @@ impl Dem {
     }
 
     /// Contact law of two particles (series springs, mean friction and damping ratio).
+    #[inline]
     pub fn contact_law(&self, i: usize, j: usize) -> Law {
         let kn = series(self.kn[i], self.kn[j]);
         let ks = series(self.ks[i], self.ks[j]);
@@ -498,11 +551,27 @@ impl Dem {
             &self.materials[self.material[j] as usize],
         );
         let zeta = 0.5 * (mi.damping_ratio + mj.damping_ratio);
-        let meff = self.mass[i] * self.mass[j] / (self.mass[i] + self.mass[j]);
+        let (ma, mb) = (self.mass[i], self.mass[j]);
+        let meff = if ma == mb {
+            0.5 * ma
+        } else {
+            ma * mb / (ma + mb)
+        };
+        let mut cn = if zeta > 0.0 {
+            2.0 * zeta * (meff * kn).sqrt()
+        } else {
+            0.0
+        };
+        if !self.contact_gamma.is_empty() {
+            let g = 0.5
+                * (self.contact_gamma[self.material[i] as usize]
+                    + self.contact_gamma[self.material[j] as usize]);
+            cn += g * meff;
+        }
         Law {
             kn,
             ks,
-            cn: 2.0 * zeta * (meff * kn).sqrt(),
+            cn,
             mu: Some(0.5 * (mi.friction + mj.friction)),
             tension: false,
         }
@@ -617,6 +686,16 @@ impl Dem {
         let mut out = std::mem::take(&mut self.out);
         let mut bonds = std::mem::take(&mut self.bonds);
         let mut pairs = std::mem::take(&mut self.pairs);
+        if !parallel {
+            let r = self.forces_serial(dt_prev, &now, &mut bonds, &mut pairs, &mut out);
+            self.bonds = bonds;
+            self.pairs = pairs;
+            self.out = out;
+            let mut r = r;
+            self.wall_forces(dt_prev, &now, &mut r);
+            self.v_now = now;
+            return r;
+        }
         {
             let s: &Dem = self;
             let now = &now;
@@ -652,17 +731,97 @@ impl Dem {
             });
         }
         let mut r = ForceResult::default();
-        for (k, o) in out.iter().enumerate() {
-            r.stored += o.stored;
-            r.damping += o.dissipated;
-            r.friction += o.friction;
-            if k < nb && o.breaks > 0 {
+        // Energy sums by fixed chunks of slots, in parallel; the serial pass sums the same
+        // chunks in the same order.
+        let partials: Vec<[f64; 3]> = {
+            use rayon::prelude::*;
+            out.par_chunks(ENERGY_CHUNK)
+                .map(|c| {
+                    let mut e = [0.0; 3];
+                    for o in c {
+                        e[0] += o.stored;
+                        e[1] += o.dissipated;
+                        e[2] += o.friction;
+                    }
+                    e
+                })
+                .collect()
+        };
+        for e in partials {
+            r.stored += e[0];
+            r.damping += e[1];
+            r.friction += e[2];
+        }
+        for (k, o) in out[..nb].iter().enumerate() {
+            if o.breaks > 0 {
                 r.breaks.push((k, o.breaks));
             }
         }
         self.out = out;
         self.wall_forces(dt_prev, &now, &mut r);
         self.v_now = now;
+        r
+    }
+
+    /// The serial force pass: each bond's and pair's result goes straight into `f` and `t`
+    /// in slot order (bond results also into `out`; pair results are not stored, which saves
+    /// a write and a read of every pair's slot per subcycle). Per particle that is the order in which the gather of
+    /// the parallel pass adds the same terms (slots sorted by pair index, from zero), so both
+    /// passes give the same bits; the energy sums run in the same pair order too.
+    fn forces_serial(
+        &mut self,
+        dt_prev: f64,
+        now: &[[Vector3<f64>; 2]],
+        bonds: &mut [Bond],
+        pairs: &mut [Pair],
+        out: &mut [PairOut],
+    ) -> ForceResult {
+        let mut f = std::mem::take(&mut self.f);
+        let mut t = std::mem::take(&mut self.t);
+        f.fill(Vector3::zeros());
+        t.fill(Vector3::zeros());
+        let mut r = ForceResult::default();
+        let nb = bonds.len();
+        let out_b = &mut out[..nb];
+        // Energy sums chunk by chunk of ENERGY_CHUNK slots, as the parallel pass adds them.
+        let mut e = [0.0f64; 3];
+        let mut in_chunk = 0usize;
+        let mut add = |o: &PairOut, i: usize, j: usize, r: &mut ForceResult| {
+            f[i] += o.f;
+            t[i] += o.ti;
+            f[j] -= o.f;
+            t[j] += o.tj;
+            e[0] += o.stored;
+            e[1] += o.dissipated;
+            e[2] += o.friction;
+            in_chunk += 1;
+            if in_chunk == ENERGY_CHUNK {
+                r.stored += e[0];
+                r.damping += e[1];
+                r.friction += e[2];
+                e = [0.0; 3];
+                in_chunk = 0;
+            }
+        };
+        for (k, (b, slot)) in bonds.iter_mut().zip(out_b.iter_mut()).enumerate() {
+            let o = self.bond_force(b, dt_prev, now);
+            add(&o, b.i as usize, b.j as usize, &mut r);
+            if o.breaks > 0 {
+                r.breaks.push((k, o.breaks));
+            }
+            *slot = o;
+        }
+        for p in pairs.iter_mut() {
+            let o = self.contact_force(p, dt_prev, now);
+            add(&o, p.i as usize, p.j as usize, &mut r);
+        }
+        if in_chunk > 0 {
+            r.stored += e[0];
+            r.damping += e[1];
+            r.friction += e[2];
+        }
+        self.f = f;
+        self.t = t;
         r
     }
 
@@ -766,9 +925,9 @@ impl Dem {
             return PairOut::default();
         }
         let law = self.contact_law(i, j);
-        pair_force(
+        pair_force_len(
             &law,
-            d,
+            (d, len),
             ri,
             rj,
             [self.v[i], self.w[i], self.v[j], self.w[j]],
@@ -776,9 +935,7 @@ impl Dem {
             overlap,
             dt_prev,
             self.dashpot,
-            &mut p.ft,
-            &mut p.gap,
-            &mut p.fd,
+            (&mut p.ft, &mut p.gap, &mut p.fd),
         )
     }
 
@@ -1103,6 +1260,14 @@ impl Dem {
             let (i, j) = (p.i as usize, p.j as usize);
             if self.active[i] && self.active[j] {
                 let (ri, rj) = (self.radius[i], self.radius[j]);
+                if !self.contact_gamma.is_empty() {
+                    // A damping rate γ_n: its ratio depends on the pair's m_eff and k_n.
+                    let law = self.contact_law(i, j);
+                    let meff = self.mass[i] * self.mass[j] / (self.mass[i] + self.mass[j]);
+                    if law.kn > 0.0 && meff > 0.0 {
+                        zeta_max = zeta_max.max(law.cn / (2.0 * (meff * law.kn).sqrt()));
+                    }
+                }
                 add(
                     i,
                     j,
@@ -1357,7 +1522,9 @@ fn damped_factor(zeta: f64) -> f64 {
 /// Series combination of two particle stiffnesses: 2 k_i k_j/(k_i + k_j) (= k for equal ones).
 #[inline]
 pub fn series(a: f64, b: f64) -> f64 {
-    if a + b > 0.0 {
+    if a == b {
+        a
+    } else if a + b > 0.0 {
         2.0 * a * b / (a + b)
     } else {
         0.0
