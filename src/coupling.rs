@@ -330,7 +330,12 @@ impl Coupling {
                 continue;
             }
             let s = strength[el.material as usize];
-            let r = crate::fem::tresca(&fem.state[e].stress) / s;
+            let st = &fem.state[e].stress;
+            // 2√J₂ bounds the Tresca stress (with a round-off allowance for pure shear).
+            if crate::fem::tresca_upper(st) * (1.0 + 1e-12) < ratio * s {
+                continue;
+            }
+            let r = crate::fem::tresca(st) / s;
             if r >= ratio {
                 hits.push((r, e as u32));
             }

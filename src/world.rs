@@ -467,19 +467,20 @@ impl World {
     /// Largest σ_Tresca/strength over the active elements.
     pub fn max_tresca_ratio(&self) -> f64 {
         let Some(f) = &self.fem else { return 0.0 };
-        f.elems
-            .iter()
-            .zip(&f.state)
-            .filter(|(e, _)| e.active)
-            .map(|(e, s)| {
-                let st = self
-                    .tresca_strength
-                    .get(e.material as usize)
-                    .copied()
-                    .unwrap_or(f64::INFINITY);
-                crate::fem::tresca(&s.stress) / st
-            })
-            .fold(0.0, f64::max)
+        // The eigenvalues only where the bound 2√J₂ could beat the running maximum.
+        let mut best: f64 = 0.0;
+        for (e, s) in f.elems.iter().zip(&f.state).filter(|(e, _)| e.active) {
+            let st = self
+                .tresca_strength
+                .get(e.material as usize)
+                .copied()
+                .unwrap_or(f64::INFINITY);
+            if crate::fem::tresca_upper(&s.stress) * (1.0 + 1e-12) / st <= best {
+                continue;
+            }
+            best = best.max(crate::fem::tresca(&s.stress) / st);
+        }
+        best
     }
 
     /// Fraction of the initial bonds now broken.

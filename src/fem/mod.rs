@@ -511,6 +511,13 @@ impl std::ops::AddAssign for Kinetics {
 /// Tresca equivalent stress max|σ_i − σ_j| of a symmetric stress (principal values of the
 /// full 3×3 tensor, so the out-of-plane σ_zz of plane strain counts).
 pub fn tresca(s: &Matrix3<f64>) -> f64 {
+    if s[(0, 2)] == 0.0 && s[(1, 2)] == 0.0 && s[(2, 0)] == 0.0 && s[(2, 1)] == 0.0 {
+        // In-plane block and σ_zz (every 2D stress): closed form, c ± r and σ_zz.
+        let c = 0.5 * (s[(0, 0)] + s[(1, 1)]);
+        let r = (0.25 * (s[(0, 0)] - s[(1, 1)]).powi(2) + s[(0, 1)] * s[(1, 0)]).sqrt();
+        let z = s[(2, 2)];
+        return (c + r).max(z) - (c - r).min(z);
+    }
     let e = s.symmetric_eigenvalues();
     let (mut lo, mut hi) = (e[0], e[0]);
     for k in 1..3 {
@@ -518,6 +525,15 @@ pub fn tresca(s: &Matrix3<f64>) -> f64 {
         hi = hi.max(e[k]);
     }
     hi - lo
+}
+
+/// Upper bound of [`tresca`]: 2√J₂ (J₂ = ½ s:s of the deviator), since σ₁ − σ₃ ≤ 2√J₂ for
+/// every stress (equality for pure shear). Cheap, to skip the eigenvalues of elements far
+/// from a threshold.
+pub fn tresca_upper(s: &Matrix3<f64>) -> f64 {
+    let m = s.trace() / 3.0;
+    let d = s - Matrix3::identity() * m;
+    (2.0 * d.norm_squared()).sqrt()
 }
 
 #[allow(clippy::too_many_arguments)]
