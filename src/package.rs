@@ -516,27 +516,12 @@ pub fn package(scene_path: &Path, out: &Path, cdylib: &Path) -> Result<Packaged>
     let xml = model_description(&scene, &token)?;
     let table = Table::new(&scene);
     let binary = std::fs::read(cdylib).map_err(|e| Error::io(cdylib, e))?;
-    let mut files: Vec<(String, Vec<u8>, u32)> = vec![
-        (
-            "modelDescription.xml".into(),
-            xml.clone().into_bytes(),
-            0o644,
-        ),
-        (
-            format!(
-                "binaries/{}/{MODEL_IDENTIFIER}.{}",
-                platform(),
-                library_extension()
-            ),
-            binary,
-            0o755,
-        ),
-        (
-            "resources/scene.toml".into(),
-            res.scene_text.clone().into_bytes(),
-            0o644,
-        ),
-    ];
+    let mut files = archive_head(&xml, binary);
+    files.push((
+        "resources/scene.toml".into(),
+        res.scene_text.clone().into_bytes(),
+        0o644,
+    ));
     for (dest, src) in &res.meshes {
         files.push((
             format!("resources/{dest}"),
@@ -622,21 +607,8 @@ pub fn package_load(field: &LoadField, out: &Path, cdylib: &Path) -> Result<Pack
     let xml = load_model_description(field, &token)?;
     let table = Table::for_load(field);
     let binary = std::fs::read(cdylib).map_err(|e| Error::io(cdylib, e))?;
-    let files: Vec<(String, Vec<u8>, u32)> = vec![
-        (
-            "modelDescription.xml".into(),
-            xml.clone().into_bytes(),
-            0o644,
-        ),
-        (
-            format!(
-                "binaries/{}/{MODEL_IDENTIFIER}.{}",
-                platform(),
-                library_extension()
-            ),
-            binary,
-            0o755,
-        ),
+    let mut files = archive_head(&xml, binary);
+    files.extend([
         ("resources/load.toml".into(), text.into_bytes(), 0o644),
         (
             "documentation/index.html".into(),
@@ -648,7 +620,7 @@ pub fn package_load(field: &LoadField, out: &Path, cdylib: &Path) -> Result<Pack
             STYLE_CSS.as_bytes().to_vec(),
             0o644,
         ),
-    ];
+    ]);
     write_zip(out, &files)?;
     Ok(Packaged {
         path: out.to_path_buf(),
@@ -657,4 +629,25 @@ pub fn package_load(field: &LoadField, out: &Path, cdylib: &Path) -> Result<Pack
         variables: table.vars.len(),
         files: files.into_iter().map(|f| f.0).collect(),
     })
+}
+
+/// The first entries of every FMU archive: modelDescription.xml and the platform binary
+/// (archive path, bytes, Unix mode).
+fn archive_head(xml: &str, binary: Vec<u8>) -> Vec<(String, Vec<u8>, u32)> {
+    vec![
+        (
+            "modelDescription.xml".into(),
+            xml.as_bytes().to_vec(),
+            0o644,
+        ),
+        (
+            format!(
+                "binaries/{}/{MODEL_IDENTIFIER}.{}",
+                platform(),
+                library_extension()
+            ),
+            binary,
+            0o755,
+        ),
+    ]
 }

@@ -421,10 +421,10 @@ fn element(name: &str) -> String {
     }
 }
 
-impl Table {
-    /// The table of a (validated) scene.
-    pub fn new(scene: &Scene) -> Table {
-        let mut vars = vec![Var {
+impl Var {
+    /// The independent variable `time` (value reference 0), first in every table.
+    fn time() -> Var {
+        Var {
             vr: VR_TIME,
             name: "time".into(),
             description: "Simulation time".into(),
@@ -438,7 +438,14 @@ impl Table {
             array: false,
             binding: Binding::Time,
             raw: None,
-        }];
+        }
+    }
+}
+
+impl Table {
+    /// The table of a (validated) scene.
+    pub fn new(scene: &Scene) -> Table {
+        let mut vars = vec![Var::time()];
         let param =
             |vr, name: String, description: String, ty, quantity, start, min, max, binding| Var {
                 vr,
@@ -615,21 +622,7 @@ impl Table {
     /// `load.<zone>.pressure` (value reference 1000 + i, as the structure FMU's input of the
     /// same name) and `load.<zone>.impulse` (∫p dt, 2000 + i), functions of time only.
     pub fn for_load(field: &crate::load::field::LoadField) -> Table {
-        let mut vars = vec![Var {
-            vr: VR_TIME,
-            name: "time".into(),
-            description: "Simulation time".into(),
-            causality: Causality::Independent,
-            ty: Type::Float64,
-            quantity: Some(Quantity::Time),
-            start: None,
-            min: None,
-            max: None,
-            len: 1,
-            array: false,
-            binding: Binding::Time,
-            raw: None,
-        }];
+        let mut vars = vec![Var::time()];
         let n = field.zones.len();
         for (i, z) in field.zones.iter().enumerate() {
             for (k, (vr, what, q, d)) in [
