@@ -41,12 +41,7 @@ pub fn lattice_points(dim: usize, r: f64, lo: Vector3<f64>, hi: Vector3<f64>) ->
         }
     } else {
         let a = d * 2f64.sqrt();
-        let basis = [
-            Vector3::new(0.0, 0.0, 0.0),
-            Vector3::new(0.5, 0.5, 0.0),
-            Vector3::new(0.5, 0.0, 0.5),
-            Vector3::new(0.0, 0.5, 0.5),
-        ];
+        let basis = fcc_basis();
         let n: Vec<usize> = (0..3)
             .map(|k| ((hi[k] - lo[k]) / a).ceil().max(1.0) as usize + 1)
             .collect();
@@ -68,16 +63,21 @@ pub fn lattice_points(dim: usize, r: f64, lo: Vector3<f64>, hi: Vector3<f64>) ->
     pts
 }
 
-/// Sites of the fcc lattice of cube edge `a` from `lo`: lo + (i, j, k)·a + basis·a, every
-/// coordinate in [lo, hi) (LAMMPS's `create_atoms` convention, so a periodic box of whole
-/// cells holds each site once).
-pub fn fcc_points(a: f64, lo: Vector3<f64>, hi: Vector3<f64>) -> Vec<Vector3<f64>> {
-    let basis = [
+/// The four sites of the fcc unit cube, in cube edges.
+fn fcc_basis() -> [Vector3<f64>; 4] {
+    [
         Vector3::new(0.0, 0.0, 0.0),
         Vector3::new(0.5, 0.5, 0.0),
         Vector3::new(0.5, 0.0, 0.5),
         Vector3::new(0.0, 0.5, 0.5),
-    ];
+    ]
+}
+
+/// Sites of the fcc lattice of cube edge `a` from `lo`: lo + (i, j, k)·a + basis·a, every
+/// coordinate in [lo, hi) (LAMMPS's `create_atoms` convention, so a periodic box of whole
+/// cells holds each site once).
+pub fn fcc_points(a: f64, lo: Vector3<f64>, hi: Vector3<f64>) -> Vec<Vector3<f64>> {
+    let basis = fcc_basis();
     let n: Vec<usize> = (0..3)
         .map(|k| ((hi[k] - lo[k]) / a).ceil().max(0.0) as usize + 1)
         .collect();
