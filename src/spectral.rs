@@ -110,17 +110,27 @@ impl Scaling {
 
     /// y ← S y, component-wise (S = M^{-½}, zero on held components).
     fn apply(&self, y: &mut Blocks) {
+        self.map(y, |s| s);
+    }
+
+    /// Zeroes the held components of y and keeps the free ones.
+    fn mask(&self, y: &mut Blocks) {
+        self.map(y, |s| if s == 0.0 { 0.0 } else { 1.0 });
+    }
+
+    /// y ← f(S) y, component-wise, with the 2D components out of the plane zeroed.
+    fn map(&self, y: &mut Blocks, f: impl Fn(f64) -> f64) {
         for (v, s) in y.node.iter_mut().zip(&self.node) {
-            *v = v.component_mul(s);
+            *v = v.component_mul(&s.map(&f));
         }
         for (v, &s) in y.pu.iter_mut().zip(&self.pu) {
-            *v *= s;
+            *v *= f(s);
             if self.dim2 {
                 v.z = 0.0;
             }
         }
         for (v, &s) in y.pt.iter_mut().zip(&self.pt) {
-            *v *= s;
+            *v *= f(s);
             if self.dim2 {
                 v.x = 0.0;
                 v.y = 0.0;
@@ -240,33 +250,8 @@ pub fn omega2_max(
         sc.apply(&mut k);
         k
     };
-    let free = |y: &mut Blocks| {
-        // Keep the free components only (the scaling is zero elsewhere).
-        for (v, s) in y.node.iter_mut().zip(&sc.node) {
-            for k in 0..3 {
-                if s[k] == 0.0 {
-                    v[k] = 0.0;
-                }
-            }
-        }
-        for (v, &s) in y.pu.iter_mut().zip(&sc.pu) {
-            if s == 0.0 {
-                *v = Vector3::zeros();
-            } else if sc.dim2 {
-                v.z = 0.0;
-            }
-        }
-        for (v, &s) in y.pt.iter_mut().zip(&sc.pt) {
-            if s == 0.0 {
-                *v = Vector3::zeros();
-            } else if sc.dim2 {
-                v.x = 0.0;
-                v.y = 0.0;
-            }
-        }
-    };
     let mut v = start(nn, np);
-    free(&mut v);
+    sc.mask(&mut v);
     let nr = v.dot(&v).sqrt();
     if nr == 0.0 {
         return 0.0;
@@ -277,7 +262,7 @@ pub fn omega2_max(
         .filter(|w| w.node.len() == nn && w.pu.len() == np)
     {
         let mut w = w.clone();
-        free(&mut w);
+        sc.mask(&mut w);
         let nw = w.dot(&w).sqrt();
         if nw > 0.0 {
             v.scale(0.1 / nr);

@@ -430,8 +430,6 @@ impl Stepper {
                     quantity: format!("non-finite {what}"),
                 });
             }
-        }
-        if let Some(d) = live_dem(world) {
             if world.settings.energy_guard.is_finite() {
                 if let Some((i, j, r)) = deepest_overlap(d) {
                     return Err(Error::Unstable {
