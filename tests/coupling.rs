@@ -695,11 +695,11 @@ fn cpl_patch_ghost_forces() {
 }
 
 /// CPL-PATCH, static error of the penalty solution against β (uniaxial stress and pure shear,
-/// ν = 0.2). Asserted: ≤ 1.2 × the 1D penalty curve for h = 4d (L = 2, 4). The error is largest
-/// at the lightest awake bridge particles, where k_p ∝ μ ≈ α m: g = λ/k_p ∝ 1/(β α), so it
-/// depends on the smallest α of the awake particles — 0.25 in the 1D prototype's overlap,
-/// 0.125 with h = 2d here (and 0.1 = α_min in general): h = 2d exceeds the 1D curve by ≈ 1.5×
-/// and h = d, where a triangle holds one or no particle, has a Lagrange floor of 5–30 %. Those
+/// ν = 0.2). Asserted: ≤ 1.2 × the 1D penalty curve for h = 4d and h = 2d (L = 2, 4). The error
+/// is largest at the lightest awake bridge particles, where k_p ∝ μ ≈ α m: g = λ/k_p ∝ 1/(β α),
+/// so it depends on the smallest α of the awake particles, which the slave threshold α_min = 0.4
+/// bounds (with 0.1, h = 2d exceeded the curve by 1.6×). h = d, where a triangle holds one or
+/// no particle, has a Lagrange floor of 5–30 % (the weights' partition-of-unity defect): those
 /// rows are printed, not asserted against the 1D curve; β = 1e4 shows the Lagrange limit.
 #[test]
 fn cpl_patch_penalty_error_vs_beta() {
@@ -717,10 +717,10 @@ fn cpl_patch_penalty_error_vs_beta() {
                         p.err_fem,
                         1.2 * reference
                     );
-                    if k == 4 && reference.is_finite() {
+                    if k >= 2 && reference.is_finite() {
                         assert!(
                             err <= 1.2 * reference,
-                            "h = 4d, L = {layers}, {name}, β = {beta}: error {err:.3e} > 1.2 × {reference}"
+                            "h = {k}d, L = {layers}, {name}, β = {beta}: error {err:.3e} > 1.2 × {reference}"
                         );
                     }
                     if k >= 2 && beta >= 1e4 {
@@ -1343,8 +1343,11 @@ fn stb4_penalty_far_too_large_and_small() {
                 ties > c.code,
                 "β = {beta}: the ties must not bound the step"
             );
+            // The ties are all but gone; the slaves (α < 0.4, kinematically FE) still carry
+            // part of the wave across, so the reflection is bounded away from 1 but must stay
+            // well above VERIFICATION's "acceptable" 1e-2 (the default β gives 4e-4).
             assert!(
-                rd > 0.1,
+                rd > 1e-2,
                 "β = {beta}: a weak coupling must reflect, R_E {rd:e}"
             );
         }
