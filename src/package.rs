@@ -544,12 +544,23 @@ pub fn package(scene_path: &Path, out: &Path, cdylib: &Path) -> Result<Packaged>
         variables_html(&scene, &table).into_bytes(),
         0o644,
     ));
+    finish(out, files, token, xml, table.vars.len())
+}
+
+/// Writes the archive and describes it.
+fn finish(
+    out: &Path,
+    files: Vec<(String, Vec<u8>, u32)>,
+    token: String,
+    model_description: String,
+    variables: usize,
+) -> Result<Packaged> {
     write_zip(out, &files)?;
     Ok(Packaged {
         path: out.to_path_buf(),
         token,
-        model_description: xml,
-        variables: table.vars.len(),
+        model_description,
+        variables,
         files: files.into_iter().map(|f| f.0).collect(),
     })
 }
@@ -621,14 +632,7 @@ pub fn package_load(field: &LoadField, out: &Path, cdylib: &Path) -> Result<Pack
             0o644,
         ),
     ]);
-    write_zip(out, &files)?;
-    Ok(Packaged {
-        path: out.to_path_buf(),
-        token,
-        model_description: xml,
-        variables: table.vars.len(),
-        files: files.into_iter().map(|f| f.0).collect(),
-    })
+    finish(out, files, token, xml, table.vars.len())
 }
 
 /// The first entries of every FMU archive: modelDescription.xml and the platform binary

@@ -935,50 +935,48 @@ fn slide_to_roll(dim: usize, mu: f64, v0: f64, t_end: f64) -> (f64, f64, f64, f6
     (ts, v_roll, world.energy.friction, v_roll, v_late)
 }
 
-#[test]
-fn dem_fr_2_sphere_slide_to_roll() {
-    // VERIFICATION.md §2.3 DEM-FR-2: t* = 2v0/(7μg), v = 5v0/7, ΔE = m v0²/7, 0.5 %; then no
-    // spurious deceleration: |Δv| < 1e-6 v0 over 1 s.
-    let (mu, v0) = (0.3, 1.0);
-    let t_star = 2.0 * v0 / (7.0 * mu * G);
-    let (ts, v, wf, v1, v2) = slide_to_roll(3, mu, v0, t_star + 1.2);
+/// Runs `slide_to_roll` and checks it against the oracles t*, v = v_ratio·v0 and
+/// ΔE = e_ratio·m v0² (0.5 %), then no spurious deceleration: |Δv| < 1e-6 v0 over 1 s.
+fn check_slide_to_roll(
+    label: &str,
+    dim: usize,
+    mu: f64,
+    v0: f64,
+    t_star: f64,
+    v_ratio: f64,
+    e_ratio: f64,
+) {
+    let (ts, v, wf, v1, v2) = slide_to_roll(dim, mu, v0, t_star + 1.2);
+    let (v_want, e_want) = (v_ratio * v0, e_ratio * v0 * v0);
     println!(
-        "DEM-FR-2 sphere: t* {ts:.6} s (oracle {t_star:.6}, {:+.1e}), v {v:.6} (5v0/7 {:.6}, {:+.1e}), \
-         ΔE {wf:.6} J (m v0²/7 {:.6}, {:+.1e}); v drift over 1 s {:.1e} v0",
+        "{label}: t* {ts:.6} s (oracle {t_star:.6}, {:+.1e}), v {v:.6} (oracle {v_want:.6}, {:+.1e}), \
+         ΔE {wf:.6} J (oracle {e_want:.6}, {:+.1e}); v drift over 1 s {:.1e} v0",
         ts / t_star - 1.0,
-        5.0 * v0 / 7.0,
-        v / (5.0 * v0 / 7.0) - 1.0,
-        v0 * v0 / 7.0,
-        wf / (v0 * v0 / 7.0) - 1.0,
+        v / v_want - 1.0,
+        wf / e_want - 1.0,
         (v2 - v1) / v0
     );
     assert!(rel(ts, t_star) <= 5e-3);
-    assert!(rel(v, 5.0 * v0 / 7.0) <= 5e-3);
-    assert!(rel(wf, v0 * v0 / 7.0) <= 5e-3);
+    assert!(rel(v, v_want) <= 5e-3);
+    assert!(rel(wf, e_want) <= 5e-3);
     assert!((v2 - v1).abs() < 1e-6 * v0);
+}
+
+#[test]
+fn dem_fr_2_sphere_slide_to_roll() {
+    // VERIFICATION.md §2.3 DEM-FR-2: t* = 2v0/(7μg), v = 5v0/7, ΔE = m v0²/7.
+    let (mu, v0) = (0.3, 1.0);
+    let t_star = 2.0 * v0 / (7.0 * mu * G);
+    check_slide_to_roll("DEM-FR-2 sphere", 3, mu, v0, t_star, 5.0 / 7.0, 1.0 / 7.0);
 }
 
 #[test]
 fn dem_fr_3_disc_slide_to_roll() {
     // VERIFICATION.md §2.3 DEM-FR-3 (2D disc, I = mR²/2): t* = v0/(3μg), v = 2v0/3,
-    // ΔE = m v0²/6, 0.5 %; |Δv| < 1e-6 v0 over 1 s after t*.
+    // ΔE = m v0²/6.
     let (mu, v0) = (0.3, 1.0);
     let t_star = v0 / (3.0 * mu * G);
-    let (ts, v, wf, v1, v2) = slide_to_roll(2, mu, v0, t_star + 1.2);
-    println!(
-        "DEM-FR-3 disc: t* {ts:.6} s (oracle {t_star:.6}, {:+.1e}), v {v:.6} (2v0/3 {:.6}, {:+.1e}), \
-         ΔE {wf:.6} J (m v0²/6 {:.6}, {:+.1e}); v drift over 1 s {:.1e} v0",
-        ts / t_star - 1.0,
-        2.0 * v0 / 3.0,
-        v / (2.0 * v0 / 3.0) - 1.0,
-        v0 * v0 / 6.0,
-        wf / (v0 * v0 / 6.0) - 1.0,
-        (v2 - v1) / v0
-    );
-    assert!(rel(ts, t_star) <= 5e-3);
-    assert!(rel(v, 2.0 * v0 / 3.0) <= 5e-3);
-    assert!(rel(wf, v0 * v0 / 6.0) <= 5e-3);
-    assert!((v2 - v1).abs() < 1e-6 * v0);
+    check_slide_to_roll("DEM-FR-3 disc", 2, mu, v0, t_star, 2.0 / 3.0, 1.0 / 6.0);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -10,38 +10,14 @@
 //! particles, 3e6 random bonds, against a breadth-first search): the project has no timed
 //! tests, so nothing here measures time.
 
+mod common;
+
+use common::Rng;
 use demfem::dem::packing::{lattice_points, BondSpec};
 use demfem::dem::{Bond, ContactMaterial, Dem};
 use demfem::metrics::{fragments, pieces, FragmentMetrics, Piece, UnionFind};
 use nalgebra::Vector3;
 use std::collections::VecDeque;
-
-/// xorshift64* generator: deterministic test data.
-struct Rng(u64);
-
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        let mut x = self.0;
-        x ^= x >> 12;
-        x ^= x << 25;
-        x ^= x >> 27;
-        self.0 = x;
-        x.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-    /// Uniform in 0..n.
-    fn below(&mut self, n: usize) -> usize {
-        (self.next_u64() % n as u64) as usize
-    }
-    /// Uniform in [0, 1).
-    fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    /// A dyadic value k/8 with k uniform in lo·8..=hi·8.
-    fn eighths(&mut self, lo: f64, hi: f64) -> f64 {
-        let (a, b) = ((lo * 8.0) as i64, (hi * 8.0) as i64);
-        (a + (self.next_u64() % (b - a + 1) as u64) as i64) as f64 / 8.0
-    }
-}
 
 /// Bonds that never break by themselves (the tests break them by hand).
 fn spec() -> BondSpec {
@@ -340,7 +316,7 @@ fn b_fcc_block_cut_plane_two_pieces_exact_masses() {
 /// A hex lattice with random velocities and 70 % of its bonds broken at random (30 % intact,
 /// below the bond-percolation threshold 0.347 of the triangular lattice): many pieces.
 fn shattered(seed: u64, dyadic: bool) -> Dem {
-    let mut rng = Rng(seed);
+    let mut rng = Rng::new(seed);
     let mut d = lattice(2, 0.005, Vector3::zeros(), Vector3::new(0.3, 0.2, 0.0));
     for i in 0..d.len() {
         if dyadic {
@@ -400,7 +376,7 @@ fn c_bond_order_does_not_matter() {
         ps0.len()
     );
     assert!(ps0.len() > 50, "a shattered lattice has many pieces");
-    let mut rng = Rng(99);
+    let mut rng = Rng::new(99);
     for _ in 0..5 {
         let mut d = d0.clone();
         shuffle(&mut d.bonds, &mut rng);
@@ -424,7 +400,7 @@ fn c_particle_order_does_not_matter() {
     let ps0 = pieces(&d0, None);
     assert!(ps0.len() > 50);
     let n = d0.len();
-    let mut rng = Rng(1234);
+    let mut rng = Rng::new(1234);
     for _ in 0..5 {
         let mut perm: Vec<usize> = (0..n).collect(); // new index → old index
         shuffle(&mut perm, &mut rng);
@@ -690,7 +666,7 @@ fn d_piece_bonded_to_a_slave_is_main() {
 fn e_million_particles_against_bfs() {
     const N: usize = 1_000_000;
     const NB: usize = 3_000_000;
-    let mut rng = Rng(0x5EED);
+    let mut rng = Rng::new(0x5EED);
     let mut d = dem(3);
     for i in 0..N {
         let p = d.add_particle(

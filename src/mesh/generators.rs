@@ -384,33 +384,15 @@ pub fn arch_dam(p: &ArchDam) -> Mesh {
         )
     });
     let cells = kuhn_grid(p.cells, &nodes);
-    let mut face_groups = classify(
-        &cells,
-        3,
-        &[
-            "left_abutment",
-            "right_abutment",
-            "upstream",
-            "downstream",
-            "foundation",
-            "crest",
-        ],
-        |f| {
-            grid_side(
-                f,
-                &ijk,
-                p.cells,
-                [
-                    "left_abutment",
-                    "right_abutment",
-                    "upstream",
-                    "downstream",
-                    "foundation",
-                    "crest",
-                ],
-            )
-        },
-    );
+    const SIDES: [&str; 6] = [
+        "left_abutment",
+        "right_abutment",
+        "upstream",
+        "downstream",
+        "foundation",
+        "crest",
+    ];
+    let mut face_groups = classify(&cells, 3, &SIDES, |f| grid_side(f, &ijk, p.cells, SIDES));
     let abutments = [
         face_groups["left_abutment"].clone(),
         face_groups["right_abutment"].clone(),

@@ -470,6 +470,18 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
     let mut dormant: Vec<(usize, std::ops::Range<usize>)> = Vec::new();
     for (bi, (b, mesh)) in scene.bodies.iter().zip(&meshes).enumerate() {
         let (mi, m) = scene.material(&b.material).expect("validated");
+        let pack = |dem: &mut Dem, owner: &mut Vec<u32>, elem0: Option<usize>| {
+            pack_body(
+                scene,
+                dem,
+                owner,
+                mesh,
+                (bi, b),
+                (mi, m),
+                &elastic[mi],
+                elem0,
+            )
+        };
         match b.method {
             Method::Fem | Method::Adaptive => {
                 let node0 = nodes.len();
@@ -489,30 +501,12 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
                 if b.method == Method::Adaptive {
                     // The dormant packing: generated once, bonded, each particle owned by the
                     // element holding its centre; woken by conversion.
-                    let range = pack_body(
-                        scene,
-                        &mut dem,
-                        &mut owner,
-                        mesh,
-                        (bi, b),
-                        (mi, m),
-                        &elastic[mi],
-                        Some(e0),
-                    )?;
+                    let range = pack(&mut dem, &mut owner, Some(e0))?;
                     dormant.push((bi, range));
                 }
             }
             Method::Dem => {
-                let range = pack_body(
-                    scene,
-                    &mut dem,
-                    &mut owner,
-                    mesh,
-                    (bi, b),
-                    (mi, m),
-                    &elastic[mi],
-                    None,
-                )?;
+                let range = pack(&mut dem, &mut owner, None)?;
                 let v0 = b.initial_velocity.as_deref().map(vec3).unwrap_or_default();
                 for p in range.clone() {
                     dem.v[p] = v0;

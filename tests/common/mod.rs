@@ -47,6 +47,17 @@ impl Rng {
     pub fn range(&mut self, a: f64, b: f64) -> f64 {
         a + (b - a) * self.uniform()
     }
+
+    /// Uniform in 0..n.
+    pub fn below(&mut self, n: usize) -> usize {
+        (self.next_u64() % n as u64) as usize
+    }
+
+    /// A dyadic value k/8 with k uniform in lo·8..=hi·8.
+    pub fn eighths(&mut self, lo: f64, hi: f64) -> f64 {
+        let (a, b) = ((lo * 8.0) as i64, (hi * 8.0) as i64);
+        (a + (self.next_u64() % (b - a + 1) as u64) as i64) as f64 / 8.0
+    }
 }
 
 /// Nodes and simplex cells (triangles `[a, b, c, NONE]` counter-clockwise, or positive tets).
