@@ -15,7 +15,7 @@ use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use demfem::bench::{granular_fcc, parse};
 use demfem::dem::grid::min_image;
 use demfem::scene::build::build;
-use demfem::stepper::Stepper;
+use demfem::step::Stepper;
 use nalgebra::Vector3;
 use std::hint::black_box;
 

@@ -7,7 +7,7 @@
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use demfem::bench::{granular_fcc, parse, texts};
 use demfem::scene::build::build;
-use demfem::stepper::Stepper;
+use demfem::step::Stepper;
 use demfem::World;
 use std::hint::black_box;
 

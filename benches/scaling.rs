@@ -10,7 +10,7 @@
 
 use demfem::bench::{granular_fcc, parse, texts};
 use demfem::scene::build::build;
-use demfem::stepper::Stepper;
+use demfem::step::Stepper;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicIsize, Ordering};
 use std::time::Instant;

@@ -4,7 +4,7 @@
 //! with friction). A figure is the median over `repeats` runs, each after a warm-up subcycle.
 
 use crate::scene::{build::build, Scene};
-use crate::stepper::Stepper;
+use crate::step::Stepper;
 use std::path::Path;
 use std::time::Instant;
 

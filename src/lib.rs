@@ -15,15 +15,14 @@ pub mod fem;
 pub mod load;
 pub mod mesh;
 pub mod par;
-pub mod stepper;
+pub mod step;
 pub mod world;
 
 pub use error::{Error, Result};
-pub use stepper::Stepper;
+pub use step::Stepper;
 pub use world::World;
 pub mod bench;
 pub mod checkpoint;
-pub mod contact;
 pub mod coupling;
 #[allow(unsafe_code)]
 pub mod fmi;
@@ -32,4 +31,3 @@ pub mod output;
 pub mod package;
 pub mod run;
 pub mod scene;
-pub mod spectral;

@@ -5,7 +5,7 @@ use crate::checkpoint;
 use crate::error::{Error, Result};
 use crate::output::{Frames, Series};
 use crate::scene::{build, Scene};
-use crate::stepper::Stepper;
+use crate::step::Stepper;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -30,7 +30,7 @@ pub struct Summary {
     /// Simulated end time (s).
     pub end_time: f64,
     /// Stage timers.
-    pub timers: crate::stepper::Timers,
+    pub timers: crate::step::Timers,
     /// Set when the run stopped early: the error.
     pub stopped: Option<String>,
 }

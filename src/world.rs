@@ -1,7 +1,8 @@
-//! The world: all simulation state in one value. `fem` and `dem` exist only where the scene
-//! has elements or particles; loads, monitors, the energy account and the solver settings sit
-//! beside them. The stepper advances it; the FMI layer and the CLI read it through its public
-//! API only.
+//! The world: all simulation state in one value, data only. `fem` and `dem` exist only where
+//! the scene has elements or particles; loads, monitors, the energy account and the solver
+//! settings sit beside them. The stages that change it live in [`crate::step`] (the subcycle,
+//! the stable step, the loads, the energy account); its outputs are computed in
+//! [`crate::metrics`]. The FMI layer and the CLI read it through its public API only.
 
 use crate::dem::Dem;
 use crate::fem::Fem;
@@ -202,9 +203,9 @@ pub struct World {
     /// The top Ritz vector of the last estimate, to start the next one from (in the state,
     /// so that a restored run repeats the same estimates).
     #[serde(default)]
-    pub spectral_mode: crate::spectral::Mode,
+    pub spectral_mode: crate::coupling::spectral::Mode,
     /// Particle–face contact, if the scene has particles and elements of different bodies.
-    pub contact: Option<crate::contact::FaceContact>,
+    pub contact: Option<crate::dem::face_contact::FaceContact>,
     /// Load zones.
     pub zones: Vec<Zone>,
     /// Monitor points.
@@ -218,15 +219,6 @@ pub struct World {
     /// Tresca strengths per FEM material (Pa), for `damage.maxTrescaRatio`.
     pub tresca_strength: Vec<f64>,
 }
-
-/// Relative margin on the Lanczos estimate of ω_max² (the step is 1.5 % below 2/ω).
-pub const SPECTRAL_MARGIN: f64 = 0.03;
-
-/// Most Lanczos steps per estimate (it stops earlier once the top Ritz value settles).
-pub const SPECTRAL_ITERATIONS: usize = 80;
-
-/// One row of outputs: names as in DESIGN.md's public contract, values in SI units.
-pub type Outputs = Vec<(String, f64)>;
 
 impl World {
     /// A world with no content.
@@ -268,38 +260,6 @@ impl World {
         }
     }
 
-    /// Points every monitor whose node lost its last active element (converted to particles)
-    /// at the nearest active particle, so the output keeps following the material: a node
-    /// without elements is no longer integrated and its displacement would freeze. Woken
-    /// particles take x from the element's displacement field and keep their packing position
-    /// as reference, so the followed displacement carries on continuously.
-    pub fn retarget_monitors(&mut self) {
-        let (Some(f), Some(d)) = (&self.fem, &self.dem) else {
-            return;
-        };
-        let npe = f.npe();
-        for m in &mut self.monitors {
-            let Target::Node(i) = m.target else {
-                continue;
-            };
-            let held = f
-                .elems
-                .iter()
-                .any(|e| e.active && e.nodes[..npe].contains(&(i as u32)));
-            if held {
-                continue;
-            }
-            let p = f.x0[i] + f.u[i];
-            let best = (0..d.len())
-                .filter(|&j| d.active[j])
-                .map(|j| (j, (d.x[j] - p).norm_squared()))
-                .min_by(|a, b| a.1.total_cmp(&b.1));
-            if let Some((j, _)) = best {
-                m.target = Target::Particle(j);
-            }
-        }
-    }
-
     /// Number of active particles.
     pub fn particles(&self) -> usize {
         self.dem.as_ref().map_or(0, |d| d.active_count())
@@ -308,63 +268,6 @@ impl World {
     /// Number of active elements.
     pub fn elements(&self) -> usize {
         self.fem.as_ref().map_or(0, |f| f.active_elements())
-    }
-
-    /// Stable step of the current state before the safety factor (s).
-    pub fn stable_dt_raw(&self) -> f64 {
-        if let (Some(w2), Some(d)) = (self.spectral_omega2, &self.dem) {
-            // ω_max² ≤ ω²(structure, Lanczos) + ω²(contacts, Gershgorin) + ω²(particle–face
-            // contacts) (Weyl), reduced for damping and bulk viscosity.
-            let mut w2 = w2 + d.contact_w2;
-            if let Some(c) = &self.contact {
-                if c.dt_stable.is_finite() {
-                    w2 += (2.0 / c.dt_stable).powi(2);
-                }
-            }
-            let visc = self.fem.as_ref().map_or(1.0, |f| f.viscous_step_factor());
-            return 2.0 / w2.sqrt() * d.damp_factor * visc;
-        }
-        let mut dt = f64::INFINITY;
-        if let Some(f) = &self.fem {
-            dt = dt.min(f.stable_dt());
-        }
-        if let Some(d) = &self.dem {
-            dt = dt.min(d.dt_stable);
-        }
-        if let Some(c) = &self.coupling {
-            dt = dt.min(c.dt_ties);
-        }
-        if let Some(c) = &self.contact {
-            dt = dt.min(c.dt_stable);
-        }
-        dt
-    }
-
-    /// Recomputes [`World::spectral_omega2`] for the current structure (after a conversion
-    /// batch, and when stepping starts): Lanczos on the coupled operator of the FEM elements,
-    /// intact bonds, ties and slaves, whose top Ritz value approaches ω_max² from below; the
-    /// margin `SPECTRAL_MARGIN` covers what it has not converged (CPL-DT measures it).
-    pub fn refresh_spectral(&mut self) {
-        self.spectral_omega2 = match (&self.fem, &self.dem, &self.coupling) {
-            (Some(f), Some(d), Some(c)) if d.active.iter().any(|&a| a) => Some(
-                crate::spectral::omega2_max(
-                    f,
-                    d,
-                    Some(c),
-                    SPECTRAL_ITERATIONS,
-                    &mut self.spectral_mode,
-                ) * (1.0 + SPECTRAL_MARGIN),
-            ),
-            _ => None,
-        };
-    }
-
-    /// The step the solver takes: the fixed one, or the safety factor times the stable step.
-    pub fn step_size(&self) -> f64 {
-        match self.settings.dt_fixed {
-            Some(dt) => dt,
-            None => self.settings.dt_safety * self.stable_dt_raw(),
-        }
     }
 
     /// Sets the held pressure of zone `name`; refuses unknown zones and negative or non-finite
@@ -385,227 +288,6 @@ impl World {
                 name: format!("load.{name}.pressure"),
                 message: "no such load zone in this scene".into(),
             }),
-        }
-    }
-
-    /// External forces at tⁿ: gravity and zone pressures averaged over
-    /// [tⁿ − Δt₋/2, tⁿ + Δt₊/2].
-    pub fn external_forces(&mut self, dt_next: f64) {
-        let (a, b) = (self.time - 0.5 * self.dt_prev, self.time + 0.5 * dt_next);
-        let g = self.gravity;
-        if let Some(f) = &mut self.fem {
-            for (fe, m) in f.f_ext.iter_mut().zip(&f.mass) {
-                *fe = g * *m;
-            }
-        }
-        if let Some(d) = &mut self.dem {
-            for i in 0..d.len() {
-                d.f_ext[i] = if d.active[i] {
-                    g * d.mass[i]
-                } else {
-                    Vector3::zeros()
-                };
-            }
-        }
-        for z in &mut self.zones {
-            let p = match &z.source {
-                Source::Held(p) => *p,
-                Source::History(h) => h.average(a.max(0.0), b),
-            };
-            z.applied = p;
-            if p == 0.0 {
-                continue;
-            }
-            if let Some(f) = &mut self.fem {
-                for (k, (nodes, area)) in z.faces.iter().enumerate() {
-                    // A converted face passes its load to the particles under it.
-                    // (Only when all of them are integrated; until then the nodes keep it.)
-                    if let (Some((e, parts)), Some(d)) =
-                        (z.face_particles.get(k), self.dem.as_mut())
-                    {
-                        let ready = !parts.is_empty()
-                            && parts.iter().all(|(i, _)| {
-                                d.active[*i as usize]
-                                    && !d.slave[*i as usize]
-                                    && d.mass[*i as usize] > 0.0
-                            });
-                        if *e != u32::MAX && !f.elems[*e as usize].active && ready {
-                            for (i, a) in parts {
-                                d.f_ext[*i as usize] -= p * a;
-                            }
-                            continue;
-                        }
-                    }
-                    let k = nodes.iter().filter(|&&n| n != u32::MAX).count();
-                    let share = -p * area / k as f64;
-                    for &n in nodes.iter().filter(|&&n| n != u32::MAX) {
-                        f.f_ext[n as usize] += share;
-                    }
-                }
-            }
-            if let Some(d) = &mut self.dem {
-                for (i, area) in &z.particles {
-                    if d.active[*i as usize] {
-                        d.f_ext[*i as usize] -= p * area;
-                    }
-                }
-            }
-        }
-    }
-
-    /// Displacement of a monitor (m).
-    pub fn monitor_displacement(&self, m: &Monitor) -> Vector3<f64> {
-        match m.target {
-            Target::Node(i) => self.fem.as_ref().map_or(Vector3::zeros(), |f| f.u[i]),
-            Target::Particle(i) => self
-                .dem
-                .as_ref()
-                .map_or(Vector3::zeros(), |d| d.x[i] - d.x_ref[i]),
-        }
-    }
-
-    /// Largest σ_Tresca/strength over the active elements.
-    pub fn max_tresca_ratio(&self) -> f64 {
-        let Some(f) = &self.fem else { return 0.0 };
-        // The eigenvalues only where the bound 2√J₂ could beat the running maximum.
-        let mut best: f64 = 0.0;
-        for (e, s) in f.elems.iter().zip(&f.state).filter(|(e, _)| e.active) {
-            let st = self
-                .tresca_strength
-                .get(e.material as usize)
-                .copied()
-                .unwrap_or(f64::INFINITY);
-            if crate::fem::tresca_upper(&s.stress) * (1.0 + 1e-12) / st <= best {
-                continue;
-            }
-            best = best.max(crate::fem::tresca(&s.stress) / st);
-        }
-        best
-    }
-
-    /// Fraction of the initial bonds now broken.
-    pub fn broken_bond_fraction(&self) -> f64 {
-        let Some(d) = &self.dem else { return 0.0 };
-        let init = d.bond_stats.initial;
-        if init == 0 {
-            0.0
-        } else {
-            (d.bond_stats.tension + d.bond_stats.shear) as f64 / init as f64
-        }
-    }
-
-    /// Volume fraction of the structure now modelled by particles: converted elements'
-    /// volume over the volume of all adaptive elements (0 without adaptive bodies).
-    pub fn converted_fraction(&self) -> f64 {
-        self.coupling
-            .as_ref()
-            .map_or(0.0, |c| c.converted_fraction())
-    }
-
-    /// The output row at the current time (names of DESIGN.md's public contract; the order is
-    /// that of the FMU's output variables).
-    pub fn outputs(&self) -> Outputs {
-        let e = &self.energy;
-        let fr = self
-            .dem
-            .as_ref()
-            .map(|d| {
-                let attached = self.coupling.as_ref().map(|c| c.attached(d.len()));
-                crate::metrics::fragments(d, attached.as_deref(), self.settings.min_particles)
-            })
-            .unwrap_or_default();
-        let mut o: Outputs = vec![
-            ("damage.convertedFraction".into(), self.converted_fraction()),
-            (
-                "damage.brokenBondFraction".into(),
-                self.broken_bond_fraction(),
-            ),
-            ("damage.maxTrescaRatio".into(), self.max_tresca_ratio()),
-            ("fragments.count".into(), fr.count as f64),
-            ("fragments.largestMass".into(), fr.largest_mass),
-            ("fragments.ejectedMass".into(), fr.ejected_mass),
-            ("fragments.maxSpeed".into(), fr.max_speed),
-            ("fragments.kineticEnergy".into(), fr.kinetic_energy),
-            ("energy.kinetic".into(), e.kinetic),
-            ("energy.strain".into(), e.strain),
-            ("energy.externalWork".into(), e.external),
-            ("energy.dissipated".into(), e.dissipated()),
-            ("energy.balanceError".into(), e.balance_error()),
-            ("solver.substeps".into(), self.last_substeps as f64),
-            ("solver.dt".into(), self.dt_prev),
-            ("solver.particles".into(), self.particles() as f64),
-            ("solver.elements".into(), self.elements() as f64),
-        ];
-        for m in &self.monitors {
-            let u = self.monitor_displacement(m);
-            for k in 0..self.dim {
-                o.push((format!("monitor.{}.displacement[{}]", m.name, k + 1), u[k]));
-            }
-        }
-        for z in &self.zones {
-            let (un, vn) = self.zone_normal_motion(z);
-            o.push((format!("load.{}.normalDisplacement", z.name), un));
-            o.push((format!("load.{}.normalVelocity", z.name), vn));
-        }
-        o
-    }
-
-    /// Mean normal displacement (m) and velocity (m/s) of a zone, for two-way coupling:
-    /// Σ A_f n_f·u_f / Σ A_f over its facets, n_f the unit outward normal (positive = the
-    /// surface moves out of the structure, towards the fluid or the charge). A mesh face
-    /// uses the mean of its nodes (velocity v^{n−½}); once its element has converted and its
-    /// particles carry the load, the area-weighted particles under it; a surface particle its
-    /// own displacement and velocity.
-    pub fn zone_normal_motion(&self, z: &Zone) -> (f64, f64) {
-        let (mut su, mut sv, mut sa) = (0.0, 0.0, 0.0);
-        let mut add = |a: &Vector3<f64>, u: Vector3<f64>, v: Vector3<f64>| {
-            // a = A n, so a·u = A (n·u).
-            su += a.dot(&u);
-            sv += a.dot(&v);
-            sa += a.norm();
-        };
-        if let Some(f) = &self.fem {
-            for (k, (nodes, area)) in z.faces.iter().enumerate() {
-                if let (Some((e, parts)), Some(d)) = (z.face_particles.get(k), self.dem.as_ref()) {
-                    let converted = *e != u32::MAX
-                        && !f.elems[*e as usize].active
-                        && !parts.is_empty()
-                        && parts.iter().all(|(i, _)| d.active[*i as usize]);
-                    if converted {
-                        let w: f64 = parts.iter().map(|(_, a)| a.norm()).sum();
-                        if w > 0.0 {
-                            let (mut u, mut v) = (Vector3::zeros(), Vector3::zeros());
-                            for (i, a) in parts {
-                                let i = *i as usize;
-                                u += (d.x[i] - d.x_ref[i]) * a.norm();
-                                v += d.v[i] * a.norm();
-                            }
-                            add(area, u / w, v / w);
-                            continue;
-                        }
-                    }
-                }
-                let used: Vec<usize> = nodes
-                    .iter()
-                    .filter(|&&n| n != u32::MAX)
-                    .map(|&n| n as usize)
-                    .collect();
-                let n = used.len() as f64;
-                let u = used.iter().map(|&i| f.u[i]).sum::<Vector3<f64>>() / n;
-                let v = used.iter().map(|&i| f.v[i]).sum::<Vector3<f64>>() / n;
-                add(area, u, v);
-            }
-        }
-        if let Some(d) = &self.dem {
-            for (i, area) in &z.particles {
-                let i = *i as usize;
-                add(area, d.x[i] - d.x_ref[i], d.v[i]);
-            }
-        }
-        if sa > 0.0 {
-            (su / sa, sv / sa)
-        } else {
-            (0.0, 0.0)
         }
     }
 }

@@ -12,7 +12,7 @@
 //! and its DEM part holds dormant particles only.
 
 use demfem::scene::{build::build, Scene};
-use demfem::stepper::Stepper;
+use demfem::step::Stepper;
 use demfem::world::World;
 use nalgebra::Vector3;
 use std::path::Path;

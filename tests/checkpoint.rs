@@ -303,7 +303,7 @@ fn a_forged_checkpoint_is_refused_not_a_crash() {
     let dir = scratch("forged");
     let sc = Scene::load(&scene()).expect("scene");
     let (mut w, _) = build::build(&sc).expect("builds");
-    demfem::stepper::prime(&mut w);
+    demfem::step::prime(&mut w);
     let np = w.dem.as_ref().expect("particles").len() as u32;
     w.dem.as_mut().unwrap().bonds[0].j = np + 1000;
     let identity = checkpoint::scene_identity(&sc).expect("identity");

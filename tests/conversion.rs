@@ -7,10 +7,10 @@
 //! `coupling::apply` called directly (no stepping in between: used where the state right before
 //! and right after a conversion is compared).
 
-use demfem::coupling::apply;
 use demfem::fem::tresca;
 use demfem::scene::{build::build, Scene};
-use demfem::stepper::{prime, Stepper};
+use demfem::step::apply_conversions as apply;
+use demfem::step::{prime, Stepper};
 use demfem::world::World;
 use nalgebra::{Matrix3, Vector3};
 use std::path::Path;

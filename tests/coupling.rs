@@ -197,8 +197,8 @@ fn convert(world: &mut World, pred: impl Fn(&Vector3<f64>) -> bool) {
     let cpl = world.coupling.as_mut().unwrap();
     cpl.max_per_step = usize::MAX;
     cpl.queue = els;
-    demfem::coupling::apply(world);
-    demfem::stepper::prime(world);
+    demfem::step::apply_conversions(world);
+    demfem::step::prime(world);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -880,7 +880,7 @@ fn set_pulse(world: &mut World, x0: f64, w: f64, dir: f64, c: f64) {
         }
     }
     dem.bonds = bonds;
-    demfem::stepper::prime(world);
+    demfem::step::prime(world);
 }
 
 /// What a pulse run leaves: the worlds at tⁿ and tⁿ⁺¹ after transit.
@@ -1227,7 +1227,7 @@ fn growth(mut world: World, dt: f64, steps: usize) -> f64 {
         let (f, d) = (world.fem.as_ref().unwrap(), world.dem.as_mut().unwrap());
         world.coupling.as_ref().unwrap().prepare(f, d);
     }
-    demfem::stepper::prime(&mut world);
+    demfem::step::prime(&mut world);
     let u0 = max_disp(&world);
     let mut st = demfem::Stepper::new();
     let mut worst: f64 = 1.0;

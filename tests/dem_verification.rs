@@ -7,7 +7,7 @@
 use demfem::dem::lattice::{directions, fcc_3d, hex_2d, strengths, Stiffness};
 use demfem::dem::packing::{cell_volume, BondSpec};
 use demfem::dem::{pair_force, ContactMaterial, Dashpot, Dem, Law, Wall};
-use demfem::stepper::{prime, Stepper};
+use demfem::step::{prime, Stepper};
 use demfem::world::World;
 use nalgebra::{Matrix3, Vector3};
 use std::f64::consts::PI;

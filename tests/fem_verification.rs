@@ -25,7 +25,7 @@ mod common;
 use common::*;
 use demfem::fem::{tresca, Elastic, Plane};
 use demfem::load::History;
-use demfem::stepper::{prime, Stepper};
+use demfem::step::{prime, Stepper};
 use demfem::world::{Source, World};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use std::f64::consts::PI;

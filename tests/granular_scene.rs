@@ -5,7 +5,7 @@
 //! c_n = γ_n m_eff through the restitution of a normal impact (VERIFICATION.md DEM-COL-1).
 
 use demfem::scene::{build::build, Scene};
-use demfem::stepper::Stepper;
+use demfem::step::Stepper;
 use nalgebra::Vector3;
 use std::f64::consts::PI;
 use std::path::Path;

@@ -15,7 +15,7 @@
 
 use demfem::error::Error;
 use demfem::scene::{build::build, Scene};
-use demfem::stepper::{prime, Stepper};
+use demfem::step::{prime, Stepper};
 use demfem::world::World;
 use std::path::Path;
 

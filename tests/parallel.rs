@@ -4,7 +4,7 @@
 //! than the machine has cores.
 
 use demfem::scene::{build::build, Scene};
-use demfem::stepper::Stepper;
+use demfem::step::Stepper;
 use demfem::World;
 use std::path::Path;
 
@@ -105,7 +105,7 @@ fn parallel_equals_serial_granular_contacts() {
                 *v = nalgebra::Vector3::new(s, (i as f64 * 1.3).cos(), s * s - 0.5) * 2.0;
             }
             // The stirred kinetic energy is the input of the energy account.
-            demfem::stepper::prime(&mut w);
+            demfem::step::prime(&mut w);
             Stepper::new().advance(&mut w, 2e-4).expect("runs");
             w
         })

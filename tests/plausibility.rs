@@ -19,7 +19,7 @@
 //!   a wide margin.
 
 use demfem::scene::{build::build, Faces, Region, Scene};
-use demfem::stepper::Stepper;
+use demfem::step::Stepper;
 use demfem::World;
 use nalgebra::Vector3;
 use std::path::Path;

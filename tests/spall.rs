@@ -42,7 +42,7 @@ use demfem::dem::packing::BondSpec;
 use demfem::dem::{Bond, ContactMaterial, Dem};
 use demfem::load::History;
 use demfem::metrics;
-use demfem::stepper::{prime, Stepper};
+use demfem::step::{prime, Stepper};
 use demfem::world::{Source, World, Zone};
 use nalgebra::Vector3;
 

@@ -3,7 +3,7 @@
 //! the other cases live: docs/stability.md.
 
 use demfem::scene::{build, Scene};
-use demfem::stepper::{prime, Stepper};
+use demfem::step::{prime, Stepper};
 use demfem::world::World;
 use std::path::Path;
 
@@ -299,7 +299,7 @@ fn stb3_six_gpa_is_bounded_or_stopped_cleanly() {
                     assert!((p / expected - 1.0).abs() <= 0.01, "{method}: momentum");
                     assert!(bal.abs() <= 0.05, "{method}: balance");
                     assert!(
-                        ov <= demfem::stepper::MAX_OVERLAP_RATIO,
+                        ov <= demfem::step::MAX_OVERLAP_RATIO,
                         "{method}: overlap {ov}"
                     );
                 }

@@ -6,6 +6,7 @@
 //! of the energy account. Stiffnesses come from the material's E, ν through the lattice
 //! relations (`lattice`); packings are generated inside a mesh (`packing`).
 
+pub mod face_contact;
 pub mod grid;
 pub mod lattice;
 pub mod packing;

@@ -251,7 +251,7 @@ pub fn clear_of_boundary(mesh: &Mesh, sites: Vec<Site>, r: f64) -> Vec<Site> {
                     let t = ((s.x - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
                     a + ab * t
                 } else {
-                    crate::contact::closest_triangle(&s.x, &p(0), &p(1), &p(2)).1
+                    crate::dem::face_contact::closest_triangle(&s.x, &p(0), &p(1), &p(2)).1
                 };
                 (s.x - q).norm() >= reach
             })

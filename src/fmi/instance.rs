@@ -16,7 +16,7 @@ use super::logging::{Category, Logger};
 use super::state::Snapshot;
 use super::variables::{Binding, Causality, Table, Type, Var};
 use crate::scene::{build, Scene};
-use crate::stepper::Stepper;
+use crate::step::Stepper;
 use crate::world::World;
 use fmi_sys::fmi3::{
     fmi3Boolean, fmi3Float64, fmi3InstanceEnvironment, fmi3IntermediateUpdateCallback,

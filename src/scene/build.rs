@@ -577,9 +577,9 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
     }
     preconvert(scene, &mut world, &built)?;
     if let (Some(f), Some(d)) = (&world.fem, &world.dem) {
-        world.contact = crate::contact::FaceContact::new(f, d);
+        world.contact = crate::dem::face_contact::FaceContact::new(f, d);
     }
-    crate::stepper::prime(&mut world);
+    crate::step::prime(&mut world);
     Ok((world, built))
 }
 
@@ -617,7 +617,7 @@ fn preconvert(scene: &Scene, world: &mut World, built: &Built) -> Result<()> {
         .as_mut()
         .expect("adaptive bodies are coupled")
         .queue = queue;
-    crate::coupling::apply(world);
+    crate::step::apply_conversions(world);
     Ok(())
 }
 

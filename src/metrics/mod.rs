@@ -2,10 +2,14 @@
 //! the connected components of particles over intact bonds (union-find with path halving and
 //! union by size); a body's main piece is its component holding a support, or its largest one
 //! when the body has no support; every other component is detached, and counts as a fragment
-//! when it has at least `min_particles` particles. Finite elements are main bodies.
+//! when it has at least `min_particles` particles. Finite elements are main bodies. The output
+//! row itself (`World::outputs`) is in [`outputs`].
+
+pub mod outputs;
 
 use crate::dem::Dem;
 use nalgebra::Vector3;
+pub use outputs::Outputs;
 
 /// Disjoint sets over `0..n`.
 #[derive(Clone, Debug)]
