@@ -2,7 +2,7 @@
 
 use clap::{Parser, Subcommand};
 use demfem::scene::Scene;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -101,6 +101,11 @@ enum Command {
     Check {
         /// The scene file (TOML).
         scene: PathBuf,
+        /// Print one JSON object instead (name, dimension, elements, particles, bonds, zones,
+        /// monitors, stable_step: the stable step before the safety factor, dt: the step the
+        /// solver takes, mass, bodies with name, method and material).
+        #[arg(long)]
+        json: bool,
     },
     /// Build the FMI 3.0 Co-Simulation FMU of a scene.
     Package {
@@ -115,9 +120,11 @@ enum Command {
     },
 }
 
+/// What a subcommand ends with: its exit code, or the error that `main` prints (exit code 2).
+type Outcome = Result<ExitCode, String>;
+
 fn main() -> ExitCode {
-    let cli = Cli::parse();
-    match cli.command {
+    let outcome = match Cli::parse().command {
         Command::Run {
             scene,
             out,
@@ -126,146 +133,26 @@ fn main() -> ExitCode {
             checkpoint_every,
             resume,
             threads,
-        } => {
-            let mut sc = match Scene::load(&scene).and_then(|s| s.refined(refine)) {
-                Ok(s) => s,
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    return ExitCode::from(2);
-                }
-            };
-            if let Some(n) = threads {
-                if n == 0 {
-                    eprintln!("error: --threads must be at least 1");
-                    return ExitCode::from(2);
-                }
-                if let Err(e) = rayon::ThreadPoolBuilder::new()
-                    .num_threads(n)
-                    .build_global()
-                {
-                    eprintln!("error: thread pool: {e}");
-                    return ExitCode::from(2);
-                }
-                sc.solver.parallel = sc.solver.parallel && n > 1;
-            }
-            let out = out.unwrap_or_else(|| PathBuf::from("out").join(&sc.scene.name));
-            let bar = if quiet {
-                indicatif::ProgressBar::hidden()
-            } else {
-                let b = indicatif::ProgressBar::new(1000);
-                b.set_style(
-                    indicatif::ProgressStyle::with_template(
-                        "{bar:40} {percent:>3}% t = {msg} [{elapsed_precise} < {eta_precise}]",
-                    )
-                    .expect("valid template"),
-                );
-                b
-            };
-            let resuming = resume.clone();
-            let opts = demfem::run::Options {
-                checkpoint_every,
-                resume,
-            };
-            // A checkpoint passes its checksum and scene identity, but one forged on purpose
-            // could still hold indices the solver trips on: that is a refused input, not a
-            // crash.
-            let res = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                demfem::run::run_with(&sc, &out, &opts, |t, end| {
-                    bar.set_position((1000.0 * t / end) as u64);
-                    bar.set_message(format!("{t:.4e} s"));
-                })
-            }))
-            .unwrap_or_else(|p| {
-                let why = p
-                    .downcast_ref::<String>()
-                    .map(String::as_str)
-                    .or_else(|| p.downcast_ref::<&str>().copied())
-                    .unwrap_or("internal error");
-                Err(demfem::Error::Input {
-                    name: resuming
-                        .map_or_else(|| "run".into(), |f| format!("--resume {}", f.display())),
-                    message: format!("the run failed on an inconsistent state: {why}"),
-                })
-            });
-            bar.finish_and_clear();
-            match res {
-                Ok(summary) => {
-                    println!(
-                        "{}: {} -> {}",
-                        sc.scene.name,
-                        scene.display(),
-                        out.join("series.csv").display()
-                    );
-                    println!("{summary}");
-                    if summary.stopped.is_some() {
-                        ExitCode::from(1)
-                    } else {
-                        ExitCode::SUCCESS
-                    }
-                }
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    ExitCode::from(2)
-                }
-            }
-        }
+        } => run(
+            &scene,
+            out,
+            quiet,
+            refine,
+            checkpoint_every,
+            resume,
+            threads,
+        ),
         Command::Bench {
             threads,
             size,
             steps,
             repeats,
-        } => {
-            println!(
-                "{:<30} {:>10} {:>8} {:>14}",
-                "case", "entities", "steps", "per second"
-            );
-            for c in demfem::bench::run(size, threads, steps, repeats) {
-                println!(
-                    "{:<30} {:>10} {:>8} {:>14.4e}",
-                    c.name, c.entities, c.steps, c.rate
-                );
-            }
-            ExitCode::SUCCESS
-        }
+        } => bench(threads, size, steps, repeats),
         Command::Package {
             scene,
             output,
             cdylib,
-        } => {
-            let cdylib = match cdylib.map_or_else(demfem::package::find_cdylib, Ok) {
-                Ok(p) => p,
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    return ExitCode::from(2);
-                }
-            };
-            let output = match output {
-                Some(o) => o,
-                None => match Scene::load(&scene) {
-                    Ok(sc) => PathBuf::from("fmu/build").join(format!("{}.fmu", sc.scene.name)),
-                    Err(e) => {
-                        eprintln!("error: {e}");
-                        return ExitCode::from(2);
-                    }
-                },
-            };
-            match demfem::package::package(&scene, &output, &cdylib) {
-                Ok(p) => {
-                    println!(
-                        "{} -> {} ({} variables, token {})",
-                        scene.display(),
-                        p.path.display(),
-                        p.variables,
-                        p.token
-                    );
-                    ExitCode::SUCCESS
-                }
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    ExitCode::from(2)
-                }
-            }
-        }
+        } => package(&scene, output, cdylib),
         Command::PackageLoad {
             scene,
             charge,
@@ -278,7 +165,7 @@ fn main() -> ExitCode {
             field,
             output,
             cdylib,
-        } => match package_load(
+        } => package_load(
             &scene,
             charge,
             position,
@@ -290,58 +177,217 @@ fn main() -> ExitCode {
             field,
             &output,
             cdylib,
-        ) {
-            Ok(()) => ExitCode::SUCCESS,
-            Err(e) => {
-                eprintln!("error: {e}");
-                ExitCode::from(2)
-            }
-        },
-        Command::Check { scene } => {
-            let sc = match Scene::load(&scene) {
-                Ok(s) => s,
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    return ExitCode::from(2);
-                }
-            };
-            match demfem::scene::build::build(&sc) {
-                Ok((w, _)) => {
-                    // Mass of the model: nodal masses (dormant packings' carriers included)
-                    // and integrated particles (kg; per thickness in 2D).
-                    let mass = w.fem.as_ref().map_or(0.0, |f| f.mass.iter().sum::<f64>())
-                        + w.dem.as_ref().map_or(0.0, |d| {
-                            (0..d.len())
-                                .filter(|&p| d.active[p] && !d.slave[p])
-                                .map(|p| d.mass[p])
-                                .sum::<f64>()
-                        });
-                    println!(
-                        "{}: dimension {}, {} elements, {} particles, {} bonds, {} zones, stable step {:.4e} s, mass {:.6e} kg",
-                        sc.scene.name,
-                        w.dim,
-                        w.elements(),
-                        w.particles(),
-                        w.dem.as_ref().map_or(0, |d| d.bonds.len()),
-                        w.zones.len(),
-                        w.step_size(),
-                        mass
-                    );
-                    ExitCode::SUCCESS
-                }
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    ExitCode::from(2)
-                }
-            }
+        )
+        .map(|()| ExitCode::SUCCESS),
+        Command::Check { scene, json } => check(&scene, json),
+    };
+    outcome.unwrap_or_else(|e| {
+        eprintln!("error: {e}");
+        ExitCode::from(2)
+    })
+}
+
+/// `demfem run`: exit code 1 when the run stopped early (the summary says why).
+fn run(
+    scene: &Path,
+    out: Option<PathBuf>,
+    quiet: bool,
+    refine: usize,
+    checkpoint_every: Option<f64>,
+    resume: Option<PathBuf>,
+    threads: Option<usize>,
+) -> Outcome {
+    let mut sc = Scene::load(scene)
+        .and_then(|s| s.refined(refine))
+        .map_err(|e| e.to_string())?;
+    if let Some(n) = threads {
+        if n == 0 {
+            return Err("--threads must be at least 1".into());
         }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .map_err(|e| format!("thread pool: {e}"))?;
+        sc.solver.parallel = sc.solver.parallel && n > 1;
     }
+    let out = out.unwrap_or_else(|| PathBuf::from("out").join(&sc.scene.name));
+    let bar = if quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        let b = indicatif::ProgressBar::new(1000);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {percent:>3}% t = {msg} [{elapsed_precise} < {eta_precise}]",
+            )
+            .expect("valid template"),
+        );
+        b
+    };
+    let resuming = resume.clone();
+    let opts = demfem::run::Options {
+        checkpoint_every,
+        resume,
+    };
+    // A checkpoint passes its checksum and scene identity, but one forged on purpose
+    // could still hold indices the solver trips on: that is a refused input, not a
+    // crash.
+    let res = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        demfem::run::run_with(&sc, &out, &opts, |t, end| {
+            bar.set_position((1000.0 * t / end) as u64);
+            bar.set_message(format!("{t:.4e} s"));
+        })
+    }))
+    .unwrap_or_else(|p| {
+        let why = p
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| p.downcast_ref::<&str>().copied())
+            .unwrap_or("internal error");
+        Err(demfem::Error::Input {
+            name: resuming.map_or_else(|| "run".into(), |f| format!("--resume {}", f.display())),
+            message: format!("the run failed on an inconsistent state: {why}"),
+        })
+    });
+    bar.finish_and_clear();
+    let summary = res.map_err(|e| e.to_string())?;
+    println!(
+        "{}: {} -> {}",
+        sc.scene.name,
+        scene.display(),
+        out.join("series.csv").display()
+    );
+    println!("{summary}");
+    Ok(if summary.stopped.is_some() {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
+/// `demfem bench`.
+fn bench(threads: usize, size: usize, steps: usize, repeats: usize) -> Outcome {
+    println!(
+        "{:<30} {:>10} {:>8} {:>14}",
+        "case", "entities", "steps", "per second"
+    );
+    for c in demfem::bench::run(size, threads, steps, repeats) {
+        println!(
+            "{:<30} {:>10} {:>8} {:>14.4e}",
+            c.name, c.entities, c.steps, c.rate
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `demfem package`.
+fn package(scene: &Path, output: Option<PathBuf>, cdylib: Option<PathBuf>) -> Outcome {
+    let cdylib = cdylib
+        .map_or_else(demfem::package::find_cdylib, Ok)
+        .map_err(|e| e.to_string())?;
+    let output = match output {
+        Some(o) => o,
+        None => {
+            let sc = Scene::load(scene).map_err(|e| e.to_string())?;
+            PathBuf::from("fmu/build").join(format!("{}.fmu", sc.scene.name))
+        }
+    };
+    let p = demfem::package::package(scene, &output, &cdylib).map_err(|e| e.to_string())?;
+    println!(
+        "{} -> {} ({} variables, token {})",
+        scene.display(),
+        p.path.display(),
+        p.variables,
+        p.token
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// What `demfem check --json` prints: one JSON object.
+#[derive(serde::Serialize)]
+struct CheckReport {
+    name: String,
+    dimension: usize,
+    elements: usize,
+    particles: usize,
+    bonds: usize,
+    zones: Vec<String>,
+    monitors: Vec<String>,
+    /// Stable step before the safety factor (s).
+    stable_step: f64,
+    /// The step the solver takes (s): the safety factor times the stable step, or solver.dt.
+    dt: f64,
+    /// Nodal masses and integrated particles (kg; per thickness in 2D).
+    mass: f64,
+    bodies: Vec<CheckBody>,
+}
+
+/// A body of [`CheckReport`].
+#[derive(serde::Serialize)]
+struct CheckBody {
+    name: String,
+    method: demfem::scene::Method,
+    material: String,
+}
+
+/// `demfem check`: reads, validates and builds a scene, prints one line (or one JSON object)
+/// about what it holds.
+fn check(scene: &Path, json: bool) -> Outcome {
+    let sc = Scene::load(scene).map_err(|e| e.to_string())?;
+    let (w, _) = demfem::scene::build::build(&sc).map_err(|e| e.to_string())?;
+    // Mass of the model: nodal masses (dormant packings' carriers included)
+    // and integrated particles (kg; per thickness in 2D).
+    let mass = w.fem.as_ref().map_or(0.0, |f| f.mass.iter().sum::<f64>())
+        + w.dem.as_ref().map_or(0.0, |d| {
+            (0..d.len())
+                .filter(|&p| d.active[p] && !d.slave[p])
+                .map(|p| d.mass[p])
+                .sum::<f64>()
+        });
+    let bonds = w.dem.as_ref().map_or(0, |d| d.bonds.len());
+    if json {
+        let report = CheckReport {
+            name: sc.scene.name.clone(),
+            dimension: w.dim,
+            elements: w.elements(),
+            particles: w.particles(),
+            bonds,
+            zones: w.zones.iter().map(|z| z.name.clone()).collect(),
+            monitors: w.monitors.iter().map(|m| m.name.clone()).collect(),
+            stable_step: w.stable_dt_raw(),
+            dt: w.step_size(),
+            mass,
+            bodies: sc
+                .bodies
+                .iter()
+                .map(|b| CheckBody {
+                    name: b.name.clone(),
+                    method: b.method,
+                    material: b.material.clone(),
+                })
+                .collect(),
+        };
+        let text = serde_json::to_string(&report).map_err(|e| e.to_string())?;
+        println!("{text}");
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!(
+        "{}: dimension {}, {} elements, {} particles, {} bonds, {} zones, stable step {:.4e} s, mass {:.6e} kg",
+        sc.scene.name,
+        w.dim,
+        w.elements(),
+        w.particles(),
+        bonds,
+        w.zones.len(),
+        w.step_size(),
+        mass
+    );
+    Ok(ExitCode::SUCCESS)
 }
 
 /// `demfem package-load`.
 #[allow(clippy::too_many_arguments)]
 fn package_load(
-    scene: &std::path::Path,
+    scene: &Path,
     charge: Option<f64>,
     position: Option<Vec<f64>>,
     surface: bool,
@@ -350,7 +396,7 @@ fn package_load(
     gauge_rule: &str,
     clamp: bool,
     field_out: Option<PathBuf>,
-    output: &std::path::Path,
+    output: &Path,
     cdylib: Option<PathBuf>,
 ) -> Result<(), String> {
     use demfem::load::blast::{Burst, Charge, RangePolicy};

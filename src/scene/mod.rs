@@ -573,6 +573,20 @@ impl Scene {
 
     /// Checks everything that serde cannot: ranges, references, names, consistency.
     pub fn validate(&self) -> Result<()> {
+        self.validate_header()?;
+        self.validate_solver()?;
+        self.validate_fragments()?;
+        self.validate_materials()?;
+        let radii = self.validate_bodies()?;
+        self.validate_periodic_box(&radii)?;
+        self.validate_zones()?;
+        self.validate_supports()?;
+        self.validate_monitors()?;
+        self.validate_walls()
+    }
+
+    /// `[scene]`.
+    fn validate_header(&self) -> Result<()> {
         let h = &self.scene;
         if h.dimension != 2 && h.dimension != 3 {
             return Err(self.err(
@@ -595,6 +609,11 @@ impl Scene {
         if let Some(g) = &h.gravity {
             vector(self, "scene.gravity", g, dim)?;
         }
+        Ok(())
+    }
+
+    /// `[solver]`.
+    fn validate_solver(&self) -> Result<()> {
         let s = &self.solver;
         if !(s.dt_safety > 0.0 && s.dt_safety <= 1.0) {
             return Err(self.err(
@@ -642,9 +661,19 @@ impl Scene {
             "solver.bulk_viscosity.quadratic",
             s.bulk_viscosity.quadratic,
         )?;
+        Ok(())
+    }
+
+    /// `[fragments]`.
+    fn validate_fragments(&self) -> Result<()> {
         if self.fragments.min_particles < 1 {
             return Err(self.err("fragments.min_particles", "expected at least 1"));
         }
+        Ok(())
+    }
+
+    /// `[[material]]` (after the check that the scene has a body at all).
+    fn validate_materials(&self) -> Result<()> {
         if self.bodies.is_empty() {
             return Err(self.err("body", "the scene has no [[body]]: expected at least one"));
         }
@@ -688,6 +717,13 @@ impl Scene {
                 nonneg(self, &k("contact.gamma_n"), c.gamma_n)?;
             }
         }
+        Ok(())
+    }
+
+    /// `[[body]]`: returns (body, particle radius) of the bodies with particles.
+    fn validate_bodies(&self) -> Result<Vec<(usize, f64)>> {
+        let h = &self.scene;
+        let dim = h.dimension;
         let mut radii = Vec::new();
         // Elements of the generated meshes so far (Gmsh meshes are bounded by their file).
         let mut elements = 0usize;
@@ -817,6 +853,13 @@ impl Scene {
                 ));
             }
         }
+        Ok(radii)
+    }
+
+    /// `scene.periodic_box`, against the particle radii of the bodies.
+    fn validate_periodic_box(&self, radii: &[(usize, f64)]) -> Result<()> {
+        let h = &self.scene;
+        let dim = h.dimension;
         if let Some(pb) = &h.periodic_box {
             vector(self, "scene.periodic_box.min", &pb.min, dim)?;
             vector(self, "scene.periodic_box.max", &pb.max, dim)?;
@@ -839,6 +882,11 @@ impl Scene {
                 }
             }
         }
+        Ok(())
+    }
+
+    /// `[[zone]]`.
+    fn validate_zones(&self) -> Result<()> {
         for (i, z) in self.zones.iter().enumerate() {
             let k = |f: &str| format!("zone[{i}].{f}");
             identifier(self, &k("name"), &z.name)?;
@@ -851,6 +899,11 @@ impl Scene {
                 hist.validate().map_err(|m| self.err(k("history"), m))?;
             }
         }
+        Ok(())
+    }
+
+    /// `[[support]]`.
+    fn validate_supports(&self) -> Result<()> {
         for (i, s) in self.supports.iter().enumerate() {
             let k = |f: &str| format!("support[{i}].{f}");
             self.body_ref(&k("body"), &s.body)?;
@@ -865,6 +918,12 @@ impl Scene {
                 }
             }
         }
+        Ok(())
+    }
+
+    /// `[[monitor]]`.
+    fn validate_monitors(&self) -> Result<()> {
+        let dim = self.scene.dimension;
         for (i, m) in self.monitors.iter().enumerate() {
             let k = |f: &str| format!("monitor[{i}].{f}");
             identifier(self, &k("name"), &m.name)?;
@@ -879,6 +938,12 @@ impl Scene {
                 self.body_ref(&k("body"), b)?;
             }
         }
+        Ok(())
+    }
+
+    /// `[[wall]]`.
+    fn validate_walls(&self) -> Result<()> {
+        let dim = self.scene.dimension;
         for (i, w) in self.walls.iter().enumerate() {
             let k = |f: &str| format!("wall[{i}].{f}");
             vector(self, &k("point"), &w.point, dim)?;
