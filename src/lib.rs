@@ -1,12 +1,12 @@
 //! demfem: an adaptive DEM/FEM solver that predicts how structures crack and fragment under
 //! blast, after Oñate, Labra, Zárate & Rojek (2012). Explicit central differences on linear
 //! triangles/tetrahedra (lumped mass) and bonded discs/spheres; scenes in TOML; a CLI; an FMI
-//! 3.0 Co-Simulation FMU (see DESIGN.md).
+//! 3.0 Co-Simulation FMU (see docs/design.md).
 
 // Numerical kernels index several parallel arrays (positions, velocities, masses) with one
 // loop variable; iterator chains over zipped slices would hide that, so this lint is off.
 #![allow(clippy::needless_range_loop)]
-// `unsafe` lives only in the FMI layer (DESIGN.md).
+// `unsafe` lives only in the FMI layer (docs/design.md).
 #![deny(unsafe_code)]
 
 pub mod dem;

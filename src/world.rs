@@ -101,7 +101,7 @@ pub struct Monitor {
     pub target: Target,
 }
 
-/// The energy account (J), VERIFICATION.md §1.6.
+/// The energy account (J), docs/verification.md §1.6.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Energy {
     /// Kinetic energy at tⁿ, ½Σm(vⁿ)² with vⁿ = v^{n−½} + ½Δt aⁿ (the `energy.kinetic` output).
@@ -109,7 +109,7 @@ pub struct Energy {
     /// ½Σ m v^{n−½}·v^{n+½}: the kinetic energy the balance uses. Central differences conserve
     /// it plus the stored energy exactly for linear undamped systems and balance it exactly
     /// against the trapezoidal external work, so the balance error shows real errors only, not
-    /// the O((ωΔt)²) oscillation of the averaged-velocity form (VERIFICATION.md §1.6).
+    /// the O((ωΔt)²) oscillation of the averaged-velocity form (docs/verification.md §1.6).
     pub kinetic_shadow: f64,
     /// Stored energy: element strain, bond and contact springs.
     pub strain: f64,

@@ -266,7 +266,7 @@ fn adaptive_above_trigger_differs_2d() {
     panic!("the raised pulse did not convert any element");
 }
 
-/// DESIGN.md: the stable step is "recomputed after every conversion batch". The subcycle that
+/// docs/design.md: the stable step is "recomputed after every conversion batch". The subcycle that
 /// applies a batch must therefore not be longer than the stable step of the converted
 /// configuration. `Stepper::subcycle` applies the batch queued by the previous subcycle at its
 /// start but integrates it with the `dt` its caller chose before the conversion: here 5.0 µs

@@ -1,4 +1,4 @@
-//! BLA-FR (VERIFICATION.md §4.1): the Friedlander pulse and its impulse, and the closed-form
+//! BLA-FR (docs/verification.md §4.1): the Friedlander pulse and its impulse, and the closed-form
 //! impulses of every pressure history against an independent adaptive quadrature of
 //! `History::pressure`, to 1e-10.
 
@@ -91,7 +91,7 @@ fn rel(a: f64, b: f64) -> f64 {
 
 #[test]
 fn bla_fr_impulse_factor_values() {
-    // VERIFICATION.md §4.1: (b − 1 + e^{−b})/b² = 0.426123, 0.367879, 0.283834, 0.160270 for
+    // docs/verification.md §4.1: (b − 1 + e^{−b})/b² = 0.426123, 0.367879, 0.283834, 0.160270 for
     // b = 0.5, 1, 2, 5 (6 digits); b → 0: ½ (triangle).
     for (b, v) in [
         (0.5, 0.426123),
@@ -121,7 +121,7 @@ fn bla_fr_impulse_factor_values() {
 
 #[test]
 fn bla_fr_friedlander_impulse() {
-    // VERIFICATION.md §4.1: I = p_s t_d (b − 1 + e^{−b})/b² vs quadrature of the pressure,
+    // docs/verification.md §4.1: I = p_s t_d (b − 1 + e^{−b})/b² vs quadrature of the pressure,
     // 1e-10; and History::impulse at intermediate times (partial impulse) vs quadrature.
     let (peak, td, ta) = (600e6, 1e-4, 2e-5);
     for b in [0.0, 1e-7, 1e-4, 1e-3, 0.5, 1.0, 2.0, 5.0, 20.0] {
@@ -228,7 +228,7 @@ fn variants() -> Vec<(&'static str, History, Vec<f64>, f64)> {
 
 #[test]
 fn bla_fr_impulse_every_variant() {
-    // VERIFICATION.md §4.1: History::impulse against quadrature of History::pressure for every
+    // docs/verification.md §4.1: History::impulse against quadrature of History::pressure for every
     // variant, 1e-10 (of the total impulse), at times before, inside and after the pulse.
     for (name, h, breaks, t_end) in variants() {
         h.validate().expect("valid history");
@@ -246,7 +246,7 @@ fn bla_fr_impulse_every_variant() {
 
 #[test]
 fn bla_fr_average_is_impulse_difference() {
-    // The step average applied by the world is (I(b) − I(a))/(b − a) (VERIFICATION.md §4.5),
+    // The step average applied by the world is (I(b) − I(a))/(b − a) (docs/verification.md §4.5),
     // the point value for an empty interval.
     for (name, h, breaks, t_end) in variants() {
         let total = quadrature(&h, t_end, &breaks, 1.0);
@@ -267,7 +267,7 @@ fn bla_fr_average_is_impulse_difference() {
 
 #[test]
 fn bla_fr_decay_from_impulse() {
-    // VERIFICATION.md §4.1: given (p, I, t_d), b solves b² = (p t_d/I)(b − 1 + e^{−b}) (Newton
+    // docs/verification.md §4.1: given (p, I, t_d), b solves b² = (p t_d/I)(b − 1 + e^{−b}) (Newton
     // from b0 = p t_d/I − 1); the pulse then reproduces I to 1e-10. No positive root when
     // p t_d/I ≤ 2: a triangle of duration 2I/p.
     let (p, td) = (600e6, 1e-4);

@@ -1,12 +1,12 @@
-//! BLA-KB (VERIFICATION.md §4.2–4.5): the Kingery–Bulmash load model against an independent
+//! BLA-KB (docs/verification.md §4.2–4.5): the Kingery–Bulmash load model against an independent
 //! reference and physics, the Friedlander fit of its pulses, the zone mapping of load fields
 //! (charge and gauges), and the zone outputs for two-way coupling.
 //!
 //! Independent reference: Swisdak, M. M. (1994), "Simplified Kingery Airblast Calculations",
 //! NSWC Indian Head, DTIC ADA526744 — his own metric re-fit of the hemispherical surface-burst
-//! K-B data, Y = exp(Σ A_i (ln Z)^i), coefficient ranges as in his tables (VERIFICATION.md
+//! K-B data, Y = exp(Σ A_i (ln Z)^i), coefficient ranges as in his tables (docs/verification.md
 //! §4.2). The model under test uses the CONWEP polynomials (Randers-Pehrson & Bannister 1997);
-//! the two fits of the same data agree to < 1 % (VERIFICATION.md §4.2), which is the tolerance.
+//! the two fits of the same data agree to < 1 % (docs/verification.md §4.2), which is the tolerance.
 
 use demfem::load::blast::{
     blend, face_history, kingery_bulmash, rankine_hugoniot_reflection, z_range, Blast, Burst,
@@ -129,7 +129,7 @@ fn surface_arrival_time_matches_swisdak_1994() {
 fn reflected_pressure_obeys_rankine_hugoniot_at_moderate_range() {
     // Weak to moderate shocks (P_so ≲ 2 bar, Z ≥ 2 m/kg^1/3): air is ideal with γ = 1.4 and
     // the normal reflection relation holds; K-B's P_r agrees within "about 1 %"
-    // (VERIFICATION.md §4.3). Over this grid the worst case is 1.2 % (free air: the ripple of
+    // (docs/verification.md §4.3). Over this grid the worst case is 1.2 % (free air: the ripple of
     // the two independent high-order fits of P_so and P_r), so the bound is 1.5 % pointwise
     // and 0.75 % on the mean (0.51 % free air). Closer in, real-gas effects raise P_r
     // above the ideal-gas value (+10 % at Z = 0.5), which this test would catch.

@@ -1,4 +1,4 @@
-//! Adaptive FEM→DEM conversion: FEM-TR trigger timing (VERIFICATION.md §1.7), CPL-CONV
+//! Adaptive FEM→DEM conversion: FEM-TR trigger timing (docs/verification.md §1.7), CPL-CONV
 //! conservation and insertion tests (§3.6), STB-6 conversion bursts (§7).
 //!
 //! Conversions are driven either by the code's own trigger (a Tresca stress reaching
@@ -333,7 +333,7 @@ fn conversion_conserves_mass_and_momentum_large_particles() {
 /// masses before, particles after). The particles converge to the consistent kinetic energy
 /// ½∫ρ|v|² = ½ω²·m h²/6 (plus their spin ¼Σ m r²ω², relative size 3r²/h²); the lumped mass
 /// gives the square ½ω²·m h²/2, three times as much, so the jump tends to 2/3 of the
-/// element's kinetic energy, not to zero (the O(r²/h²) of VERIFICATION.md §3.6 holds for the
+/// element's kinetic energy, not to zero (the O(r²/h²) of docs/verification.md §3.6 holds for the
 /// particles against the consistent energy, not for the jump from a lumped mesh).
 #[test]
 fn rigid_rotation_kinetic_energy_jump() {
@@ -600,7 +600,7 @@ fn loaded_wave(zero_shear: bool) -> (f64, f64, World) {
 }
 
 /// CPL-CONV loaded insertion: a uniformly stressed strip (σ_xx = −p0, static) has a block of
-/// 4 × 2 cells in its middle converted at once. VERIFICATION.md §3.6: the released wave must
+/// 4 × 2 cells in its middle converted at once. docs/verification.md §3.6: the released wave must
 /// stay below 5 % of σ0, or the released energy is accepted and reported. The wave here is
 /// larger (see the printout), so the test checks the second branch: the energy jump of the
 /// batch is measured, booked in `energy.conversion`, and the balance closes.

@@ -1,4 +1,4 @@
-//! Bridging-domain DEM/FEM coupling (VERIFICATION.md §3.2–3.4, §7 STB-4), on adaptive strips
+//! Bridging-domain DEM/FEM coupling (docs/verification.md §3.2–3.4, §7 STB-4), on adaptive strips
 //! converted at t = 0: hexagonal packing (spacing d) over structured right-diagonal triangles of
 //! width h = k·d and height k·(√3/2)d, so that every triangle holds the same number of particles
 //! and the converted particles all weigh the lattice mass ρ·(√3/2)d²t (the code gives a particle
@@ -10,7 +10,7 @@
 //! * CPL-PATCH: the coupling is penalty (k_p = β μ ω_ref²), so the exact affine field is *not*
 //!   an equilibrium: the weighted energies put a force σ·∇α on both fields that the ties can
 //!   only carry through a gap, g = λ/k_p. The oracle that applies is therefore the static
-//!   error of the penalty solution against β (VERIFICATION gives ≈ 0.6/β for its mass-scaled
+//!   error of the penalty solution against β (docs/verification.md gives ≈ 0.6/β for its mass-scaled
 //!   1D penalty), computed here by a static solve of the linearised coupled operator assembled
 //!   from the code's own kernels. The ghost forces of the affine field are reported raw and
 //!   after the Lagrange projection (tied particles' residuals carried to their nodes by Nᵀ):
@@ -651,7 +651,7 @@ fn pure_shear() -> Matrix3<f64> {
     e
 }
 
-/// VERIFICATION.md §3.2, penalty with the edge particle slaved and mass-scaled k_p: max strain
+/// docs/verification.md §3.2, penalty with the edge particle slaved and mass-scaled k_p: max strain
 /// error against β (1D prototype).
 const PATCH_REF: [(f64, f64); 4] = [(1.0, 0.59), (4.0, 0.21), (16.0, 0.061), (100.0, 0.010)];
 
@@ -1246,7 +1246,7 @@ fn growth(mut world: World, dt: f64, steps: usize) -> f64 {
 /// CPL-DT: the code's stable step (`stable_dt_raw`) against 2/ω_max of the linearised
 /// coupled operator (this file's own operator, Lanczos to 300 steps). The code estimates
 /// ω_max² of the structure (FEM elements, bonds, ties, slaves) by its own Lanczos run after
-/// each conversion batch, with a 3 % margin, and bounds the contacts apart (Weyl). VERIFICATION
+/// each conversion batch, with a 3 % margin, and bounds the contacts apart (Weyl). docs/verification.md
 /// §3.4: within 5 % and never above. Then the exact 2/ω_max is shown to be the stability
 /// limit of the code's integrator: at 1.02× it diverges, at 0.98× it stays bounded.
 #[test]
@@ -1345,7 +1345,7 @@ fn stb4_penalty_far_too_large_and_small() {
             );
             // The ties are all but gone; the slaves (α < 0.4, kinematically FE) still carry
             // part of the wave across, so the reflection is bounded away from 1 but must stay
-            // well above VERIFICATION's "acceptable" 1e-2 (the default β gives 4e-4).
+            // well above docs/verification.md's "acceptable" 1e-2 (the default β gives 4e-4).
             assert!(
                 rd > 1e-2,
                 "β = {beta}: a weak coupling must reflect, R_E {rd:e}"

@@ -1,7 +1,7 @@
-//! DEM verification oracles of VERIFICATION.md §2 and STB-9 (§7): normal collisions, the
+//! DEM verification oracles of docs/verification.md §2 and STB-9 (§7): normal collisions, the
 //! critical step, friction, bonded-lattice elasticity, waves, strength and conservation.
 //! Every test prints what it measured next to the oracle and asserts the tolerance that
-//! VERIFICATION.md gives for it. Run in release: `cargo test --release --test dem_verification
+//! docs/verification.md gives for it. Run in release: `cargo test --release --test dem_verification
 //! -- --nocapture`.
 
 use demfem::dem::lattice::{directions, fcc_3d, hex_2d, strengths, Stiffness};
@@ -165,7 +165,7 @@ fn rel(a: f64, b: f64) -> f64 {
 }
 
 // ---------------------------------------------------------------------------------------------
-// DEM-COL-1/2: normal collision (VERIFICATION.md §2.1)
+// DEM-COL-1/2: normal collision (docs/verification.md §2.1)
 // ---------------------------------------------------------------------------------------------
 
 /// Exact contact duration and restitution of the linear spring–dashpot for ζ (ω0 = 1 units:
@@ -311,7 +311,7 @@ fn collision_suite(dashpot: Dashpot, zetas: &[f64]) {
     ];
     for &(case, m1, m2) in &cases {
         for &zeta in zetas {
-            // VERIFICATION.md §2.1: Δt = t_c/50 → |Δe/e| ≤ 2 %, |Δt_c/t_c| ≤ 1.2 %;
+            // docs/verification.md §2.1: Δt = t_c/50 → |Δe/e| ≤ 2 %, |Δt_c/t_c| ≤ 1.2 %;
             // Δt = t_c/250 → ≤ 0.3 % both; momentum to machine precision.
             for (steps, tol_e, tol_t) in [(50.0, 0.02, 0.012), (250.0, 0.003, 0.003)] {
                 // The contact starts at several phases within a step: the errors must not
@@ -356,7 +356,7 @@ fn collision_suite(dashpot: Dashpot, zetas: &[f64]) {
 #[test]
 #[allow(clippy::approx_constant)] // 3.1416 is the table's ω0·t_c at ζ = 0
 fn dem_col_reference_values() {
-    // VERIFICATION.md §2.1 table (ω0·t_c, e), 4-digit values.
+    // docs/verification.md §2.1 table (ω0·t_c, e), 4-digit values.
     let table_overlap = [
         (0.0, 3.1416, 1.0),
         (0.05, 3.1455, 0.8545),
@@ -399,7 +399,7 @@ fn dem_col_2_no_tension() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// DEM-DT: critical time step (VERIFICATION.md §2.2)
+// DEM-DT: critical time step (docs/verification.md §2.2)
 // ---------------------------------------------------------------------------------------------
 
 /// Power iterations enough for 1e-6 on the small systems and lattices used here.
@@ -407,7 +407,7 @@ const POWER_ITERS: usize = 3000;
 
 #[test]
 fn dem_dt_hex_lattice_power_iteration() {
-    // VERIFICATION.md §2.2 table, [R] Bloch analysis of the bonded hex lattice with rotation
+    // docs/verification.md §2.2 table, [R] Bloch analysis of the bonded hex lattice with rotation
     // (discs I = mR²/2), k_n = m = d = 1: ω_max/√(k_n/m), tolerance 1e-3. A 12 × 12 periodic
     // lattice samples Γ, the M points and the K points of the Brillouin zone.
     let table = [
@@ -500,7 +500,7 @@ fn randomise(dem: &mut Dem, amp: f64, seed: u64) {
 
 #[test]
 fn dem_dt_instability_threshold() {
-    // VERIFICATION.md §2.2 (as FEM-DT-2): stable at 0.98·2/ω_max, blows up at 1.02·2/ω_max.
+    // docs/verification.md §2.2 (as FEM-DT-2): stable at 0.98·2/ω_max, blows up at 1.02·2/ω_max.
     for ratio in [0.25, 1.0] {
         let k = Stiffness { kn: 1.0, ks: ratio };
         let mut dem = hex_periodic(12, 12, 1.0, 1.0, k);
@@ -589,7 +589,7 @@ fn small_system(dem: &mut Dem) -> (f64, f64) {
 
 #[test]
 fn dem_dt_simple_systems() {
-    // VERIFICATION.md §2.2 table: Δt_cr = 2/ω_max, power iteration within 1e-3; the production
+    // docs/verification.md §2.2 table: Δt_cr = 2/ω_max, power iteration within 1e-3; the production
     // (Gershgorin) step never above it. k = m = 1 (d = 1).
     let mut rows: Vec<(&str, f64, f64, f64)> = Vec::new();
     let mat = ContactMaterial {
@@ -667,7 +667,7 @@ fn dem_dt_simple_systems() {
 
 #[test]
 fn stb_9_rotational_instability() {
-    // VERIFICATION.md §7 STB-9: bonded hex lattice, k_s/k_n = 1: at 0.9 of the normal-only
+    // docs/verification.md §7 STB-9: bonded hex lattice, k_s/k_n = 1: at 0.9 of the normal-only
     // estimate (Gershgorin with k_s = 0) the run must blow up; at 0.9 of the full estimate it
     // must stay bounded (energy within 1 % of the initial over 2000 steps, no damping).
     let k = Stiffness { kn: 1.0, ks: 1.0 };
@@ -724,7 +724,7 @@ fn stb_9_rotational_instability() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// DEM-FR: friction (VERIFICATION.md §2.3)
+// DEM-FR: friction (docs/verification.md §2.3)
 // ---------------------------------------------------------------------------------------------
 
 const G: f64 = 9.81;
@@ -752,7 +752,7 @@ fn on_wall(dim: usize, n: Vector3<f64>, mu: f64, kt: f64) -> (World, f64) {
 
 #[test]
 fn dem_fr_unit_constant_sliding_work() {
-    // VERIFICATION.md §2.3: constant-velocity sliding, W_f = μ N s to 1e-12 once sliding.
+    // docs/verification.md §2.3: constant-velocity sliding, W_f = μ N s to 1e-12 once sliding.
     let law = Law {
         kn: 1.0,
         ks: 1.0,
@@ -803,7 +803,7 @@ fn dem_fr_unit_constant_sliding_work() {
 
 #[test]
 fn dem_fr_1_incline() {
-    // VERIFICATION.md §2.3 DEM-FR-1: a single sphere with rotation locked on a wall inclined by
+    // docs/verification.md §2.3 DEM-FR-1: a single sphere with rotation locked on a wall inclined by
     // θ. tan θ > μ: a = g(sin θ − μ cos θ), 0.5 % after 1 ms of sliding; friction work
     // μ m g cos θ · s, 0.5 %. tan θ < μ: sticks with creep u = m g sin θ / k_T, 0.5 %.
     let kt = 1e8;
@@ -964,7 +964,7 @@ fn check_slide_to_roll(
 
 #[test]
 fn dem_fr_2_sphere_slide_to_roll() {
-    // VERIFICATION.md §2.3 DEM-FR-2: t* = 2v0/(7μg), v = 5v0/7, ΔE = m v0²/7.
+    // docs/verification.md §2.3 DEM-FR-2: t* = 2v0/(7μg), v = 5v0/7, ΔE = m v0²/7.
     let (mu, v0) = (0.3, 1.0);
     let t_star = 2.0 * v0 / (7.0 * mu * G);
     check_slide_to_roll("DEM-FR-2 sphere", 3, mu, v0, t_star, 5.0 / 7.0, 1.0 / 7.0);
@@ -972,7 +972,7 @@ fn dem_fr_2_sphere_slide_to_roll() {
 
 #[test]
 fn dem_fr_3_disc_slide_to_roll() {
-    // VERIFICATION.md §2.3 DEM-FR-3 (2D disc, I = mR²/2): t* = v0/(3μg), v = 2v0/3,
+    // docs/verification.md §2.3 DEM-FR-3 (2D disc, I = mR²/2): t* = v0/(3μg), v = 2v0/3,
     // ΔE = m v0²/6.
     let (mu, v0) = (0.3, 1.0);
     let t_star = v0 / (3.0 * mu * G);
@@ -980,7 +980,7 @@ fn dem_fr_3_disc_slide_to_roll() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// DEM-EL: bonded-lattice elasticity (VERIFICATION.md §2.4)
+// DEM-EL: bonded-lattice elasticity (docs/verification.md §2.4)
 // ---------------------------------------------------------------------------------------------
 
 /// Love–Weber stress σ = (1/V) Σ_bonds f_i ⊗ d of the bonds of `dem` (at rest) under the
@@ -1095,7 +1095,7 @@ fn isotropic_forces(dem: &Dem, e: f64, vol: f64) -> (f64, f64) {
 
 #[test]
 fn dem_el_2d_formula() {
-    // VERIFICATION.md §2.4 numbers (k_n = d = t = 1), 6 digits: E(k_s/k_n), ν(k_s/k_n).
+    // docs/verification.md §2.4 numbers (k_n = d = t = 1), 6 digits: E(k_s/k_n), ν(k_s/k_n).
     let table = [
         (0.0, 1.154701, 0.333333),
         (0.1, 1.229197, 0.290323),
@@ -1133,7 +1133,7 @@ fn dem_el_2d_formula() {
 
 #[test]
 fn dem_el_2d_material() {
-    // VERIFICATION.md §2.4: periodic hex lattice with k_n, k_T from `hex_2d` for E = 30 GPa,
+    // docs/verification.md §2.4: periodic hex lattice with k_n, k_T from `hex_2d` for E = 30 GPa,
     // ν = 0.2, thickness t = 0.5 m, d = 10 mm: plane stress → lattice E, ν (plane-stress
     // reading) = the material's; plane strain → lattice λ, μ = the material's; 1e-10, zero
     // residual force (1e-10 relative).
@@ -1176,7 +1176,7 @@ fn dem_el_2d_material() {
             let nu_m = lm / (lm + 2.0 * mm);
             println!("DEM-EL-2D plane stress reading: E {e_m:.10e} (30 GPa, {:.1e}), ν {nu_m:.12} ({:.1e})", rel(e_m, young), (nu_m - nu).abs());
             assert!(rel(e_m, young) <= 1e-10 && (nu_m - nu).abs() <= 1e-10);
-            // VERIFICATION.md §2.4 inverse: k_n = E t/(√3(1 − ν)), k_T = k_n(1 − 3ν)/(1 + ν).
+            // docs/verification.md §2.4 inverse: k_n = E t/(√3(1 − ν)), k_T = k_n(1 − 3ν)/(1 + ν).
             let kn = young * t / (3f64.sqrt() * (1.0 - nu));
             assert!(
                 rel(k.kn, kn) <= 1e-12 && rel(k.ks, kn * (1.0 - 3.0 * nu) / (1.0 + nu)) <= 1e-12
@@ -1187,7 +1187,7 @@ fn dem_el_2d_material() {
 
 #[test]
 fn dem_el_3d_fcc() {
-    // VERIFICATION.md §2.4: periodic FCC, C11 = √2(k_n+k_T)/d, C12 = (k_n−k_T)/(√2 d),
+    // docs/verification.md §2.4: periodic FCC, C11 = √2(k_n+k_T)/d, C12 = (k_n−k_T)/(√2 d),
     // C44 = (k_n+k_T)/(√2 d) to 1e-10; with `fcc_3d` (E = 30 GPa, ν = 0.2) the Voigt average
     // gives the material's bulk modulus and shear modulus exactly.
     let (young, nu, d) = (30e9, 0.2, 0.01);
@@ -1255,7 +1255,7 @@ fn dem_el_3d_fcc() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// DEM-STR: lattice strength (VERIFICATION.md §2.6)
+// DEM-STR: lattice strength (docs/verification.md §2.6)
 // ---------------------------------------------------------------------------------------------
 
 /// Lamé constants (λ, μ) of the 2D hex lattice (k_n, k_T), thickness t.
@@ -1307,7 +1307,7 @@ fn first_failure(dem: &Dem, unit: &Matrix3<f64>, hi: f64) -> (f64, u8) {
 
 #[test]
 fn dem_str_hex_first_failure() {
-    // VERIFICATION.md §2.6: first-bond failure of the hex lattice under uniaxial stress,
+    // docs/verification.md §2.6: first-bond failure of the hex lattice under uniaxial stress,
     // σ_t,x = 2√3 R_n(k_n+k_s)/(d t(3k_n+k_s)) along a bond direction and
     // σ_t,y = 2√3 R_n(k_n+k_s)/(d t(2k_n+k_s)) normal to it, 1e-6. R_n is small (failure strain
     // ≈ 1e-7) so that the geometric nonlinearity of the inclined bonds stays below 1e-6.
@@ -1347,7 +1347,7 @@ fn dem_str_hex_first_failure() {
 
 #[test]
 fn dem_str_calibrated_strengths() {
-    // VERIFICATION.md §2.6: `lattice::strengths` calibrates R_n so that the lattice matched to
+    // docs/verification.md §2.6: `lattice::strengths` calibrates R_n so that the lattice matched to
     // the material (E = 30 GPa, ν = 0.2, plane stress, t = 0.5 m, d = 10 mm) loses its first
     // bond at the material's tensile strength (3 MPa) along x, 1e-6; R_T so that pure shear
     // first reaches R_T at the shear strength (6 MPa); and under the uniaxial load the shear
@@ -1436,7 +1436,7 @@ fn dem_str_calibrated_strengths() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// DEM-WAVE: wave speed through a bonded lattice (VERIFICATION.md §2.5)
+// DEM-WAVE: wave speed through a bonded lattice (docs/verification.md §2.5)
 // ---------------------------------------------------------------------------------------------
 
 /// One explicit step of a bare `Dem` (no world): forces, central-difference update.
@@ -1458,7 +1458,7 @@ fn first_crossing(samples: &[(f64, f64)], level: f64) -> f64 {
 
 #[test]
 fn dem_wave_hex_slab() {
-    // VERIFICATION.md §2.5: bonded hex slab 260 d long, periodic across the width (4 rows),
+    // docs/verification.md §2.5: bonded hex slab 260 d long, periodic across the width (4 rows),
     // smooth cos-bell force pulse (25 time units ≈ 28 d wide) on the free end; the 50 %
     // arrival at stations 60 d and 180 d (120 d apart) gives c_L = d√(3(3k_n+k_s)/(8m)),
     // within 1 %. k_n = m = d = 1, k_s/k_n = 0.25 (c_L = 1.10397).
@@ -1549,7 +1549,7 @@ fn dem_wave_hex_slab() {
 
 #[test]
 fn dem_wave_chain_gaussian() {
-    // VERIFICATION.md §2.5: 1D chain (k = m = d = 1), right-going Gaussian displacement pulse
+    // docs/verification.md §2.5: 1D chain (k = m = d = 1), right-going Gaussian displacement pulse
     // exp(−x²/w²), w = 10 d: its energy centroid travels at the energy-weighted group velocity
     // c (1 − (3/8)(d/w)²), c = d√(k/m), within 1 %. Central differences add the opposite
     // dispersion, ω_h = (2/Δt) asin(ωΔt/2): the discrete speed is c(1 − (3/8)(d/w)²(1 − C²))
@@ -1611,7 +1611,7 @@ fn dem_wave_chain_gaussian() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// DEM-CONS: conservation in a closed system (VERIFICATION.md §2.8)
+// DEM-CONS: conservation in a closed system (docs/verification.md §2.8)
 // ---------------------------------------------------------------------------------------------
 
 /// A closed random granular gas of `n` particles (radii 0.4–0.6, density 1, k_n = 1e3,
@@ -1770,7 +1770,7 @@ fn run_gas(dem: Dem, steps: usize) -> (f64, f64, u64, usize, Vec<f64>, Vec<f64>)
 
 #[test]
 fn dem_cons_momentum() {
-    // VERIFICATION.md §2.8: closed system (no walls, no damping to ground, friction and bonds):
+    // docs/verification.md §2.8: closed system (no walls, no damping to ground, friction and bonds):
     // Σ m v and Σ (x × m v + I ω) conserved to 1e-12 relative over 1e5 steps; with c_n > 0 the
     // total energy (shadow kinetic + stored) is non-increasing. Central differences conserve
     // energy only up to their own error (contact onsets, the variable step), so "non-increasing"

@@ -1,10 +1,10 @@
-//! Verification of the explicit FEM against the oracles of VERIFICATION.md §1: element critical
+//! Verification of the explicit FEM against the oracles of docs/verification.md §1: element critical
 //! step (FEM-DT-1), 1D bar waves on a one-row strip (FEM-BAR-1, -3, -4), roller-box modes
 //! (FEM-MOD-1), patch tests (FEM-PT), shadow energy and energy balance (FEM-EN-1, -2), variable
 //! time step (STB-8) and the Tresca criterion (FEM-TR).
 //!
 //! Run in release: `cargo test --release --test fem_verification -- --nocapture` prints every
-//! measured value next to its oracle. Every tolerance is the one of VERIFICATION.md (or of the
+//! measured value next to its oracle. Every tolerance is the one of docs/verification.md (or of the
 //! test plan) and is stated at its assertion.
 //!
 //! Geometry comes from the hand-built meshes of `tests/common` (not from the generators under
@@ -154,7 +154,7 @@ fn v3(x: f64, y: f64, z: f64) -> Vector3<f64> {
 #[test]
 fn fem_dt_1_element_critical_step() {
     let s3 = 3f64.sqrt();
-    // The 7 shapes of VERIFICATION.md §1.1 with the [R] values of Δt_exact·c/h_min for
+    // The 7 shapes of docs/verification.md §1.1 with the [R] values of Δt_exact·c/h_min for
     // ν = 0.2, 0.3, 0.45 (plane strain for the CST). The needle is the right triangle with legs
     // 1 and 5; the sliver is the flat tet (0,0,0), (1,0,0), (0,1,0), (1,1,0.1) (these reproduce
     // the table; the regular tet is written with its vertices in clockwise order on purpose).
@@ -295,7 +295,7 @@ fn fem_dt_1_element_critical_step() {
 // FEM-BAR: 1D bar on a one-row strip
 // ---------------------------------------------------------------------------------------------
 
-/// The bar of VERIFICATION.md §1.2 (E = ρ = 1, c = 1, N elements of length h, traction at
+/// The bar of docs/verification.md §1.2 (E = ρ = 1, c = 1, N elements of length h, traction at
 /// x = 0, end x = L fixed, lumped mass with a half-mass loaded end node), realised in 2D and
 /// primed; fixed step C·h/c, no bulk viscosity.
 ///
@@ -449,7 +449,7 @@ enum Loading {
     /// k = round(0.6 L/(cΔt)) steps, compared at t_k = kΔt.
     PointValue,
     /// Production: the zone's own `History`, applied as the step average over
-    /// [tⁿ − Δt/2, tⁿ + Δt/2] (exact impulse, VERIFICATION.md §4.5), `advance` over exactly
+    /// [tⁿ − Δt/2, tⁿ + Δt/2] (exact impulse, docs/verification.md §4.5), `advance` over exactly
     /// [0, 0.6 L/c] (so Δt = 0.6L/(k c) ≤ C·h/c).
     StepAverage,
 }

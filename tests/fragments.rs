@@ -1,4 +1,4 @@
-//! Fragments from the DEM bond graph (VERIFICATION.md §5.2, unit tests a–e): the connected
+//! Fragments from the DEM bond graph (docs/verification.md §5.2, unit tests a–e): the connected
 //! components over intact bonds (`metrics::pieces`, union-find), the main-piece rules and the
 //! fragment metrics (`metrics::fragments`), on hand-built bond graphs with known answers.
 //!

@@ -2,7 +2,7 @@
 //! `body.particle_mass`) that `examples/scenes/bench/granular_fcc.toml` uses to reproduce the
 //! LAMMPS benchmark of issue 7, checked against what they promise: the LAMMPS set-up (counts,
 //! masses, stiffnesses, 12 contacts per sphere, static balance) and the `gran/hooke` dashpot
-//! c_n = γ_n m_eff through the restitution of a normal impact (VERIFICATION.md DEM-COL-1).
+//! c_n = γ_n m_eff through the restitution of a normal impact (docs/verification.md DEM-COL-1).
 
 use demfem::scene::{build::build, Scene};
 use demfem::step::Stepper;
@@ -60,7 +60,7 @@ fn granular_fcc_scene_is_the_lammps_setup() {
 
 /// Two spheres of the scene's contact law (k_n = 1e5 N/m, γ_n = 2000 1/s, overlap-end dashpot
 /// as LAMMPS) meet head on: the exact restitution is e = exp(−β t_c), β = c_n/(2 m_eff) = γ_n/2,
-/// t_c = π/√(k_n/m_eff − β²). VERIFICATION.md DEM-COL-1 at Δt = t_c/250: |Δe/e| ≤ 0.3 %.
+/// t_c = π/√(k_n/m_eff − β²). docs/verification.md DEM-COL-1 at Δt = t_c/250: |Δe/e| ≤ 0.3 %.
 #[test]
 fn gamma_n_dashpot_gives_the_hookean_restitution() {
     let (r, rho, kn, gamma) = (0.005, 2500.0, 1e5, 2000.0);

@@ -1,4 +1,4 @@
-//! CPL-IMP (VERIFICATION.md §3.5) and STB-1 (§7): a rigid particle hits the free end of a long
+//! CPL-IMP (docs/verification.md §3.5) and STB-1 (§7): a rigid particle hits the free end of a long
 //! elastic FE bar through the particle–face contact (`src/contact.rs`).
 //!
 //! Set-up: a steel strip of one row of right-diagonal triangles, ν = 0 in plane stress (so it

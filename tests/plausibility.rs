@@ -1,4 +1,4 @@
-//! Physical plausibility of the paper's cases (VERIFICATION.md §5.2, §5.4, BLA-IMP §4.5), on
+//! Physical plausibility of the paper's cases (docs/verification.md §5.2, §5.4, BLA-IMP §4.5), on
 //! the shipped scenes themselves (`examples/scenes/tunnel.toml`, `dam.toml`), cut down to the
 //! part each check is about:
 //!
@@ -13,9 +13,9 @@
 //!   crest zone, which lies partly on the elements that start as particles
 //!   (`discrete_region`), so the load passes through both paths: FE faces and the surface
 //!   particles of converted faces. Loads are applied as the exact average of the history over
-//!   each step (VERIFICATION.md §4.5), and every internal force (bonds, contacts, ties, bulk
+//!   each step (docs/verification.md §4.5), and every internal force (bonds, contacts, ties, bulk
 //!   viscosity) comes in equal and opposite pairs, and conversion keeps momentum, so the
-//!   tolerance 1e-3 (tighter than the 1 %, VERIFICATION.md's 0.1 %) is round-off with
+//!   tolerance 1e-3 (tighter than the 1 %, docs/verification.md's 0.1 %) is round-off with
 //!   a wide margin.
 
 use demfem::scene::{build::build, Faces, Region, Scene};
@@ -24,7 +24,7 @@ use demfem::World;
 use nalgebra::Vector3;
 use std::path::Path;
 
-/// √(2E) of TNT (m/s), VERIFICATION.md §5.2.
+/// √(2E) of TNT (m/s), docs/verification.md §5.2.
 const GURNEY_TNT: f64 = 2440.0;
 /// Charge per metre of the tunnel/wall box (kg/m), from the scene header.
 const CHARGE_PER_METRE: f64 = 1.0;

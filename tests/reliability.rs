@@ -8,7 +8,7 @@
 //!   cycle's outputs must be finite and bit-equal to the first cycle's (a freed instance leaves
 //!   nothing behind that changes the next one).
 //! - The soak scene for 5·10⁴ subcycles: |energy.balanceError| ≤ 1 % at every output time
-//!   (VERIFICATION.md's energy-balance bound for elastic runs), no non-finite output.
+//!   (docs/verification.md's energy-balance bound for elastic runs), no non-finite output.
 
 use std::path::PathBuf;
 use std::process::Command;

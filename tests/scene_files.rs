@@ -1,4 +1,4 @@
-//! Scene-file fixtures (DESIGN.md, public contract item 1).
+//! Scene-file fixtures (docs/design.md, public contract item 1).
 //!
 //! - `tests/scenes/good/*.toml`: every file must load, validate and build; the world must hold
 //!   exactly the scene's zones and monitors (same names, same order) and its first output row

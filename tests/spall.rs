@@ -1,4 +1,4 @@
-//! DEM-SPALL (VERIFICATION.md §2.7): 1D Hopkinson spall in a bonded chain.
+//! DEM-SPALL (docs/verification.md §2.7): 1D Hopkinson spall in a bonded chain.
 //!
 //! A chain of N equal particles (mass m, spacing d, bonds of stiffness k between consecutive
 //! particles only, k_T = 0, no damping) is loaded at its left end by a compressive triangular
@@ -59,7 +59,7 @@ const SIGMA0: f64 = 1.0e7;
 /// Particles in the chain: 600 d long, longer than the whole pulse (r + λ = 420 d), so the
 /// loaded end is unloaded again before the reflected tension gets back to it.
 const N: usize = 601;
-/// Front smoothing r and decay length λ of VERIFICATION.md §2.7, in d.
+/// Front smoothing r and decay length λ of docs/verification.md §2.7, in d.
 const RISE_D: f64 = 20.0;
 const LAMBDA_D: f64 = 400.0;
 /// σ_t/σ0 of §2.7 and the [R] values of x_s (d) and v_scab (σ0/(ρc)).

@@ -1,4 +1,4 @@
-//! Stability matrix cases of VERIFICATION.md §7 not pinned elsewhere (STB-2, STB-3, STB-5,
+//! Stability matrix cases of docs/verification.md §7 not pinned elsewhere (STB-2, STB-3, STB-5,
 //! STB-7), and the monitor of a converted region (found by the work–precision study). Where
 //! the other cases live: docs/stability.md.
 
@@ -119,7 +119,7 @@ fn strip_modulus(r: f64) -> (f64, f64, f64) {
 
 /// STB-2: particles r = 5 mm and 2.5 mm give the same Young's modulus within 3 % (measured
 /// dynamically from the wave speed), the stable step halves, and the same lattice tensile strength within 5 %
-/// (VERIFICATION.md §2.6: σ_t,x = 2√3 R_n (k_n + k_s)/(d t (3k_n + k_s)) from the built
+/// (docs/verification.md §2.6: σ_t,x = 2√3 R_n (k_n + k_s)/(d t (3k_n + k_s)) from the built
 /// bonds; bond strengths must scale with r in 2D).
 #[test]
 fn stb2_halving_the_particles_keeps_modulus_and_strength() {
@@ -484,7 +484,7 @@ fn stb7_onset_table() {
 /// the fix it stayed on the orphaned node, which is no longer integrated, and froze (the wall
 /// scene's `wall_mid` read 0.13 mm at 4 ms against 17.6 mm in the full-DEM run). A free block,
 /// 1 GPa for 20 µs on its left face, converts around the monitor at ~50 µs. Reference: the same
-/// scene in full DEM at the same particle size (VERIFICATION.md §6, reference 3). The relative
+/// scene in full DEM at the same particle size (docs/verification.md §6, reference 3). The relative
 /// L2 difference of the monitor's x-displacement histories over 200 µs must be ≤ 25 % (the
 /// adaptive run differs by its FEM phase and the waves released by loaded insertion, 31 % of
 /// σ0 in tests/conversion.rs); a frozen monitor gives ≈ 95 %.
@@ -589,6 +589,6 @@ fn a_step_loaded_bar_rings_for_0_3_s_without_a_false_stop() {
     }
     let b = w.energy.balance_error();
     println!("step-loaded bar: {} subcycles, balance {b:.2e}", w.steps);
-    // VERIFICATION.md §1.6: the balance of a stable run stays within 1 %.
+    // docs/verification.md §1.6: the balance of a stable run stays within 1 %.
     assert!(b.abs() < 1e-2 && all_finite(&w));
 }

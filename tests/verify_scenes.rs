@@ -1,5 +1,5 @@
 //! The verification scenes under examples/scenes/verify/ run to the end through the same code
-//! path as `demfem run`, with |energy.balanceError| ≤ 0.01 at the end (VERIFICATION.md
+//! path as `demfem run`, with |energy.balanceError| ≤ 0.01 at the end (docs/verification.md
 //! FEM-EN-2: the report threshold ε = 1e-2) and a non-trivial response.
 
 use demfem::scene::Scene;

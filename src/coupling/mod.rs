@@ -299,7 +299,7 @@ impl Coupling {
             // would be so small against their bonds (weighted by α at the bond midpoint, larger
             // than α at the particle near the overlap's edge) that they would set the stable
             // step; the static error of the penalty ties goes as 1/(β α) of the lightest tied
-            // particle (CPL-PATCH), so 0.4 keeps it within VERIFICATION's 1.2 × curve for
+            // particle (CPL-PATCH), so 0.4 keeps it within docs/verification.md's 1.2 × curve for
             // h = 2d as well as 4d (0.1: 1.6× at h = 2d; 0.3: 1.2×), for a reflection at w = 2h
             // of 2.5e-3 instead of 8.5e-4 (4h: 1.8e-4 instead of 8.8e-5).
             alpha_min: 0.4,

@@ -1,7 +1,7 @@
 //! The largest frequency of the linearised coupled structure (FEM elements weighted by 1 − α,
 //! intact bonds, penalty ties, slaves; contacts are bounded apart, see `World::stable_dt_raw`), by Lanczos iteration on
 //! M^{-½} K M^{-½}, for the stable step of an adaptive world after each conversion batch
-//! (VERIFICATION.md §3.4, CPL-DT).
+//! (docs/verification.md §3.4, CPL-DT).
 //!
 //! Degrees of freedom: node displacements, and for every integrated particle its displacement
 //! and rotation. Slaves are not degrees of freedom: they move with the element that holds them

@@ -8,7 +8,7 @@
 //! elements and particles of different bodies. Candidates (particle, face) within r + skin are
 //! found on a uniform grid and kept until the particles or the nodes have moved half the skin,
 //! or the boundary changed by a conversion; the tangential history lives on the candidate.
-//! The stable step includes 2/√(k_n(1/m_p + 1/m_node)) (VERIFICATION.md STB-1).
+//! The stable step includes 2/√(k_n(1/m_p + 1/m_node)) (docs/verification.md STB-1).
 
 use crate::dem::{wall_pair, Dem, Law};
 use crate::fem::Fem;

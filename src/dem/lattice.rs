@@ -1,6 +1,6 @@
 //! Lattice relations: the bond and contact stiffnesses k_n, k_T that give a regular packing the
 //! material's elastic constants, and the bond strengths that make the perfect lattice fail at
-//! the material's tensile and shear strength (VERIFICATION.md §2.4, §2.6).
+//! the material's tensile and shear strength (docs/verification.md §2.4, §2.6).
 //!
 //! 2D (hexagonal packing, thickness t): the lattice has the Lamé constants
 //! λ = √3(k_n − k_T)/(4t), μ = √3(k_n + k_T)/(4t); matched to the in-plane constants of the

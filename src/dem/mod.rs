@@ -16,7 +16,7 @@ use grid::min_image;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-/// How the normal dashpot behaves at the end of a contact (VERIFICATION.md §2.1).
+/// How the normal dashpot behaves at the end of a contact (docs/verification.md §2.1).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum Dashpot {
@@ -265,7 +265,7 @@ pub struct Law {
 /// relative normal velocity `vn` at tⁿ (separating > 0); `h` is the step the force acts over.
 ///
 /// The dashpot is second-order accurate and independent of where contact starts and ends
-/// within a step (VERIFICATION.md §2.1): `vn` is the velocity predicted at tⁿ,
+/// within a step (docs/verification.md §2.1): `vn` is the velocity predicted at tⁿ,
 /// v^{n−½} + ½Δt aⁿ⁻¹ (with the half-step velocity alone, t_c and e are only first order), and
 /// at the contact boundary the dashpot force is weighted by the fraction of the step's impulse
 /// interval [tⁿ − h/2, tⁿ + h/2] that lies in contact, w = clamp(½ + δ/(|vn| h), 0, 1), δ
@@ -895,7 +895,7 @@ impl Dem {
             &mut b.fd,
         );
         // Bonds in a bridge zone (weight < 1) do not break from coupling artefacts
-        // (VERIFICATION.md §3.2); the zone moves on as the structure converts.
+        // (docs/verification.md §3.2); the zone moves on as the structure converts.
         if !b.broken && b.weight >= 1.0 {
             if -b.kn * overlap >= b.rn {
                 res.breaks = 1;
@@ -1166,7 +1166,7 @@ impl Dem {
         }
         // The dashpot uses velocities predicted from the last accelerations, which moves the
         // damped limit of central differences from √(1 + ζ²) − ζ to √(1 + 4ζ²) − 2ζ (modal
-        // analysis of v* = v^{n−½} + ½Δt aⁿ⁻¹; VERIFICATION.md §2.2 quotes the first form for
+        // analysis of v* = v^{n−½} + ½Δt aⁿ⁻¹; docs/verification.md §2.2 quotes the first form for
         // the half-step velocity).
         (2.0 / lam.sqrt()) * damped_factor(zeta_max)
     }

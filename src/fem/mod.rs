@@ -2,7 +2,7 @@
 //! and 4-node tetrahedra (3D), linear elastic, small strain, lumped mass, with linear +
 //! quadratic bulk viscosity. In the step this module computes internal forces f_int = ∫Bᵀσ
 //! (element kernels in parallel, gathered per node in a fixed order), the element stable step
-//! from the safe length L_e = 2/√(n Σ|∇N_I|²) (VERIFICATION.md §1.1), strain energy and the
+//! from the safe length L_e = 2/√(n Σ|∇N_I|²) (docs/verification.md §1.1), strain energy and the
 //! work of the bulk viscosity.
 
 use crate::par::{self, Gather};
@@ -406,7 +406,7 @@ impl Fem {
         self.state.iter().map(|s| s.energy).sum()
     }
 
-    /// Central-difference update with the variable-step form (VERIFICATION.md STB-8):
+    /// Central-difference update with the variable-step form (docs/verification.md STB-8):
     /// v^{n+½} = v^{n−½} + ½(Δt_{n−½} + Δt_{n+½}) aⁿ, d^{n+1} = dⁿ + Δt_{n+½} v^{n+½}.
     /// Returns the kinetic terms of the energy account.
     pub fn update(&mut self, dt_prev: f64, dt: f64) -> Kinetics {

@@ -1,12 +1,12 @@
 //! Blast load model: from a charge (TNT-equivalent mass, position, free-air or hemispherical
 //! surface burst) to the blast parameters at a point (Kingery–Bulmash 1984 fits as coded in
-//! CONWEP, VERIFICATION.md §4.2), to the pressure on a face (angle-of-incidence blending,
+//! CONWEP, docs/verification.md §4.2), to the pressure on a face (angle-of-incidence blending,
 //! §4.5) and to a Friedlander pulse with those peak, impulse and duration (§4.1).
 //!
 //! Scaled distance Z = R/W^{1/3} (m/kg^{1/3}). The polynomials are in the imperial base of
 //! the report: `U = K0 + K1 log10(Z_ft)`, `log10(Y) = Σ C_i U^i`. Sources:
 //! - P_so, P_r, i_r, i_s, t_a, free air and surface: the CONWEP coefficients of
-//!   Randers-Pehrson & Bannister (1997, ARL-TR-1310) listed in VERIFICATION.md §4.2, checked
+//!   Randers-Pehrson & Bannister (1997, ARL-TR-1310) listed in docs/verification.md §4.2, checked
 //!   here against Rankine–Hugoniot and (surface burst) against Swisdak (1994), see
 //!   `tests/blast_model.rs`.
 //! - Positive-phase duration t_d, free air: the three K-B (CONWEP) duration fits for
@@ -295,7 +295,7 @@ fn surface_duration_ms(z: f64) -> f64 {
 }
 
 /// Valid scaled distances (m/kg^{1/3}) of the pressure, impulse and arrival fits, in the
-/// metric form UFC 3-340-02 states them (VERIFICATION.md §4.2; 0.134–100 and 0.17–100
+/// metric form UFC 3-340-02 states them (docs/verification.md §4.2; 0.134–100 and 0.17–100
 /// ft/lb^{1/3} rounded).
 pub fn z_range(burst: Burst) -> (f64, f64) {
     match burst {
@@ -435,7 +435,7 @@ pub fn rankine_hugoniot_reflection(p_so: f64, p0: f64) -> f64 {
     2.0 * p_so * (7.0 * p0 + 4.0 * p_so) / (7.0 * p0 + p_so)
 }
 
-/// CONWEP angle-of-incidence blending (VERIFICATION.md §4.5):
+/// CONWEP angle-of-incidence blending (docs/verification.md §4.5):
 /// `Y = Y_s (1 + c − 2c²) + Y_r c²` for c = cos θ > 0, `Y_s` otherwise; the same for
 /// pressure and impulse.
 pub fn blend(side_on: f64, reflected: f64, cos_theta: f64) -> f64 {

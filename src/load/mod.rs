@@ -2,7 +2,7 @@
 //! from its standalone history (CLI runs) or from a held input value (the FMU's
 //! `load.<zone>.pressure`). Each subcycle applies the step average of the pressure over
 //! [t − Δt₋/2, t + Δt₊/2], so the impulse delivered by central differences is exact
-//! (VERIFICATION.md §4.5).
+//! (docs/verification.md §4.5).
 
 use serde::{Deserialize, Serialize};
 
@@ -64,7 +64,7 @@ pub enum History {
 }
 
 /// Impulse factor of the Friedlander pulse: I/(p_s t_d) = (b − 1 + e^{−b})/b²
-/// (VERIFICATION.md §4.1), decreasing from ½ (b = 0, the triangle) towards 1/b.
+/// (docs/verification.md §4.1), decreasing from ½ (b = 0, the triangle) towards 1/b.
 pub fn friedlander_impulse_factor(b: f64) -> f64 {
     if b.abs() < 0.5 {
         // Σ (−b)^k/(k + 2)! = 1/2 − b/6 + b²/24 − …: 24 terms are exact to f64 here (the
@@ -122,7 +122,7 @@ fn g2(x: f64) -> f64 {
 }
 
 /// The decay coefficient b of a Friedlander pulse with peak `peak`, positive impulse `impulse`
-/// and duration `duration`: the root of (b − 1 + e^{−b})/b² = I/(p t_d) (VERIFICATION.md
+/// and duration `duration`: the root of (b − 1 + e^{−b})/b² = I/(p t_d) (docs/verification.md
 /// §4.1; CONWEP / LS-DYNA *LOAD_BLAST logic). None when p t_d/I ≤ 2 (no positive root: a
 /// triangle of duration 2I/p carries that impulse) or for non-positive or non-finite input.
 pub fn friedlander_decay(peak: f64, impulse: f64, duration: f64) -> Option<f64> {

@@ -68,7 +68,7 @@ pub struct Piece {
     pub main: bool,
 }
 
-/// Fragment metrics (DESIGN.md outputs `fragments.*`).
+/// Fragment metrics (docs/design.md outputs `fragments.*`).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct FragmentMetrics {
     /// Detached pieces with at least `min_particles` particles.

@@ -59,7 +59,7 @@ impl World {
             .map_or(0.0, |c| c.converted_fraction())
     }
 
-    /// The output row at the current time (names of DESIGN.md's public contract; the order is
+    /// The output row at the current time (names of docs/design.md's public contract; the order is
     /// that of the FMU's output variables).
     pub fn outputs(&self) -> Outputs {
         let e = &self.energy;

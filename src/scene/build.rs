@@ -1,7 +1,8 @@
 //! Builds a [`World`] from a validated [`Scene`]: meshes every body, assembles one FEM part
-//! from the `fem` (and, until conversion exists, `adaptive`) bodies and one DEM part from the
-//! `dem` bodies (lattice packing inside the body's mesh, bonds between touching neighbours),
-//! then resolves zones, supports, monitors and walls. Only what the scene uses is built.
+//! from the `fem` and `adaptive` bodies and one DEM part from the `dem` bodies and the dormant
+//! packings of the `adaptive` ones (lattice packing inside the body's mesh, bonds between
+//! touching neighbours), sets up the coupling and converts any initial discrete region, then
+//! resolves zones, supports, monitors and walls. Only what the scene uses is built.
 
 use super::{Body, Faces, MeshCfg, Method, Region, Scene};
 use crate::dem::packing::{self, BondSpec};

@@ -124,7 +124,7 @@ fn one() -> f64 {
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Solver {
-    /// Fraction of the stable step taken (0 < f ≤ 1). Default 0.9 (VERIFICATION.md §1.1).
+    /// Fraction of the stable step taken (0 < f ≤ 1). Default 0.9 (docs/verification.md §1.1).
     #[serde(default = "default_safety")]
     pub dt_safety: f64,
     /// A fixed step (s) replacing the estimate, for verification runs.
@@ -136,7 +136,7 @@ pub struct Solver {
     /// Bulk viscosity coefficients.
     #[serde(default)]
     pub bulk_viscosity: BulkViscosity,
-    /// Bound on |energy.balanceError| that stops the run (default 0.05, VERIFICATION.md
+    /// Bound on |energy.balanceError| that stops the run (default 0.05, docs/verification.md
     /// FEM-EN-2's hard limit).
     #[serde(default = "default_guard")]
     pub energy_guard: f64,
@@ -149,18 +149,18 @@ pub struct Solver {
     /// Dashpot convention: "no_tension" (default) or "overlap_end".
     #[serde(default)]
     pub dashpot: Dashpot,
-    /// Largest allowed r_max/r_min over the scene's particles (default 5, VERIFICATION.md STB-2).
+    /// Largest allowed r_max/r_min over the scene's particles (default 5, docs/verification.md STB-2).
     #[serde(default = "default_ratio")]
     pub max_radius_ratio: f64,
     /// Overlap (bridge) width in element layers for adaptive bodies (default 2).
     #[serde(default = "default_layers")]
     pub bridge_layers: usize,
-    /// Penalty factor β of the bridge ties, k_p = β μ ω_ref² (default 4: VERIFICATION.md §3.3
+    /// Penalty factor β of the bridge ties, k_p = β μ ω_ref² (default 4: docs/verification.md §3.3
     /// gives energy reflection ≤ 1e-4 for pulses ≥ 4h at a step 0.6–0.7 of the DEM one).
     #[serde(default = "default_beta")]
     pub penalty_beta: f64,
     /// Largest fraction of the adaptive elements converted in one subcycle (default 0.01,
-    /// VERIFICATION.md STB-6); at least one element.
+    /// docs/verification.md STB-6); at least one element.
     #[serde(default = "default_burst")]
     pub max_conversion_fraction: f64,
 }

@@ -9,7 +9,7 @@ Two checks per scene:
   communication step and held) and the CLI (the history averaged over each subcycle's window)
   see identically (see test_fmu.py);
 - the scene's own blast, the 600 MPa triangle, given to FMPy as a table: damage > 0 and
-  |energy.balanceError| ≤ 0.05 (DESIGN.md / VERIFICATION.md FEM-EN-2's hard limit), and the
+  |energy.balanceError| ≤ 0.05 (docs/design.md / docs/verification.md FEM-EN-2's hard limit), and the
   outputs equal the CLI's to round-off. FMPy holds an input over a communication step, the
   CLI averages its history over each subcycle's window [t − Δt/2, t + Δt/2]. So FMPy gets
   communication steps h ≤ t_d/20 (below the stable step: one subcycle per step), the table
@@ -99,7 +99,7 @@ def check_case(name: str, end: float, pressure: float, tmp_path: Path, tol_fract
     hist = next(iter(scene_toml(ROOT / "examples" / "scenes" / f"{name}.toml")["zone"][0]["history"].items()))
     assert hist[0] == "triangle"
     peak, duration = hist[1]["peak"], hist[1]["duration"]
-    # Communication steps of a twentieth of the pulse (VERIFICATION.md §4.5: Δt ≤ t_d/20),
+    # Communication steps of a twentieth of the pulse (docs/verification.md §4.5: Δt ≤ t_d/20),
     # below the stable step, so the FMU takes one subcycle of h per step; the CLI takes the
     # same fixed step.
     dt_out = scene_toml(ROOT / "examples" / "scenes" / f"{name}.toml")["scene"]["output_interval"]

@@ -1,4 +1,4 @@
-"""WP-1 (VERIFICATION.md §6), small version of examples/study/work_precision.py: the 1D bar wave
+"""WP-1 (docs/verification.md §6), small version of examples/study/work_precision.py: the 1D bar wave
 (FEM, ν = 0, cos-bell pulse, no bulk viscosity) at h = 1/50, 1/100, 1/200 m against d'Alembert.
 
 Error ∝ h² and cost ∝ N_el·N_steps ∝ h⁻² give error ∝ cost⁻¹ in 1D; §6 asks for the slope
