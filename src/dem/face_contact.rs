@@ -10,11 +10,12 @@
 //! or the boundary changed by a conversion; the tangential history lives on the candidate.
 //! The stable step includes 2/√(k_n(1/m_p + 1/m_node)) (docs/verification.md STB-1).
 
+use super::grid::CellHash;
 use crate::dem::{wall_pair, Dem, Law};
 use crate::fem::Fem;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 
 /// A boundary face of the intact mesh.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -218,23 +219,9 @@ impl FaceContact {
         for (lo, hi) in &boxes {
             size = size.max((hi - lo).max());
         }
-        let key = |x: &Vector3<f64>| {
-            [
-                (x.x / size).floor() as i64,
-                (x.y / size).floor() as i64,
-                (x.z / size).floor() as i64,
-            ]
-        };
-        let mut grid: HashMap<[i64; 3], Vec<u32>> = HashMap::new();
+        let mut grid = CellHash::new(size);
         for (fi, (lo, hi)) in boxes.iter().enumerate() {
-            let (a, b) = (key(lo), key(hi));
-            for z in a[2]..=b[2] {
-                for y in a[1]..=b[1] {
-                    for x in a[0]..=b[0] {
-                        grid.entry([x, y, z]).or_default().push(fi as u32);
-                    }
-                }
-            }
+            grid.insert_box(lo, hi, fi as u32);
         }
         let mut found: Vec<(u32, u32)> = Vec::new();
         for p in 0..dem.len() {
@@ -242,18 +229,16 @@ impl FaceContact {
                 continue;
             }
             let x = dem.x[p];
-            if let Some(list) = grid.get(&key(&x)) {
-                for &fi in list {
-                    let f = &self.faces[fi as usize];
-                    if f.body == dem.body[p] {
-                        continue;
-                    }
-                    let (lo, hi) = boxes[fi as usize];
-                    if (0..3).all(|k| x[k] >= lo[k] && x[k] <= hi[k]) {
-                        let (_, q) = closest(fem, f, &x);
-                        if (x - q).norm() < dem.radius[p] + dem.skin {
-                            found.push((p as u32, fi));
-                        }
+            for &fi in grid.cell(grid.key(&x)) {
+                let f = &self.faces[fi as usize];
+                if f.body == dem.body[p] {
+                    continue;
+                }
+                let (lo, hi) = boxes[fi as usize];
+                if (0..3).all(|k| x[k] >= lo[k] && x[k] <= hi[k]) {
+                    let (_, q) = closest(fem, f, &x);
+                    if (x - q).norm() < dem.radius[p] + dem.skin {
+                        found.push((p as u32, fi));
                     }
                 }
             }

@@ -1,9 +1,64 @@
-//! Neighbour search: a uniform cell grid of side ≥ 2 r_max + skin, giving every pair of
+//! Spatial search. [`find_pairs`]: the neighbour search of the step, a dense uniform cell grid
+//! of side ≥ 2 r_max + skin (counting sort, periodic axes wrapped), giving every pair of
 //! particles closer than r_i + r_j + skin (a Verlet list). O(n) per rebuild; the list is
 //! rebuilt when the largest displacement since the last build exceeds half the skin. Pairs come
 //! out sorted by (i, j), so the list, and the results, do not depend on thread timing.
+//! [`CellHash`]: a sparse hash of cubic cells for the searches off the hot path (particle–face
+//! candidates, the scene builder's nearest particle).
 
 use nalgebra::Vector3;
+use std::collections::BTreeMap;
+
+/// Items in cubic cells of side `h`, keyed by the integer cell coordinates ⌊x/h⌋. The map is
+/// ordered and each cell keeps its items in insertion order, so every search over it is
+/// reproducible.
+#[derive(Clone, Debug)]
+pub struct CellHash<T> {
+    h: f64,
+    cells: BTreeMap<[i64; 3], Vec<T>>,
+}
+
+impl<T: Copy> CellHash<T> {
+    /// An empty hash of cells of side `h` (m).
+    pub fn new(h: f64) -> Self {
+        CellHash {
+            h,
+            cells: BTreeMap::new(),
+        }
+    }
+
+    /// The cell holding `p`.
+    pub fn key(&self, p: &Vector3<f64>) -> [i64; 3] {
+        [
+            (p.x / self.h).floor() as i64,
+            (p.y / self.h).floor() as i64,
+            (p.z / self.h).floor() as i64,
+        ]
+    }
+
+    /// Adds `item` to the cell holding `p`.
+    pub fn insert(&mut self, p: &Vector3<f64>, item: T) {
+        let k = self.key(p);
+        self.cells.entry(k).or_default().push(item);
+    }
+
+    /// Adds `item` to every cell the box [lo, hi] touches.
+    pub fn insert_box(&mut self, lo: &Vector3<f64>, hi: &Vector3<f64>, item: T) {
+        let (a, b) = (self.key(lo), self.key(hi));
+        for z in a[2]..=b[2] {
+            for y in a[1]..=b[1] {
+                for x in a[0]..=b[0] {
+                    self.cells.entry([x, y, z]).or_default().push(item);
+                }
+            }
+        }
+    }
+
+    /// The items of cell `k`, in insertion order (empty if none).
+    pub fn cell(&self, k: [i64; 3]) -> &[T] {
+        self.cells.get(&k).map_or(&[], Vec::as_slice)
+    }
+}
 
 /// Periodic wrap of a branch vector: components along periodic axes (length > 0) are brought
 /// to the minimum image.

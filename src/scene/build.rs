@@ -5,6 +5,7 @@
 //! resolves zones, supports, monitors and walls. Only what the scene uses is built.
 
 use super::{Body, Faces, MeshCfg, Method, Region, Scene};
+use crate::dem::grid::CellHash;
 use crate::dem::packing::{self, BondSpec};
 use crate::dem::{lattice, ContactMaterial, Dem, Wall};
 use crate::error::{Error, Result};
@@ -255,37 +256,28 @@ fn sample_face(mesh: &Mesh, f: &BoundaryFace, h: f64) -> Vec<(Vector3<f64>, f64)
 struct Nearest<'a> {
     x: &'a [Vector3<f64>],
     h: f64,
-    cells: BTreeMap<[i64; 3], Vec<usize>>,
+    cells: CellHash<usize>,
 }
 
 impl<'a> Nearest<'a> {
     fn new(x: &'a [Vector3<f64>], ids: impl Iterator<Item = usize>, h: f64) -> Self {
-        let mut cells: BTreeMap<[i64; 3], Vec<usize>> = BTreeMap::new();
+        let mut cells = CellHash::new(h);
         for i in ids {
-            cells.entry(Self::key(&x[i], h)).or_default().push(i);
+            cells.insert(&x[i], i);
         }
         Nearest { x, h, cells }
     }
-    fn key(p: &Vector3<f64>, h: f64) -> [i64; 3] {
-        [
-            (p.x / h).floor() as i64,
-            (p.y / h).floor() as i64,
-            (p.z / h).floor() as i64,
-        ]
-    }
     fn nearest(&self, p: &Vector3<f64>) -> Option<(usize, f64)> {
-        let k = Self::key(p, self.h);
+        let k = self.cells.key(p);
         let mut best: Option<(usize, f64)> = None;
         for reach in 1..6i64 {
             for dz in -reach..=reach {
                 for dy in -reach..=reach {
                     for dx in -reach..=reach {
-                        if let Some(list) = self.cells.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) {
-                            for &i in list {
-                                let d = (self.x[i] - p).norm();
-                                if best.is_none_or(|b| d < b.1 || (d == b.1 && i < b.0)) {
-                                    best = Some((i, d));
-                                }
+                        for &i in self.cells.cell([k[0] + dx, k[1] + dy, k[2] + dz]) {
+                            let d = (self.x[i] - p).norm();
+                            if best.is_none_or(|b| d < b.1 || (d == b.1 && i < b.0)) {
+                                best = Some((i, d));
                             }
                         }
                     }
