@@ -1,8 +1,11 @@
+//! Oracles: none physical (scene contract: good files build, bad files name file and key).
+//!
 //! Scene-file fixtures (DESIGN.md, public contract item 1).
 //!
 //! - `tests/scenes/good/*.toml`: every file must load, validate and build; the world must hold
 //!   exactly the scene's zones and monitors (same names, same order) and its first output row
-//!   must be free of NaN and infinities; each builds in under a second.
+//!   must be free of NaN and infinities; each is tiny (at most `MAX_ENTITIES` elements plus
+//!   particles — a size bound, not a wall-clock one, so a busy machine cannot fail it).
 //! - `tests/scenes/bad/*.toml`: one fault each. The first line of every file is
 //!   `# expect: <substring>` (more `# expect:` lines may follow it); loading or building the file
 //!   must fail with an error whose message contains the scene file's path and every such
@@ -19,8 +22,9 @@ use std::time::Instant;
 /// Fewest fixtures of each kind, so that deleting files cannot make the test vacuous.
 const MIN_GOOD: usize = 8;
 const MIN_BAD: usize = 30;
-/// Good scenes are meant to be tiny: each must load and build within this time.
-const MAX_BUILD_SECONDS: f64 = 1.0;
+/// Good scenes are meant to be tiny: elements + particles of each built world at most this.
+/// (Was a 1 s build-time bound, which flakes on a loaded machine; the size decides the same.)
+const MAX_ENTITIES: usize = 20_000;
 
 fn scenes_dir(kind: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -60,10 +64,10 @@ fn check_good(path: &Path) -> Result<String, String> {
     let scene = Scene::load(path).map_err(|e| format!("load failed: {e}"))?;
     let (world, _built) = build(&scene).map_err(|e| format!("build failed: {e}"))?;
     let elapsed = start.elapsed();
-    if elapsed.as_secs_f64() > MAX_BUILD_SECONDS {
+    let size = world.elements() + world.particles();
+    if size > MAX_ENTITIES {
         return Err(format!(
-            "load + build took {:.2} s: keep the good scenes tiny (< {MAX_BUILD_SECONDS} s)",
-            elapsed.as_secs_f64()
+            "{size} elements + particles: keep the good scenes tiny (≤ {MAX_ENTITIES})"
         ));
     }
 

@@ -6,6 +6,9 @@
 //! Each test binary uses a different subset of these, hence the `dead_code` allowance.
 #![allow(dead_code)]
 
+pub mod oracle;
+pub mod scratch;
+
 use demfem::fem::{BulkViscosity, Elastic, Fem};
 use demfem::load::History;
 use demfem::world::{Source, World, Zone};

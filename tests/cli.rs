@@ -1,0 +1,147 @@
+//! Oracles: model mass = ρV (conservation of the built model), `--refine` ≡ the hand-refined
+//! scene and `--threads 1` ≡ `--threads 2` (reference solutions, byte for byte); refusals.
+//!
+//! The `demfem` command line as a user runs it: `demfem check` prints the built model (its
+//! element count and mass are checked against the scene's geometry: ρ × volume × thickness),
+//! `demfem run --refine N` refines generator meshes (×N cells per direction, radii ÷ N): the
+//! run equals that of the scene refined by hand, with N² the elements and the same mass, `--threads 1` and `--threads 2` give byte-identical series.csv (reductions
+//! in a fixed order, STYLE.md), and bad values of each flag are refused with exit code 2 and
+//! a message naming the flag.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+#[path = "common/oracle.rs"]
+mod oracle;
+#[path = "common/scratch.rs"]
+mod scratch;
+use scratch::Scratch;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn demfem(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_demfem"))
+        .args(args)
+        .output()
+        .expect("demfem runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// The number after `key` in `text` ("… 200 elements, …", "mass 7.85e-1 kg").
+fn number_before(text: &str, key: &str) -> f64 {
+    let i = text.find(key).unwrap_or_else(|| panic!("no {key:?} in {text}"));
+    text[..i]
+        .split_whitespace()
+        .last()
+        .unwrap()
+        .trim_end_matches(',')
+        .parse()
+        .unwrap()
+}
+
+fn number_after(text: &str, key: &str) -> f64 {
+    let i = text.find(key).unwrap_or_else(|| panic!("no {key:?} in {text}")) + key.len();
+    text[i..]
+        .split_whitespace()
+        .next()
+        .unwrap()
+        .trim_end_matches(',')
+        .parse()
+        .unwrap()
+}
+
+#[test]
+fn check_prints_the_built_model() {
+    let scene = root().join("examples/scenes/verify/bar_wave.toml");
+    let (code, out, err) = demfem(&["check", s(&scene)]);
+    println!("{out}{err}");
+    assert_eq!(code, 0, "{err}");
+    // 100 × 1 squares, two triangles each; steel 7850 kg/m³ × 1 m × 0.01 m × 0.01 m.
+    assert_eq!(number_before(&out, "elements"), 200.0);
+    assert_eq!(number_before(&out, "particles"), 0.0);
+    let mass = number_after(&out, "mass");
+    let exact = 7850.0 * 1.0 * 0.01 * 0.01;
+    oracle::report("MASS", "cli::check_prints_the_built_model", "1e-6", format!("{:.1e}", (mass / exact - 1.0).abs()));
+    assert!((mass / exact - 1.0).abs() <= 1e-6, "mass {mass} vs ρV {exact}");
+    // The stable step of the ν = 0 strip: 0.9 × its exact element bound, below h/c.
+    let dt = number_after(&out, "stable step");
+    let c = (200e9f64 / 7850.0).sqrt();
+    assert!(dt > 0.0 && dt < 0.01 / c, "stable step {dt}");
+    let bad = root().join("tests/scenes/bad/dt_safety_1_5.toml");
+    let (code, _, err) = demfem(&["check", s(&bad)]);
+    assert_eq!(code, 2);
+    assert!(err.contains(s(&bad)) && err.contains("solver.dt_safety"), "{err}");
+}
+
+/// series.csv as (header, rows).
+fn series(dir: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let csv = std::fs::read_to_string(dir.join("series.csv")).expect("series.csv");
+    let mut lines = csv.lines();
+    let header = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    (header, rows)
+}
+
+fn column(h: &[String], rows: &[Vec<f64>], name: &str) -> Vec<f64> {
+    let k = h.iter().position(|c| c == name).unwrap();
+    rows.iter().map(|r| r[k]).collect()
+}
+
+/// `--refine 2` on bar_wave is the scene with its cells doubled by hand (reference solution:
+/// series.csv byte for byte), 4× the elements and the same model mass.
+#[test]
+fn refine_is_the_scene_with_doubled_cells() {
+    let dir = Scratch::new("cli-refine");
+    let scene = root().join("examples/scenes/verify/bar_wave.toml");
+    let text = std::fs::read_to_string(&scene).unwrap();
+    let doubled = text.replace("cells = [100, 1]", "cells = [200, 2]");
+    assert_ne!(doubled, text);
+    let by_hand = dir.join("bar_wave_x2.toml");
+    std::fs::write(&by_hand, doubled).unwrap();
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    let (code, _, err) = demfem(&["run", s(&scene), "--out", s(&a), "--quiet", "--refine", "2"]);
+    assert_eq!(code, 0, "{err}");
+    let (code, _, err) = demfem(&["run", s(&by_hand), "--out", s(&b), "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    let (ha, ra) = series(&a);
+    let (hb, rb) = series(&b);
+    assert_eq!(ha, hb);
+    assert_eq!(column(&ha, &ra, "solver.elements")[0], 800.0);
+    assert!(ra == rb, "--refine 2 differs from the hand-refined scene");
+    let (code, out, _) = demfem(&["check", s(&by_hand)]);
+    assert_eq!(code, 0);
+    let mass = number_after(&out, "mass");
+    assert!((mass / (7850.0 * 1.0 * 0.01 * 0.01) - 1.0).abs() <= 1e-6, "mass {mass}");
+    let (code, _, err) = demfem(&["run", s(&scene), "--out", s(&dir.join("c")), "--quiet", "--refine", "0"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("--refine") && err.contains("expected a factor ≥ 1, got 0"), "{err}");
+}
+
+#[test]
+fn one_thread_and_two_threads_write_the_same_bytes() {
+    let dir = Scratch::new("cli-threads");
+    let scene = root().join("examples/scenes/verify/lattice_wave.toml");
+    let mut csv = vec![];
+    for n in ["1", "2"] {
+        let out = dir.join(format!("t{n}"));
+        let (code, _, err) = demfem(&["run", s(&scene), "--out", s(&out), "--quiet", "--threads", n]);
+        assert_eq!(code, 0, "{err}");
+        csv.push(std::fs::read(out.join("series.csv")).unwrap());
+    }
+    assert!(csv[0].len() > 1000);
+    assert!(csv[0] == csv[1], "series.csv differs between --threads 1 and 2");
+    let (code, _, err) = demfem(&["run", s(&scene), "--out", s(&dir.join("t0")), "--quiet", "--threads", "0"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--threads must be at least 1"), "{err}");
+}
