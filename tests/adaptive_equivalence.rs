@@ -1,3 +1,5 @@
+//! Oracles: adaptive ≡ fem bit for bit below the trigger (reference solution: the FEM run).
+//!
 //! An `adaptive` body under a load too small to trigger any conversion is exactly the `fem`
 //! body: its dormant packing (generated, bonded, every particle inactive) and the coupling
 //! state must not change a single bit of the FEM solution or of the outputs.

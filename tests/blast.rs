@@ -1,3 +1,5 @@
+//! Oracles: BLA-FR, BLA-IMP (closed-form impulses against independent quadrature).
+//!
 //! BLA-FR (VERIFICATION.md §4.1): the Friedlander pulse and its impulse, and the closed-form
 //! impulses of every pressure history against an independent adaptive quadrature of
 //! `History::pressure`, to 1e-10.

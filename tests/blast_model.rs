@@ -1,3 +1,5 @@
+//! Oracles: BLA-KB, BLA-FR (Friedlander fit), BLA-IMP (zone mapping), Rankine–Hugoniot.
+//!
 //! BLA-KB (VERIFICATION.md §4.2–4.5): the Kingery–Bulmash load model against an independent
 //! reference and physics, the Friedlander fit of its pulses, the zone mapping of load fields
 //! (charge and gauges), and the zone outputs for two-way coupling.

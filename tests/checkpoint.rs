@@ -1,3 +1,5 @@
+//! Oracles: restart ≡ uninterrupted run bit for bit (reference solution); refusals of bad checkpoints.
+//!
 //! CLI checkpoint and restart (issue 8), through the `demfem` binary as a user runs it.
 //!
 //! The scene `tests/scenes/good/adaptive_impact_small.toml` converts most of an adaptive plate,
@@ -24,11 +26,11 @@ fn scene() -> PathBuf {
     root().join("tests/scenes/good/adaptive_impact_small.toml")
 }
 
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("demfem-ckpt-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("scratch dir");
-    d
+#[path = "common/scratch.rs"]
+mod scratch;
+
+fn scratch(name: &str) -> scratch::Scratch {
+    scratch::Scratch::new(&format!("ckpt-{name}"))
 }
 
 /// Runs `demfem run` with `args`; returns (exit code, stdout + stderr).
@@ -149,7 +151,6 @@ fn a_resumed_run_repeats_the_uninterrupted_one_bit_for_bit() {
         .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
         .collect();
     assert!(tmp.is_empty(), "no temporary files left: {tmp:?}");
-    let _ = std::fs::remove_dir_all(&d);
 }
 
 /// Resumes `scene_file` from `file`; asserts refusal with every `expect` in the message.
@@ -240,7 +241,6 @@ fn checkpoints_of_other_scenes_versions_or_corrupt_bytes_are_refused() {
         msg.contains("--checkpoint-every: expected a finite time > 0 s"),
         "{msg}"
     );
-    let _ = std::fs::remove_dir_all(&d);
 }
 
 #[test]
@@ -290,7 +290,6 @@ fn writing_a_checkpoint_leaves_the_earlier_ones_intact() {
     let ck = read(&second, &id).unwrap();
     assert_eq!(ck.world.time.to_bits(), world.time.to_bits());
     assert_eq!(ck.world.steps, world.steps);
-    let _ = std::fs::remove_dir_all(&d);
 }
 
 /// A checkpoint forged with a valid checksum and scene identity but a bond pointing past the

@@ -38,7 +38,9 @@ fn s(p: &Path) -> &str {
 
 /// The number after `key` in `text` ("… 200 elements, …", "mass 7.85e-1 kg").
 fn number_before(text: &str, key: &str) -> f64 {
-    let i = text.find(key).unwrap_or_else(|| panic!("no {key:?} in {text}"));
+    let i = text
+        .find(key)
+        .unwrap_or_else(|| panic!("no {key:?} in {text}"));
     text[..i]
         .split_whitespace()
         .last()
@@ -49,7 +51,10 @@ fn number_before(text: &str, key: &str) -> f64 {
 }
 
 fn number_after(text: &str, key: &str) -> f64 {
-    let i = text.find(key).unwrap_or_else(|| panic!("no {key:?} in {text}")) + key.len();
+    let i = text
+        .find(key)
+        .unwrap_or_else(|| panic!("no {key:?} in {text}"))
+        + key.len();
     text[i..]
         .split_whitespace()
         .next()
@@ -70,8 +75,16 @@ fn check_prints_the_built_model() {
     assert_eq!(number_before(&out, "particles"), 0.0);
     let mass = number_after(&out, "mass");
     let exact = 7850.0 * 1.0 * 0.01 * 0.01;
-    oracle::report("MASS", "cli::check_prints_the_built_model", "1e-6", format!("{:.1e}", (mass / exact - 1.0).abs()));
-    assert!((mass / exact - 1.0).abs() <= 1e-6, "mass {mass} vs ρV {exact}");
+    oracle::report(
+        "MASS",
+        "cli::check_prints_the_built_model",
+        "1e-6",
+        format!("{:.1e}", (mass / exact - 1.0).abs()),
+    );
+    assert!(
+        (mass / exact - 1.0).abs() <= 1e-6,
+        "mass {mass} vs ρV {exact}"
+    );
     // The stable step of the ν = 0 strip: 0.9 × its exact element bound, below h/c.
     let dt = number_after(&out, "stable step");
     let c = (200e9f64 / 7850.0).sqrt();
@@ -79,7 +92,10 @@ fn check_prints_the_built_model() {
     let bad = root().join("tests/scenes/bad/dt_safety_1_5.toml");
     let (code, _, err) = demfem(&["check", s(&bad)]);
     assert_eq!(code, 2);
-    assert!(err.contains(s(&bad)) && err.contains("solver.dt_safety"), "{err}");
+    assert!(
+        err.contains(s(&bad)) && err.contains("solver.dt_safety"),
+        "{err}"
+    );
 }
 
 /// series.csv as (header, rows).
@@ -122,10 +138,24 @@ fn refine_is_the_scene_with_doubled_cells() {
     let (code, out, _) = demfem(&["check", s(&by_hand)]);
     assert_eq!(code, 0);
     let mass = number_after(&out, "mass");
-    assert!((mass / (7850.0 * 1.0 * 0.01 * 0.01) - 1.0).abs() <= 1e-6, "mass {mass}");
-    let (code, _, err) = demfem(&["run", s(&scene), "--out", s(&dir.join("c")), "--quiet", "--refine", "0"]);
+    assert!(
+        (mass / (7850.0 * 1.0 * 0.01 * 0.01) - 1.0).abs() <= 1e-6,
+        "mass {mass}"
+    );
+    let (code, _, err) = demfem(&[
+        "run",
+        s(&scene),
+        "--out",
+        s(&dir.join("c")),
+        "--quiet",
+        "--refine",
+        "0",
+    ]);
     assert_eq!(code, 2);
-    assert!(err.contains("--refine") && err.contains("expected a factor ≥ 1, got 0"), "{err}");
+    assert!(
+        err.contains("--refine") && err.contains("expected a factor ≥ 1, got 0"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -135,13 +165,32 @@ fn one_thread_and_two_threads_write_the_same_bytes() {
     let mut csv = vec![];
     for n in ["1", "2"] {
         let out = dir.join(format!("t{n}"));
-        let (code, _, err) = demfem(&["run", s(&scene), "--out", s(&out), "--quiet", "--threads", n]);
+        let (code, _, err) = demfem(&[
+            "run",
+            s(&scene),
+            "--out",
+            s(&out),
+            "--quiet",
+            "--threads",
+            n,
+        ]);
         assert_eq!(code, 0, "{err}");
         csv.push(std::fs::read(out.join("series.csv")).unwrap());
     }
     assert!(csv[0].len() > 1000);
-    assert!(csv[0] == csv[1], "series.csv differs between --threads 1 and 2");
-    let (code, _, err) = demfem(&["run", s(&scene), "--out", s(&dir.join("t0")), "--quiet", "--threads", "0"]);
+    assert!(
+        csv[0] == csv[1],
+        "series.csv differs between --threads 1 and 2"
+    );
+    let (code, _, err) = demfem(&[
+        "run",
+        s(&scene),
+        "--out",
+        s(&dir.join("t0")),
+        "--quiet",
+        "--threads",
+        "0",
+    ]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("--threads must be at least 1"), "{err}");
 }

@@ -1,3 +1,5 @@
+//! Oracles: CPL-PATCH, CPL-REFL, CPL-DT, STB-4.
+//!
 //! Bridging-domain DEM/FEM coupling (VERIFICATION.md §3.2–3.4, §7 STB-4), on adaptive strips
 //! converted at t = 0: hexagonal packing (spacing d) over structured right-diagonal triangles of
 //! width h = k·d and height k·(√3/2)d, so that every triangle holds the same number of particles
@@ -39,7 +41,11 @@ use demfem::scene::{build::build, Scene};
 use demfem::world::World;
 use nalgebra::{DMatrix, Matrix3, Vector3};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
+#[path = "common/oracle.rs"]
+mod oracle;
+#[path = "common/scratch.rs"]
+mod scratch;
+use scratch::Scratch;
 
 /// Particle spacing 2r (m).
 const D: f64 = 0.01;
@@ -80,8 +86,7 @@ impl Strip {
 }
 
 /// Writes the strip's mesh as an MSH 4.1 file (right-diagonal triangles) and returns its path.
-fn write_msh(s: &Strip) -> PathBuf {
-    static COUNT: AtomicUsize = AtomicUsize::new(0);
+fn write_msh(s: &Strip) -> (Scratch, PathBuf) {
     let (nx, ny) = (s.ncol, s.ny);
     let xs: Vec<f64> = (0..=nx).map(|i| i as f64 * s.h()).collect();
     let ys: Vec<f64> = (0..=ny)
@@ -116,14 +121,10 @@ fn write_msh(s: &Strip) -> PathBuf {
         }
     }
     txt += "$EndElements\n";
-    let dir = std::env::temp_dir().join(format!("demfem-coupling-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    let p = dir.join(format!(
-        "strip{}.msh",
-        COUNT.fetch_add(1, Ordering::Relaxed)
-    ));
+    let dir = Scratch::new("coupling");
+    let p = dir.join("strip.msh");
     std::fs::write(&p, txt).expect("mesh file");
-    p
+    (dir, p)
 }
 
 fn scene_text(s: &Strip, mesh: &Path) -> String {
@@ -171,11 +172,9 @@ mesh = {{ generator = "file", path = "{mesh}" }}
 }
 
 fn build_strip(s: &Strip) -> World {
-    let mesh = write_msh(s);
+    let (_dir, mesh) = write_msh(s);
     let scene = Scene::parse(&scene_text(s, &mesh), Path::new("<coupling test>")).expect("scene");
-    let world = build(&scene).expect("build").0;
-    let _ = std::fs::remove_file(&mesh);
-    world
+    build(&scene).expect("build").0
 }
 
 fn centroid(fem: &Fem, e: usize) -> Vector3<f64> {
@@ -708,9 +707,11 @@ fn cpl_patch_penalty_error_vs_beta() {
     for k in [4, 2, 1] {
         for layers in [2, 4] {
             for (name, eps) in [("uniax", uniaxial(0.2)), ("shear", pure_shear())] {
+                let mut row = vec![];
                 for &(beta, reference) in PATCH_REF.iter().chain([(1e4, f64::NAN)].iter()) {
                     let p = patch(k, layers, beta, 0.2, eps);
                     let err = p.err_dem.max(p.err_fem);
+                    row.push((beta, reference, err));
                     println!(
                         "{k}d  {layers}  {name}  {beta:>6}  {:.3e}  {:.3e}  {:.3e}",
                         p.err_dem,
@@ -731,6 +732,34 @@ fn cpl_patch_penalty_error_vs_beta() {
                         );
                     }
                 }
+                // h = d: the error is the penalty gap on top of the Lagrange floor (the
+                // weights' partition-of-unity defect, measured by the β = 1e4 run of the
+                // same strip): err(β) ≤ 1.2·ref(β) + floor, the triangle inequality of the
+                // two error sources with VERIFICATION's 1.2 on the penalty part.
+                let floor = row.last().unwrap().2;
+                let mut worst: f64 = 0.0;
+                for &(beta, reference, err) in &row {
+                    if reference.is_finite() {
+                        let bound = 1.2 * reference + if k == 1 { floor } else { 0.0 };
+                        worst = worst.max(err / bound);
+                        if k == 1 {
+                            assert!(
+                                err <= bound,
+                                "h = d, L = {layers}, {name}, β = {beta}: error {err:.3e} > 1.2 × {reference} + floor {floor:.3e}"
+                            );
+                        }
+                    }
+                }
+                oracle::report(
+                    "CPL-PATCH",
+                    &format!("cpl_patch_penalty_error_vs_beta:h={k}d,L={layers},{name}"),
+                    if k == 1 {
+                        "err/(1.2ref+floor)≤1"
+                    } else {
+                        "err/(1.2ref)≤1"
+                    },
+                    format!("{worst:.3} (floor {floor:.2e})"),
+                );
             }
         }
     }
@@ -1124,10 +1153,12 @@ fn cpl_refl_default_penalty() {
 }
 
 /// CPL-REFL against the other rows of the §3.3 penalty table (L_o = 4h with h = 2d and 4d,
-/// β = 1, 4, 16; L_o = 2h with β = 1), 32 particle rows. Asserted: R_E + T_E ≤ 1.001 and the
+/// β = 1, 4, 16; L_o = 2h with β = 1), 32 particle rows. Asserted: R_E + T_E ≤ 1.001, the
 /// "acceptable" band R_E ≤ 1e-2 for w ≥ 2h (the 1D reference itself is above the "good" 1e-3
-/// for L_o = 2h, β = 1). The ratio to the 1D reference is printed, not asserted: it is 0.2–0.8
-/// for β ≤ 4 (h = 2d) and β = 1 (h = 4d), but the 2D strip's reflection of long pulses is not
+/// for L_o = 2h, β = 1), and §3.3's "2D R_E within a factor 2 of the 1D value" (one-sided:
+/// reflecting less is no failure), every violation listed at the end. Expected to FAIL on the
+/// β = 16 rows (and h = 4d, β = 4) — a documented validation failure, reported in issue 20:
+/// the ratio is 0.2–0.8 for β ≤ 4 (h = 2d) and β = 1 (h = 4d), but the 2D strip's reflection of long pulses is not
 /// monotone in β — smallest near β = 4, growing towards a Lagrange-like limit (h = 2d,
 /// L_o = 4h, w = 8h: 9.3e-5, 5.6e-5, 1.1e-4, 1.35e-4 for β = 1, 4, 16, 100) — so β = 16 is
 /// 1.7–6.3× the 1D values at w ≥ 4h (and h = 4d, β = 4 is 1.1–2.1×). About 90 s in release:
@@ -1145,6 +1176,7 @@ fn cpl_refl_penalty_table() {
         (4, 4, 16.0, [1.1e-3, 3.0e-5, 9.5e-6]),
         (2, 2, 1.0, [6.6e-3, 3.7e-3, 1.2e-3]),
     ];
+    let mut violations = vec![];
     for (k, layers, beta, reference) in table {
         let rows = refl_rows(k, 32 / k, layers, beta, &widths);
         print_rows(
@@ -1153,13 +1185,40 @@ fn cpl_refl_penalty_table() {
             &reference,
         );
         for (r, &rf) in rows.iter().zip(&reference) {
-            for (rd, _, te) in [r.dem_fem, r.fem_dem] {
-                println!("    w = {}h: R_E / 1D reference = {:.2}", r.w_h, rd / rf);
+            for (dir, (rd, _, te)) in [("DEM→FEM", r.dem_fem), ("FEM→DEM", r.fem_dem)] {
+                println!(
+                    "    {dir} w = {}h: R_E / 1D reference = {:.2}",
+                    r.w_h,
+                    rd / rf
+                );
                 assert!(rd + te <= 1.001, "w = {}h: R_E + T_E = {}", r.w_h, rd + te);
                 assert!(rd <= 1e-2, "w = {}h: R_E {rd:.2e} > 1e-2", r.w_h);
+                oracle::report(
+                    "CPL-REFL",
+                    &format!(
+                        "cpl_refl_penalty_table:h={k}d,L={layers}h,beta={beta},w={}h,{dir}",
+                        r.w_h
+                    ),
+                    "R_E/ref≤2",
+                    format!("{:.2}", rd / rf),
+                );
+                // §3.3: the 2D R_E within a factor 2 of the 1D value (one-sided, as in
+                // cpl_refl_default_penalty: reflecting less is not a failure).
+                if rd > 2.0 * rf {
+                    violations.push(format!(
+                        "h = {k}d, L_o = {layers}h, β = {beta}, {dir}, w = {}h: R_E {rd:.2e} = {:.2} × the 1D {rf:.1e}",
+                        r.w_h,
+                        rd / rf
+                    ));
+                }
             }
         }
     }
+    assert!(
+        violations.is_empty(),
+        "2D R_E above 2 × the 1D reference (VERIFICATION.md §3.3):\n{}",
+        violations.join("\n")
+    );
 }
 
 // ---------------------------------------------------------------------------------------------

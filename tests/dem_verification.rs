@@ -1,3 +1,5 @@
+//! Oracles: DEM-COL-1, DEM-COL-2, DEM-DT, STB-9, DEM-FR-1..3, DEM-EL-2D, DEM-EL-3D, DEM-STR, DEM-WAVE, DEM-CONS.
+//!
 //! DEM verification oracles of VERIFICATION.md §2 and STB-9 (§7): normal collisions, the
 //! critical step, friction, bonded-lattice elasticity, waves, strength and conservation.
 //! Every test prints what it measured next to the oracle and asserts the tolerance that
@@ -11,6 +13,8 @@ use demfem::stepper::{prime, Stepper};
 use demfem::world::World;
 use nalgebra::{Matrix3, Vector3};
 use std::f64::consts::PI;
+#[path = "common/oracle.rs"]
+mod oracle;
 
 // ---------------------------------------------------------------------------------------------
 // Helpers
@@ -386,6 +390,37 @@ fn dem_col_reference_values() {
     let (_, e05) = collision_exact(0.05, Dashpot::NoTension);
     println!("no tension  ζ=0.05: e {e05:.5} (table 0.8588)");
     assert!((e05 - 0.8588).abs() < 6e-5);
+    // The code against the table itself (not the formula above): pair m2 = m1 at Δt = t_c/1000.
+    // The dashpot error is first order in Δt (§2.1: ≤ 0.3 % at t_c/250), so ≤ 0.1 % here, plus
+    // the table's rounding (5e-5).
+    let mut worst: f64 = 0.0;
+    for (dashpot, table) in [
+        (Dashpot::OverlapEnd, &table_overlap[..]),
+        (Dashpot::NoTension, &table_free[..]),
+    ] {
+        for &(z, tc, e) in table {
+            let c = collide(z, dashpot, 1000.0, 7.3, 1.0, Some(1.0));
+            // ω0 = √(k/m_eff) = √2 for k = m = 1.
+            let (tcn, de) = (c.tc * 2f64.sqrt(), (c.e - e).abs());
+            let dt = (tcn - tc).abs();
+            println!(
+                "  run {dashpot:?} ζ={z}: ω0 t_c {tcn:.5} (table {tc}), e {:.5} (table {e})",
+                c.e
+            );
+            worst = worst.max(de / e).max(dt / tc);
+            assert!(
+                de <= 1e-3 * e + 5e-5 && dt <= 1e-3 * tc + 5e-5,
+                "ζ = {z}: {tcn}, {}",
+                c.e
+            );
+        }
+    }
+    oracle::report(
+        "DEM-COL-1/2",
+        "dem_col_reference_values",
+        "1e-3 (Δt=t_c/1000)",
+        format!("{worst:.2e}"),
+    );
 }
 
 #[test]
@@ -1547,14 +1582,11 @@ fn dem_wave_hex_slab() {
     assert!(rel(c, c_l) <= 0.01);
 }
 
-#[test]
-fn dem_wave_chain_gaussian() {
-    // VERIFICATION.md §2.5: 1D chain (k = m = d = 1), right-going Gaussian displacement pulse
-    // exp(−x²/w²), w = 10 d: its energy centroid travels at the energy-weighted group velocity
-    // c (1 − (3/8)(d/w)²), c = d√(k/m), within 1 %. Central differences add the opposite
-    // dispersion, ω_h = (2/Δt) asin(ωΔt/2): the discrete speed is c(1 − (3/8)(d/w)²(1 − C²))
-    // with C = cΔt/d (exact at C = 1), so the run uses C = 0.1 to see the lattice's own value.
-    let (n, w, x0, amp) = (400usize, 10.0, 100.0, 1e-3);
+/// Energy-centroid speed of a right-going Gaussian displacement pulse exp(−x²/w²) in the 1D
+/// chain k = m = d = 1 (400 particles, pulse started at x = 100, C = cΔt/d = 0.1), measured
+/// between t = 20 and 170.
+fn chain_pulse_speed(w: f64) -> f64 {
+    let (n, x0, amp) = (400usize, 100.0, 1e-3);
     let mut dem = Dem::new(2);
     for i in 0..n {
         dem.add_particle(Vector3::new(i as f64, 0.0, 0.0), 0.5, 1.0, 1.0, 0.0, 0, 0);
@@ -1597,7 +1629,18 @@ fn dem_wave_chain_gaussian() {
         }
         marks.push((t, centroid(&dem)));
     }
-    let c = (marks[1].1 - marks[0].1) / (marks[1].0 - marks[0].0);
+    (marks[1].1 - marks[0].1) / (marks[1].0 - marks[0].0)
+}
+
+#[test]
+fn dem_wave_chain_gaussian() {
+    // VERIFICATION.md §2.5: 1D chain (k = m = d = 1), right-going Gaussian displacement pulse
+    // exp(−x²/w²), w = 10 d: its energy centroid travels at the energy-weighted group velocity
+    // c (1 − (3/8)(d/w)²), c = d√(k/m), within 1 %. Central differences add the opposite
+    // dispersion, ω_h = (2/Δt) asin(ωΔt/2): the discrete speed is c(1 − (3/8)(d/w)²(1 − C²))
+    // with C = cΔt/d (exact at C = 1), so the run uses C = 0.1 to see the lattice's own value.
+    let (w, dt) = (10.0, 0.1);
+    let c = chain_pulse_speed(w);
     let oracle = 1.0 - 3.0 / 8.0 / (w * w);
     let discrete = 1.0 - 3.0 / 8.0 / (w * w) * (1.0 - dt * dt);
     println!(
@@ -1607,7 +1650,55 @@ fn dem_wave_chain_gaussian() {
         c / discrete - 1.0,
         c - 1.0
     );
+    // §2.5: within 1 % once the (3/8)(d/w)² correction is included — but 1 % is 2.7× the
+    // correction itself (c = 1 would pass). The decisive tolerance is a tenth of the
+    // correction, (3/8)(d/w)²/10 = 3.75e-4, against the discrete value (the time term is
+    // 1 % of the correction at C = 0.1); it fails the uncorrected c = 1 by 10×.
+    let tol = 0.1 * 3.0 / 8.0 / (w * w);
+    oracle::report(
+        "DEM-WAVE",
+        "dem_wave_chain_gaussian",
+        format!("{tol:.2e}"),
+        format!("{:.2e}", rel(c, discrete)),
+    );
     assert!(rel(c, oracle) <= 0.01);
+    assert!(
+        rel(c, discrete) <= tol,
+        "{:.3e} > {tol:.3e}",
+        rel(c, discrete)
+    );
+    assert!(rel(1.0, discrete) > tol, "the tolerance must exclude c = 1");
+}
+
+/// WP-2 (VERIFICATION.md §6): the DEM's error in wave problems falls as (d/λ)². The speed
+/// deficit 1 − c_pulse/c of Gaussian pulses w = 5, 10, 20 d in the chain: log–log slope in d/w
+/// 2 ± 0.1 (the deficit is (3/8)(d/w)²(1 − C²) to leading order).
+#[test]
+fn wp_2_chain_pulse_error_second_order() {
+    let ws = [5.0, 10.0, 20.0];
+    let errs: Vec<f64> = ws.iter().map(|&w| 1.0 - chain_pulse_speed(w)).collect();
+    let x: Vec<f64> = ws.iter().map(|w| 1.0 / w).collect();
+    let lx: Vec<f64> = x.iter().map(|v| v.ln()).collect();
+    let ly: Vec<f64> = errs.iter().map(|v| v.ln()).collect();
+    let (mx, my) = (lx.iter().sum::<f64>() / 3.0, ly.iter().sum::<f64>() / 3.0);
+    let slope = lx
+        .iter()
+        .zip(&ly)
+        .map(|(a, b)| (a - mx) * (b - my))
+        .sum::<f64>()
+        / lx.iter().map(|a| (a - mx).powi(2)).sum::<f64>();
+    let shown: Vec<String> = errs.iter().map(|e| format!("{e:.3e}")).collect();
+    println!(
+        "WP-2 chain: speed deficit {shown:?} at w = {ws:?} d; slope in d/w {slope:.3} | 2 ± 0.1"
+    );
+    oracle::report(
+        "WP-2",
+        "wp_2_chain_pulse_error_second_order",
+        "2±0.1",
+        format!("{slope:.3}"),
+    );
+    assert!(errs.iter().all(|&e| e > 0.0));
+    assert!((slope - 2.0).abs() <= 0.1, "slope {slope}");
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -1,3 +1,5 @@
+//! Oracles: FEM-DT-1, FEM-DT-2, FEM-BAR-1..4, FEM-MOD-1, FEM-MOD-2, FEM-TIME-ORDER (§1.4), FEM-PT, FEM-EN-1, FEM-EN-2, STB-8, FEM-TR.
+//!
 //! Verification of the explicit FEM against the oracles of VERIFICATION.md §1: element critical
 //! step (FEM-DT-1), 1D bar waves on a one-row strip (FEM-BAR-1, -3, -4), roller-box modes
 //! (FEM-MOD-1), patch tests (FEM-PT), shadow energy and energy balance (FEM-EN-1, -2), variable
@@ -669,13 +671,13 @@ fn roller_mode_omega(dim: usize, n: usize, factor: f64, periods: f64) -> (f64, f
 
 #[test]
 fn fem_mod_1_roller_box_mode() {
-    let table2 = [
-        (4usize, -2.550e-2),
+    let table2: [(usize, f64); 4] = [
+        (4, -2.550e-2),
         (8, -6.413e-3),
         (16, -1.606e-3),
         (32, -4.015e-4),
     ];
-    let table3 = [(4usize, -2.550e-2), (8, -6.413e-3)];
+    let table3: [(usize, f64); 2] = [(4, -2.550e-2), (8, -6.413e-3)];
     println!("FEM-MOD-1  ω_h vs (2c_d/h) sin(πh/2L); rel. error vs πc/L (measured | table); Δt = 0.25 Δt_stable, CD-corrected");
     for (dim, table) in [(2usize, &table2[..]), (3, &table3[..])] {
         let mut errs = vec![];
@@ -689,14 +691,22 @@ fn fem_mod_1_roller_box_mode() {
                 "  {dim}D n={n:>2}: ω_h/ω_chain − 1 = {rel_chain:+.2e} (tol 1e-3); (ω_h − πc/L)/(πc/L) = \
                  {rel_exact:+.4e} | {tab:+.3e}"
             );
-            // Oracle: structured meshes reproduce the chain formula, 1e-3 relative.
+            // Oracle: structured meshes reproduce the chain formula, "1e-3 relative" read as
+            // a thousandth of the discretisation error the formula describes (1e-3 of ω
+            // itself is 2.5× the whole error at n = 32: the exact πc/L would pass).
+            common::oracle::report(
+                "FEM-MOD-1",
+                &format!("fem_mod_1_roller_box_mode:{dim}D,n={n}"),
+                "|ω_h/ω_chain−1| ≤ 1e-3·|table|",
+                format!("{:.1e}·|table|", rel_chain.abs() / tab.abs()),
+            );
             assert!(
-                rel_chain.abs() <= 1e-3,
+                rel_chain.abs() <= 1e-3 * tab.abs(),
                 "{dim}D n={n}: ω_h/ω_chain − 1 = {rel_chain:e}"
             );
-            // and the table (the formula, 4 digits): 1e-3 relative of ω.
+            // and the table (the formula, 4 significant digits): 2e-3 of the error.
             assert!(
-                (rel_exact - tab).abs() <= 1e-3,
+                (rel_exact / tab - 1.0).abs() <= 2e-3,
                 "{dim}D n={n}: {rel_exact:e} vs {tab:e}"
             );
         }
@@ -1107,5 +1117,360 @@ fn fem_tr_tresca_vectors() {
                 "{plane:?} ({s1},{s2}): σ3 = {zz}"
             );
         }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// FEM-MOD-2 (fixed–free bar), §1.4 time order, FEM-DT-2 (unstructured meshes), FEM-BAR-2
+// ---------------------------------------------------------------------------------------------
+
+/// FEM-MOD-2: the fixed–free lumped chain of N elements has ω_m^h = (2c/h) sin((2m−1)πh/(4L))
+/// exactly; the exact bar (2m−1)πc/(2L). Realised as the symmetric strip of `bar` (both far
+/// ends fixed, the centre column a free end of each half: symmetric modes only), free
+/// vibration from u = A cos((2m−1)πx/(2L)), ω from the zero crossings of the free end over
+/// ≥ 10 periods, corrected for central differences exactly as in FEM-MOD-1.
+fn fixed_free_omega(n: usize, m: usize) -> (f64, f64, f64) {
+    let len = n as f64;
+    let dt = 0.25;
+    let mut w = bar(
+        n,
+        dt,
+        History::Step {
+            value: 0.0,
+            arrival: 0.0,
+        },
+    );
+    let k = (2 * m - 1) as f64 * PI / (2.0 * len);
+    {
+        let f = w.fem.as_mut().unwrap();
+        for i in 0..f.x0.len() {
+            if !f.fixed[i] {
+                f.u[i].x = 1e-3 * (k * f.x0[i].x).cos();
+            }
+        }
+    }
+    prime(&mut w);
+    let node = node2(2 * n, n, 0);
+    let chain = 2.0 * (k * 0.5).sin(); // (2c/h) sin((2m−1)πh/(4L)), h = c = 1
+    let steps = (10.5 * 2.0 * PI / chain / dt).ceil() as usize + 2;
+    let r = run_record(&mut w, node, steps, |_| dt);
+    chain_nodes(&w);
+    let omega_cd = 2.0 * PI / period(&zero_crossings(&r.t, &r.u));
+    let omega = 2.0 / dt * (omega_cd * dt / 2.0).sin();
+    (omega, chain, k)
+}
+
+#[test]
+fn fem_mod_2_fixed_free_bar() {
+    // [R] relative error of the chain against the exact bar, m = 1 (VERIFICATION.md §1.3).
+    let table: [(usize, f64); 4] = [(4, -6.41e-3), (8, -1.61e-3), (16, -4.0e-4), (32, -1.0e-4)];
+    let mut errs = vec![];
+    let mut worst_chain: f64 = 0.0;
+    println!("FEM-MOD-2  fixed–free bar, mode 1: (ω_h − ω)/ω measured | table; ω_h/ω_chain − 1");
+    for &(n, tab) in &table {
+        let (omega, chain, exact) = fixed_free_omega(n, 1);
+        let rel = omega / exact - 1.0;
+        let rel_chain = omega / chain - 1.0;
+        worst_chain = worst_chain.max(rel_chain.abs() / tab.abs());
+        println!("  N={n:>2}: {rel:+.4e} | {tab:+.2e}; {rel_chain:+.2e}");
+        // The table to its printed digits (2–3): 2 %. The chain formula to 1 % of the
+        // discretisation error it describes (a tolerance the exact ω cannot pass).
+        assert!((rel / tab - 1.0).abs() <= 0.02, "N={n}: {rel:e} vs {tab:e}");
+        assert!(
+            rel_chain.abs() <= 0.01 * tab.abs(),
+            "N={n}: ω_h/ω_chain − 1 = {rel_chain:e}"
+        );
+        errs.push(-rel);
+    }
+    let ns: Vec<f64> = table.iter().map(|&(n, _)| n as f64).collect();
+    let rate = -log_slope(&ns, &errs);
+    println!("  rate {rate:.3} | 2 ± 0.1");
+    common::oracle::report(
+        "FEM-MOD-2",
+        "fem_mod_2_fixed_free_bar",
+        "|ω_h/ω_chain−1| ≤ 0.01·|table|",
+        format!("{:.2e}·|table|", worst_chain),
+    );
+    common::oracle::report(
+        "FEM-MOD-2",
+        "fem_mod_2_fixed_free_bar:rate",
+        "2±0.1",
+        format!("{rate:.3}"),
+    );
+    // Oracle: bars second order.
+    assert!((rate - 2.0).abs() <= 0.1, "rate {rate}");
+    // Higher modes follow the same chain formula: m = 2, 3 on N = 16.
+    for m in [2usize, 3] {
+        let (omega, chain, exact) = fixed_free_omega(16, m);
+        let (rel, rel_chain) = (omega / exact - 1.0, omega / chain - 1.0);
+        println!("  N=16 m={m}: (ω_h − ω)/ω {rel:+.4e}, ω_h/ω_chain − 1 {rel_chain:+.2e}");
+        assert!(rel_chain.abs() <= 0.01 * rel.abs(), "m={m}: {rel_chain:e}");
+    }
+}
+
+/// §1.4 time-order test: the roller-box mode on a fixed mesh (2D, n = 8) at T ≈ 2 periods with
+/// Δt, Δt/2, Δt/4 (Δt ≤ 0.5 Δt_cr): (u_Δt − u_Δt/2)/(u_Δt/2 − u_Δt/4) → 4 (±10 %).
+#[test]
+fn fem_time_order_roller_box() {
+    let n = 8;
+    let mut probe = roller_world(2, n);
+    prime(&mut probe);
+    let c = probe.fem.as_ref().unwrap().materials[0].wave_speed;
+    let dt_st = probe.fem.as_ref().unwrap().stable_dt();
+    let t_end = 2.0 * 2.0 * PI / omega_chain(c, n) + 0.1 / omega_chain(c, n);
+    let k0 = (t_end / (0.5 * dt_st)).ceil() as usize;
+    let u_at = |k: usize| {
+        let mut w = roller_world(2, n);
+        let node = set_mode(&mut w, 1e-4);
+        prime(&mut w);
+        let dt = t_end / k as f64;
+        let r = run_record(&mut w, node, k, |_| dt);
+        assert!((r.t[k] - t_end).abs() <= 1e-12 * t_end);
+        r.u[k]
+    };
+    let (u1, u2, u4) = (u_at(k0), u_at(2 * k0), u_at(4 * k0));
+    let ratio = (u1 - u2) / (u2 - u4);
+    println!(
+        "§1.4 time order: {k0}/{}/{} steps to T = {t_end:.4e} s: u = {u1:.9e}, {u2:.9e}, {u4:.9e}; ratio {ratio:.4} | 4 ± 10 %",
+        2 * k0,
+        4 * k0
+    );
+    common::oracle::report(
+        "FEM-TIME-ORDER",
+        "fem_time_order_roller_box",
+        "4±0.4",
+        format!("{ratio:.4}"),
+    );
+    assert!((ratio - 4.0).abs() <= 0.4, "ratio {ratio}");
+}
+
+/// FEM-DT-2: on small unstructured meshes (random diagonals, interior nodes moved by up to
+/// 0.2 h; no supports), ω_max from a dense eigensolve of M^{-1/2} K M^{-1/2} (K assembled
+/// through the code's kernel, M its lumped masses): the code's stable step is ≤ 2/ω_max; free
+/// vibration from random velocities is bounded at 0.98·2/ω_max (shadow energy, exactly
+/// conserved when stable, within 1 % over 500 steps) and blows up at 1.02·2/ω_max (top mode
+/// amplified by ≈ 1.49 per step: kinetic energy × 1e6 within 500 steps, or a guard stops it).
+#[test]
+fn fem_dt_2_global_threshold_unstructured() {
+    for (dim, n) in [(2usize, 14usize), (3, 5)] {
+        let mut rng = Rng::new(2024 + dim as u64);
+        let grid = irregular_patch(dim, n, &mut rng);
+        let fem = fem_of(dim, &grid, concrete(dim), 1.0, no_viscosity());
+        let k = stiffness(&fem);
+        let ndof = k.nrows();
+        let s: Vec<f64> = (0..ndof).map(|i| 1.0 / fem.mass[i / dim].sqrt()).collect();
+        let a = DMatrix::from_fn(ndof, ndof, |i, j| s[i] * k[(i, j)] * s[j]);
+        let a = 0.5 * (&a + a.transpose());
+        let lmax = a.symmetric_eigenvalues().max();
+        let dt_cr = 2.0 / lmax.sqrt();
+        let code = {
+            let mut w = world_of(fem.clone(), 1.0);
+            prime(&mut w);
+            w.fem.as_ref().unwrap().stable_dt()
+        };
+        let run = |factor: f64| {
+            let mut w = world_of(fem.clone(), 1.0);
+            let mut r = Rng::new(99);
+            {
+                let f = w.fem.as_mut().unwrap();
+                for v in f.v.iter_mut() {
+                    for c in 0..dim {
+                        v[c] = r.range(-1.0, 1.0);
+                    }
+                }
+            }
+            prime(&mut w);
+            let dt = factor * dt_cr;
+            let mut st = Stepper::new();
+            if st.subcycle(&mut w, dt).is_err() {
+                return f64::INFINITY;
+            }
+            let h0 = shadow_energy(&w);
+            let ke0: f64 = w.fem.as_ref().unwrap().kinetic_half();
+            let mut worst: f64 = 0.0;
+            for _ in 1..500 {
+                if st.subcycle(&mut w, dt).is_err() {
+                    return f64::INFINITY;
+                }
+                let ke = w.fem.as_ref().unwrap().kinetic_half();
+                if !ke.is_finite() {
+                    return f64::INFINITY;
+                }
+                worst = worst.max(if factor < 1.0 {
+                    (shadow_energy(&w) / h0 - 1.0).abs()
+                } else {
+                    ke / ke0
+                });
+            }
+            worst
+        };
+        let (stable, unstable) = (run(0.98), run(1.02));
+        println!(
+            "FEM-DT-2  {dim}D unstructured n={n} ({ndof} dof): 2/ω_max {dt_cr:.4e} s, code {code:.4e} s (ratio {:.3}); \
+             at 0.98: max|H/H0 − 1| {stable:.2e} (tol 1e-2); at 1.02: KE growth {unstable:.2e} (> 1e6)",
+            code / dt_cr
+        );
+        common::oracle::report(
+            "FEM-DT-2",
+            &format!("fem_dt_2_global_threshold_unstructured:{dim}D"),
+            "stable<1e-2,growth>1e6",
+            format!("{stable:.2e},{unstable:.2e}"),
+        );
+        assert!(
+            code <= dt_cr,
+            "{dim}D: code's step {code:e} above 2/ω_max {dt_cr:e}"
+        );
+        assert!(stable <= 1e-2, "{dim}D: not bounded at 0.98: {stable:e}");
+        assert!(unstable > 1e6, "{dim}D: no blow-up at 1.02: {unstable:e}");
+    }
+}
+
+/// FEM-BAR-2 run: step σ0 = 1 on the strip's chain at Courant `c`, N elements, to t ≈ 0.5 L/c;
+/// returns (max|u − u_ex|/u_max over the nodes, L1 element-stress error / (σ0 L), peak
+/// compressive element stress/σ0). `point`: the [R] convention (σ0 held from t = 0 as the
+/// point value, k = round(0.5 L/(cΔt)) steps, compared at t_k); otherwise the code's
+/// step-averaged zone history advanced to exactly 0.5 L/c.
+fn step_bar_errors(n: usize, courant: f64, point: bool) -> (f64, f64, f64) {
+    let len = n as f64;
+    let hist = History::Step {
+        value: 1.0,
+        arrival: 0.0,
+    };
+    let mut w = bar(n, courant, hist);
+    let mut st = Stepper::new();
+    if point {
+        for _ in 0..(0.5 * len / courant).round() as usize {
+            w.zones[0].source = Source::Held(1.0);
+            st.subcycle(&mut w, courant).unwrap();
+        }
+    } else {
+        st.advance(&mut w, 0.5 * len).unwrap();
+    }
+    let t = w.time;
+    let nodes = chain_nodes(&w);
+    let (ex, um) = bar_errors(&w, &|x| bar_exact(&|tau| tau, len, x, t));
+    let (mut l1, mut norm, mut peak) = (0.0, 0.0, 0.0f64);
+    for p in nodes.windows(2) {
+        let ((x0, u0), (x1, u1)) = (p[0], p[1]);
+        let sigma = (u1 - u0) / (x1 - x0); // E = 1
+        let xc = 0.5 * (x0 + x1);
+        let exact = if t - xc > 0.0 { -1.0 } else { 0.0 };
+        l1 += (sigma - exact).abs();
+        // [R] normalises by σ0 over the whole half-bar (σ0 L), not by the loaded part.
+        norm += 1.0;
+        peak = peak.max(-sigma);
+    }
+    (ex / um, l1 / norm, peak)
+}
+
+#[test]
+fn fem_bar_2_step_load_courant_below_one() {
+    // [R] `bar1d.py`, C = 0.9, t = 0.5 L/c (VERIFICATION.md §1.2): nodal max error, L1 stress.
+    let ns = [50usize, 100, 200, 400];
+    let nodal = [9.3e-3, 5.4e-3, 3.3e-3, 1.9e-3];
+    let l1_ref = [4.8e-2, 3.5e-2, 2.6e-2, 1.9e-2];
+    let mut worst: f64 = 0.0;
+    println!(
+        "FEM-BAR-2  C=0.9 step load: nodal max err | [R]; L1 stress err | [R]; peak/σ0 (1.20–1.29)"
+    );
+    for point in [true, false] {
+        let mut l1s = vec![];
+        for (k, &n) in ns.iter().enumerate() {
+            let (e, l1, peak) = step_bar_errors(n, 0.9, point);
+            println!(
+                "  {} N={n}: {e:.3e} | {:.1e}; {l1:.3e} | {:.1e}; {peak:.4}",
+                if point { "point" } else { "step-average" },
+                nodal[k],
+                l1_ref[k]
+            );
+            if point {
+                // Oracle: the [R] numbers ±20 % (algorithm identical).
+                worst = worst
+                    .max((e / nodal[k] - 1.0).abs())
+                    .max((l1 / l1_ref[k] - 1.0).abs());
+                assert!((e / nodal[k] - 1.0).abs() <= 0.2, "N={n}: nodal {e:e}");
+                assert!((l1 / l1_ref[k] - 1.0).abs() <= 0.2, "N={n}: L1 {l1:e}");
+            }
+            // The Gibbs-type overshoot of C < 1 (not convergent): 1.20–1.29 σ0.
+            assert!((1.20..=1.29).contains(&peak), "N={n}: overshoot {peak}");
+            l1s.push(l1);
+        }
+        let x: Vec<f64> = ns.iter().map(|&n| n as f64).collect();
+        let rate = -log_slope(&x, &l1s);
+        println!("  L1 stress rate {rate:.3} | [0.35, 0.65]");
+        // Oracle: L1 stress error ~ h^0.5.
+        assert!((0.35..=0.65).contains(&rate), "rate {rate}");
+        if point {
+            common::oracle::report(
+                "FEM-BAR-2",
+                "fem_bar_2_step_load_courant_below_one",
+                "±20% of [R]",
+                format!("{:.1}% worst", 100.0 * worst),
+            );
+            common::oracle::report(
+                "FEM-BAR-2",
+                "fem_bar_2_step_load_courant_below_one:rate",
+                "0.35..0.65",
+                format!("{rate:.3}"),
+            );
+        }
+    }
+}
+
+/// FEM-MOD-2, cantilever (plane stress, L/depth = 10, ν = 0.25, clamped at x = 0, CST on
+/// squares with alternating diagonals): the first bending frequency against Euler–Bernoulli
+/// ω1 = 3.5160 √(EI/(ρAL⁴)); CST locks, so the [R] ratios are a regression of the discrete
+/// answer on the same mesh (±1 %, VERIFICATION.md §1.3): ω1/ω_EB = 1.261 (20×2), 1.068
+/// (40×4), converging from above towards ≈ 1 (0.998 at 160×16).
+#[test]
+fn fem_mod_2_cantilever_locking() {
+    let (len, depth): (f64, f64) = (10.0, 1.0);
+    let omega_eb = 3.5160 * (1.0 / 12.0 / len.powi(4)).sqrt(); // E = ρ = t = 1, I = d³/12
+    let mut last = f64::INFINITY;
+    for (nx, ny, reference) in [(20usize, 2usize, 1.261), (40, 4, 1.068)] {
+        let mut g = rectangle_right(nx, ny, len, depth);
+        g.cells.clear();
+        for j in 0..ny {
+            for i in 0..nx {
+                let (a, b) = (node2(nx, i, j), node2(nx, i + 1, j));
+                let (c, d) = (node2(nx, i + 1, j + 1), node2(nx, i, j + 1));
+                if (i + j) % 2 == 0 {
+                    g.cells.push([a, b, c, NONE]);
+                    g.cells.push([a, c, d, NONE]);
+                } else {
+                    g.cells.push([a, b, d, NONE]);
+                    g.cells.push([b, c, d, NONE]);
+                }
+            }
+        }
+        let fem = fem_of(
+            2,
+            &g,
+            Elastic::new(1.0, 1.0, 0.25, 2, Plane::Stress),
+            1.0,
+            no_viscosity(),
+        );
+        let k = stiffness(&fem);
+        let free: Vec<usize> = (0..k.nrows()).filter(|&i| fem.x0[i / 2].x > 1e-9).collect();
+        let a = DMatrix::from_fn(free.len(), free.len(), |p, q| {
+            let (i, j) = (free[p], free[q]);
+            k[(i, j)] / (fem.mass[i / 2] * fem.mass[j / 2]).sqrt()
+        });
+        let a = 0.5 * (&a + a.transpose());
+        let lmin = a.symmetric_eigenvalues().min();
+        let ratio = lmin.sqrt() / omega_eb;
+        println!("FEM-MOD-2 cantilever {nx}×{ny}: ω1/ω_EB = {ratio:.4} | {reference}");
+        common::oracle::report(
+            "FEM-MOD-2",
+            &format!("fem_mod_2_cantilever_locking:{nx}x{ny}"),
+            format!("{reference}±1%"),
+            format!("{ratio:.4}"),
+        );
+        assert!(
+            (ratio / reference - 1.0).abs() <= 0.01,
+            "{nx}×{ny}: {ratio}"
+        );
+        assert!(ratio < last, "locking must decrease with refinement");
+        last = ratio;
     }
 }

@@ -1,3 +1,5 @@
+//! Oracles: FMI 3.0 contract (status, modes, states bit-exact), FEM-TR through solver.switchRatio and material strengths, §5.2 fragment definition through fragments.minParticles.
+//!
 //! The FMU: the C API driven as an importer would drive it (through the `fmi3*` functions the
 //! cdylib exports, linked here from the rlib), the safe instance, the packager, and the kept
 //! modelDescription.xml files of the example scenes.
@@ -13,10 +15,14 @@ use demfem::fmi::instance::{Instance, Mode, Setup};
 use demfem::fmi::logging::Logger;
 use demfem::fmi::token::token;
 use demfem::fmi::variables::{
-    Causality, Table, VR_DT_SAFETY, VR_INPUTS, VR_MIN_PARTICLES, VR_OUTPUTS, VR_TIME,
+    Causality, Table, VR_DT_SAFETY, VR_INPUTS, VR_MIN_PARTICLES, VR_OUTPUTS, VR_SWITCH_RATIO,
+    VR_TIME,
 };
 use demfem::scene::Scene;
+#[path = "common/scratch.rs"]
+mod scratch;
 use fmi_sys::fmi3::*;
+use scratch::Scratch;
 use std::ffi::{c_void, CStr, CString};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
@@ -60,19 +66,30 @@ fn verification_scenes() -> Vec<PathBuf> {
     v
 }
 
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("demfem-fmu-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("scratch dir");
-    d
+fn scratch(name: &str) -> Scratch {
+    Scratch::new(&format!("fmu-{name}"))
+}
+
+/// A resources folder in a self-deleting scratch folder; derefs to the resources path.
+struct Resources {
+    path: PathBuf,
+    _dir: Scratch,
+}
+
+impl std::ops::Deref for Resources {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.path
+    }
 }
 
 /// A resources folder holding `text` as its scene; returns (folder, token).
-fn resources_with(name: &str, text: &str) -> (PathBuf, String) {
-    let d = scratch(name).join("resources");
-    std::fs::create_dir_all(&d).expect("resources");
-    std::fs::write(d.join("scene.toml"), text).expect("scene");
-    (d, token(text))
+fn resources_with(name: &str, text: &str) -> (Resources, String) {
+    let dir = scratch(name);
+    let path = dir.join("resources");
+    std::fs::create_dir_all(&path).expect("resources");
+    std::fs::write(path.join("scene.toml"), text).expect("scene");
+    (Resources { path, _dir: dir }, token(text))
 }
 
 fn example(name: &str) -> String {
@@ -624,7 +641,7 @@ fn pressures_must_be_finite_and_not_negative() {
         Setup {
             name: "safe".into(),
             token: tok.clone(),
-            resources: Some(res.clone()),
+            resources: Some(res.to_path_buf()),
             event_mode_used: false,
             early_return_allowed: false,
             required_intermediate: vec![],
@@ -1214,4 +1231,191 @@ fn value_reference_blocks_refuse_to_overflow() {
     assert!(e.contains("would share value reference"), "{e}");
     assert!(demfem::package::model_description(&scene, "{x}").is_err());
     assert!(table_of(&example("box_pulse")).check().is_ok());
+}
+
+// ------------------------------------------------------------------------------------------
+// Parameters that change the physics: each set through the C API and checked against what it
+// must do (issue 20: the names alone were checked).
+// ------------------------------------------------------------------------------------------
+
+/// Value reference of the variable `name` of `table`.
+fn vr_of(table: &Table, name: &str) -> u32 {
+    table
+        .by_name(name)
+        .unwrap_or_else(|| panic!("no variable {name}"))
+        .vr
+}
+
+fn set_min_particles(fmu: &Fmu, n: u64) {
+    let (vr, v) = ([VR_MIN_PARTICLES], [n]);
+    // SAFETY: arrays of length 1.
+    assert_eq!(
+        unsafe { fmi3SetUInt64(fmu.inst, vr.as_ptr(), 1, v.as_ptr(), 1) },
+        OK
+    );
+}
+
+/// `material.<m>.trescaStrength` and `solver.switchRatio` (FEM-TR, VERIFICATION.md §1.7).
+/// The small adaptive plate (no slug) under a held 6 MPa on its blast zone, 25 communication
+/// steps of 8 µs:
+/// * the Tresca ratio σ_T/σ_f is linear in 1/σ_f: with σ_f = 1e12 and 2e12 Pa (nothing
+///   converts) damage.maxTrescaRatio halves exactly (1e-12) at every step;
+/// * with σ_f set so that the ratio peaks at r* = 0.6, switchRatio 0.9 converts nothing, and
+///   switchRatio 0.5 converts, first within the communication step in which the (so far
+///   identical) unconverted run's ratio reaches 0.5: not before, not after.
+#[test]
+fn tresca_strength_and_switch_ratio_parameters_take_effect() {
+    let text = std::fs::read_to_string(root().join("tests/scenes/good/adaptive_impact_small.toml"))
+        .unwrap();
+    let cut = text.find("[[body]]\nname = \"slug\"").unwrap();
+    let rest = &text[cut..];
+    let text = format!(
+        "{}{}",
+        &text[..cut],
+        &rest[rest.find("[[zone]]").unwrap()..]
+    );
+    let table = table_of(&text);
+    let (res, tok) = resources_with("tresca", &text);
+    let (vr_t, vr_ratio, vr_conv) = (
+        vr_of(&table, "material.masonry.trescaStrength"),
+        vr_of(&table, "damage.maxTrescaRatio"),
+        vr_of(&table, "damage.convertedFraction"),
+    );
+    let run = |strength: f64, switch: Option<f64>| {
+        let fmu = Fmu::new(&res, &tok);
+        assert_eq!(fmu.set(&[vr_t], &[strength]), OK);
+        if let Some(s) = switch {
+            assert_eq!(fmu.set(&[VR_SWITCH_RATIO], &[s]), OK);
+        }
+        fmu.init();
+        // The zone's pressure is an input of the FMU (held): 6 MPa, the scene's Friedlander peak.
+        assert_eq!(fmu.set(&[VR_INPUTS], &[6e6]), OK);
+        let (mut ratio, mut conv) = (vec![], vec![]);
+        for k in 0..25 {
+            let (s, _, _) = fmu.step(k as f64 * 8e-6, 8e-6);
+            assert_eq!(s, OK, "{}", fmu.log_text());
+            ratio.push(fmu.get(&[vr_ratio], 1).1[0]);
+            conv.push(fmu.get(&[vr_conv], 1).1[0]);
+        }
+        (ratio, conv)
+    };
+    let (r1, c1) = run(1e12, None);
+    let (r2, _) = run(2e12, None);
+    let worst = r1
+        .iter()
+        .zip(&r2)
+        .map(|(a, b)| (2.0 * b / a - 1.0).abs())
+        .fold(0.0, f64::max);
+    println!("trescaStrength 1e12 → 2e12: max |2 r₂/r₁ − 1| = {worst:.2e}");
+    assert!(c1.iter().all(|&c| c == 0.0));
+    assert!(
+        worst <= 1e-12,
+        "the ratio does not scale with 1/σ_f: {worst:e}"
+    );
+    let peak = r1.iter().cloned().fold(0.0, f64::max);
+    let strength = 1e12 * peak / 0.6;
+    let (rc, cc) = run(strength, Some(0.9));
+    let (_, cd) = run(strength, Some(0.5));
+    let cross = rc
+        .iter()
+        .position(|&r| r >= 0.5)
+        .expect("ratio reaches 0.5");
+    let first = cd.iter().position(|&c| c > 0.0);
+    println!(
+        "switchRatio: σ_f {strength:.4e} Pa (peak ratio {:.4}); 0.9: converted {:.4}; 0.5: first conversion at step {first:?}, ratio ≥ 0.5 from step {cross}",
+        rc.iter().cloned().fold(0.0, f64::max),
+        cc.last().unwrap()
+    );
+    assert!(cc.iter().all(|&c| c == 0.0), "switchRatio 0.9 converted");
+    let first = first.expect("switchRatio 0.5 converts");
+    assert!(first <= cross, "converted after the trigger was due");
+    assert!(
+        first == 0 || rc[first - 1] < 0.5,
+        "converted before the trigger was due"
+    );
+}
+
+/// `material.<m>.tensileStrength` / `shearStrength` reach the bonds: the lattice strip under a
+/// held 10 MPa on its end for 50 µs keeps every bond at the scene's 1 GPa and breaks some with either lowered to
+/// 1 kPa. `fragments.minParticles`: fragments are the detached (non-main) bond-graph pieces of
+/// at least that many particles (§5.2): the intact strip has none; the broken strip has, for
+/// each minimum, exactly as many as a reference run's pieces of that size.
+#[test]
+fn bond_strength_and_min_particles_parameters_take_effect() {
+    let text = example("lattice_wave");
+    let table = table_of(&text);
+    let (res, tok) = resources_with("bonds", &text);
+    let vr_broken = vr_of(&table, "damage.brokenBondFraction");
+    let vr_count = vr_of(&table, "fragments.count");
+    let vr_n = vr_of(&table, "solver.particles");
+    let run = |name: Option<&str>, v: f64, min: Option<u64>| {
+        let fmu = Fmu::new(&res, &tok);
+        if let Some(n) = name {
+            assert_eq!(fmu.set(&[vr_of(&table, n)], &[v]), OK);
+        }
+        if let Some(m) = min {
+            set_min_particles(&fmu, m);
+        }
+        fmu.init();
+        // The end's pressure is an input (held): 10 MPa, the scene's cos-bell peak.
+        assert_eq!(fmu.set(&[VR_INPUTS], &[10e6]), OK);
+        let (s, _, _) = fmu.step(0.0, 5e-5);
+        assert_eq!(s, OK, "{}", fmu.log_text());
+        (
+            fmu.get(&[vr_broken], 1).1[0],
+            fmu.get(&[vr_count], 1).1[0],
+            fmu.get(&[vr_n], 1).1[0],
+        )
+    };
+    let (b0, n_frag, n_part) = run(None, 0.0, None);
+    let (bt, _, _) = run(Some("material.concrete.tensileStrength"), 1e3, None);
+    let (bs, _, _) = run(Some("material.concrete.shearStrength"), 1e3, None);
+    println!("broken bonds: {b0} (scene), {bt:.4} (tensile 1 kPa), {bs:.4} (shear 1 kPa); {n_frag} fragment(s) of {n_part} particles");
+    assert_eq!(b0, 0.0);
+    assert!(bt > 0.0 && bs > 0.0);
+    // The intact strip is its body's main piece: no fragment.
+    assert_eq!(n_frag, 0.0);
+    let _ = n_part;
+    // With both bond strengths at 1 kPa the strip breaks up. Reference: the same scene stepped in
+    // process through the library (held 10 MPa, one advance of 50 µs), its pieces over intact
+    // bonds (`metrics::pieces`, unit-tested against hand-built graphs in tests/fragments.rs):
+    // fragments.count(m) must be the number of non-main pieces with ≥ m particles.
+    let weak = text
+        .replace("tensile_strength = 1e9", "tensile_strength = 1e3")
+        .replace("shear_strength = 1e9", "shear_strength = 1e3");
+    assert_ne!(weak, text);
+    let sizes: Vec<usize> = {
+        let sc = Scene::parse(&weak, Path::new("scene.toml")).unwrap();
+        let (mut w, _) = demfem::scene::build::build(&sc).unwrap();
+        w.zones[0].source = demfem::world::Source::Held(10e6);
+        demfem::stepper::prime(&mut w);
+        demfem::stepper::Stepper::new()
+            .advance(&mut w, 5e-5)
+            .unwrap();
+        demfem::metrics::pieces(w.dem.as_ref().unwrap(), None)
+            .iter()
+            .filter(|p| !p.main)
+            .map(|p| p.particles)
+            .collect()
+    };
+    let mut seen = vec![];
+    for min in [1u64, 2, 3, 10, 1_000_000] {
+        let fmu = Fmu::new(&res, &tok);
+        for name in [
+            "material.concrete.tensileStrength",
+            "material.concrete.shearStrength",
+        ] {
+            assert_eq!(fmu.set(&[vr_of(&table, name)], &[1e3]), OK);
+        }
+        set_min_particles(&fmu, min);
+        fmu.init();
+        assert_eq!(fmu.set(&[VR_INPUTS], &[10e6]), OK);
+        assert_eq!(fmu.step(0.0, 5e-5).0, OK, "{}", fmu.log_text());
+        let c = fmu.get(&[vr_count], 1).1[0];
+        let want = sizes.iter().filter(|&&n| n as u64 >= min).count() as f64;
+        seen.push((min, c, want));
+        assert_eq!(c, want, "minParticles {min}: FMU {c}, pieces {want}");
+    }
+    println!("fragments.count by minParticles (FMU, reference pieces): {seen:?}");
+    assert!(seen[0].1 > seen[4].1, "minParticles must matter here");
 }

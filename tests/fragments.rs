@@ -1,3 +1,5 @@
+//! Oracles: §5.2 fragment unit tests a–e (exact components and masses).
+//!
 //! Fragments from the DEM bond graph (VERIFICATION.md §5.2, unit tests a–e): the connected
 //! components over intact bonds (`metrics::pieces`, union-find), the main-piece rules and the
 //! fragment metrics (`metrics::fragments`), on hand-built bond graphs with known answers.

@@ -1,3 +1,5 @@
+//! Oracles: none physical (no panic, bounded allocation on fuzzed inputs).
+//!
 //! The fuzz targets' inputs in the default suite (issue 8): every file of `fuzz/corpus/<target>/`
 //! (seeds and a minimised sample of what `make fuzz` found) and of `fuzz/regressions/<target>/`
 //! (inputs that once crashed, hung or over-allocated) goes through the same entry points as

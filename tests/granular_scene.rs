@@ -1,3 +1,5 @@
+//! Oracles: DEM-EL-3D (FCC), LAMMPS set-up counts.
+//!
 //! The granular scene keys (`scene.periodic_box`, `material.contact`, `body.lattice_constant`,
 //! `body.particle_mass`) that `examples/scenes/bench/granular_fcc.toml` uses to reproduce the
 //! LAMMPS benchmark of issue 7, checked against what they promise: the LAMMPS set-up (counts,

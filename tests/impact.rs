@@ -1,3 +1,5 @@
+//! Oracles: CPL-IMP, STB-1.
+//!
 //! CPL-IMP (VERIFICATION.md §3.5) and STB-1 (§7): a rigid particle hits the free end of a long
 //! elastic FE bar through the particle–face contact (`src/contact.rs`).
 //!
@@ -18,6 +20,8 @@ use demfem::scene::{build::build, Scene};
 use demfem::stepper::{prime, Stepper};
 use demfem::world::World;
 use std::path::Path;
+#[path = "common/oracle.rs"]
+mod oracle;
 
 const RHO: f64 = 7850.0;
 const YOUNG: f64 = 200e9;
@@ -409,10 +413,12 @@ fn stb1_stiff_contact() {
 /// STB-1 with elements as large as the disc (square cells, k_n = 100× the disc's = 87 Et ≈
 /// 100 k_FE, the end node a fifth of the disc's mass): the code's step keeps the run bounded,
 /// but the contact starts and ends within steps of ω_cΔt ≈ 1.8 (ω_c² = k_n(1/m_p + 1/m_node)),
-/// and the first sampled overlap books up to (ω_pΔt)²/4 of the impact energy (ω_p² = k_n/m_p):
-/// 7.6 % here, beyond the 1 % of STB-1 and the 5 % guard, which stops the run. The error is
-/// one of accuracy, not stability: without the guard it stays bounded, and at dt_safety 0.2 it
-/// is below 1 %.
+/// and the first sampled overlap books up to (ω_pΔt)²/4 of the impact energy (ω_p² = k_n/m_p,
+/// the leapfrog energy oscillation of §1.6): 7.6 % here, beyond the 1 % of STB-1 and the 5 %
+/// guard. Asserted: the guarded run stops with the energy guard named (Error::Unstable); the
+/// unguarded run stays bounded with its largest balance error within that sampling bound
+/// (ω_pΔt)²/4 (+2 % for the node's own motion during the first contact step), and conserves
+/// momentum to 1e-12; at dt_safety 0.2 it is below STB-1's 1 %.
 #[test]
 fn stb1_stiff_contact_coarse_mesh() {
     let nx = 10;
@@ -421,9 +427,14 @@ fn stb1_stiff_contact_coarse_mesh() {
     let r = r.expect("bounded without the guard");
     let (fine, fine_err) = stb1_run(nx, 0.2, true);
     let fine = fine.expect("runs at dt_safety 0.2");
+    let w = world(0.1, nx, 1.0, 100.0);
+    let d = w.dem.as_ref().unwrap();
+    let wp = (d.kn[0] / d.mass[0]).sqrt();
+    let bound = (wp * r.dt).powi(2) / 4.0;
     println!(
-        "STB-1 coarse: code's step {:.3e} s: {}",
+        "STB-1 coarse: code's step {:.3e} s (ω_pΔt = {:.3}, (ω_pΔt)²/4 = {bound:.3e}): {}",
         r.dt,
+        wp * r.dt,
         match &guarded {
             Ok(_) => "ran through".to_string(),
             Err(e) => format!("stopped: {e}"),
@@ -433,7 +444,28 @@ fn stb1_stiff_contact_coarse_mesh() {
         "  without the guard: largest balance error {:.3e}, after the contact {final_err:+.3e}; at dt_safety 0.2 (step {:.3e} s): largest {:.3e}, after {fine_err:+.3e}",
         r.balance_max, fine.dt, fine.balance_max
     );
-    assert!(r.balance_max < 0.1, "bounded: {:.3e}", r.balance_max);
+    match guarded {
+        Err(Error::Unstable { quantity, .. }) => {
+            assert!(quantity.contains("energy"), "the guard names {quantity}")
+        }
+        Err(e) => panic!("expected the energy guard, got {e}"),
+        Ok(g) => panic!(
+            "expected the energy guard to stop the run, it ran through (balance {:.3e})",
+            g.balance_max
+        ),
+    }
+    oracle::report(
+        "STB-1",
+        "stb1_stiff_contact_coarse_mesh",
+        format!("(ω_pΔt)²/4·1.02={:.3e}", 1.02 * bound),
+        format!("{:.3e}", r.balance_max),
+    );
+    assert!(
+        r.balance_max <= 1.02 * bound,
+        "bounded by the sampling error: {:.3e} > {:.3e}",
+        r.balance_max,
+        1.02 * bound
+    );
     assert!(r.momentum_err <= 1e-12);
     assert!(fine.balance_max < 0.01 && fine_err.abs() < 0.01);
 }
@@ -476,11 +508,17 @@ fn impact_on_a_vertex() {
     assert!(drift <= 1e-12);
 }
 
-/// The STB-1 configurations measured (report only).
+/// The STB-1 configurations measured (`make validate`). Asserted for every row: the run is
+/// bounded (the code's step includes the contact mode); momentum of disc + bar is conserved
+/// to 1e-12; the largest balance error is within STB-1's 1 % or, where the contact is
+/// resolved by fewer steps, within the leapfrog sampling bound (ω_pΔt)²/4 (+2 %, see
+/// `stb1_stiff_contact_coarse_mesh`); and after the contact the balance is within 1 %
+/// whenever that bound is (the error is one of sampling, not of stability).
 #[test]
-#[ignore]
+#[ignore = "a table of 16 runs; make validate"]
 fn stb1_table() {
-    println!("nx   mass×  k×    ζ    safety step       largest|err| after");
+    println!("nx   mass×  k×    ζ    safety step       largest|err| after      (ω_pΔt)²/4");
+    let mut bad = vec![];
     for &(nx, mf, kf, zeta, safety) in &[
         (200, 1.0, 1.0, 0.0, 0.9),
         (200, 1.0, 100.0, 0.0, 0.9),
@@ -504,15 +542,49 @@ fn stb1_table() {
         w.dem.as_mut().unwrap().materials[1].damping_ratio = zeta;
         w.settings.energy_guard = f64::INFINITY;
         w.settings.dt_safety = safety;
+        let wp = {
+            let d = w.dem.as_ref().unwrap();
+            (d.kn[0] / d.mass[0]).sqrt()
+        };
         let c = w.fem.as_ref().unwrap().materials[0].wave_speed;
+        let row = format!("{nx:<4} {mf:<6} {kf:<5} {zeta:<4} {safety:<4}");
         match run(&mut w, f64::INFINITY, 2.0 * len / c) {
-            Ok(r) => println!(
-                "{nx:<4} {mf:<6} {kf:<5} {zeta:<4} {safety:<4} {:.3e}  {:.3e}  {:+.3e}",
-                r.dt,
-                r.balance_max,
-                w.energy.balance_error()
-            ),
-            Err(e) => println!("{nx:<4} {mf:<6} {kf:<5} {zeta:<4} {safety:<4} ERR {e}"),
+            Ok(r) => {
+                let bound = (wp * r.dt).powi(2) / 4.0;
+                let after = w.energy.balance_error();
+                println!(
+                    "{row} {:.3e}  {:.3e}  {after:+.3e}  {bound:.3e}",
+                    r.dt, r.balance_max
+                );
+                let limit = 0.01f64.max(1.02 * bound);
+                oracle::report(
+                    "STB-1",
+                    &format!("stb1_table:nx={nx},m={mf},k={kf},zeta={zeta},f={safety}"),
+                    format!("{limit:.3e}"),
+                    format!("{:.3e}", r.balance_max),
+                );
+                if r.balance_max > limit {
+                    bad.push(format!(
+                        "{row}: largest |err| {:.3e} > {limit:.3e}",
+                        r.balance_max
+                    ));
+                }
+                if bound <= 0.01 && after.abs() > 0.01 {
+                    bad.push(format!("{row}: after the contact {after:+.3e}"));
+                }
+                if r.momentum_err > 1e-12 {
+                    bad.push(format!("{row}: momentum drift {:.2e}", r.momentum_err));
+                }
+            }
+            Err(e) => {
+                println!("{row} ERR {e}");
+                bad.push(format!("{row}: stopped: {e}"));
+            }
         }
     }
+    assert!(
+        bad.is_empty(),
+        "STB-1 rows off their oracle:\n{}",
+        bad.join("\n")
+    );
 }

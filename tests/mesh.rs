@@ -1,3 +1,5 @@
+//! Oracles: mesh measures and conformity computed by hand.
+//!
 //! Tests of the mesh generators and of the Gmsh reader: counts, measures, orientation,
 //! conformity and face groups against values computed by hand.
 //!

@@ -1,3 +1,5 @@
+//! Oracles: parallel ≡ serial bit for bit.
+//!
 //! Parallel force loops give results bit-equal to the serial ones (DESIGN.md: each loop writes
 //! one slot per element/pair, gathered per node/particle in a fixed order). Pins it on a FEM
 //! scene (tets), a bonded DEM scene with contacts, friction and rotation, and with more threads

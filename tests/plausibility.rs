@@ -1,3 +1,6 @@
+//! Oracles: Gurney bound (§5.2: below it, and within ≈ 2× of it — the latter an ignored,
+//! failing validation test), BLA-IMP (momentum = ∫pA dt).
+//!
 //! Physical plausibility of the paper's cases (VERIFICATION.md §5.2, §5.4, BLA-IMP §4.5), on
 //! the shipped scenes themselves (`examples/scenes/tunnel.toml`, `dam.toml`), cut down to the
 //! part each check is about:
@@ -23,6 +26,8 @@ use demfem::stepper::Stepper;
 use demfem::World;
 use nalgebra::Vector3;
 use std::path::Path;
+#[path = "common/oracle.rs"]
+mod oracle;
 
 /// √(2E) of TNT (m/s), VERIFICATION.md §5.2.
 const GURNEY_TNT: f64 = 2440.0;
@@ -122,6 +127,12 @@ fn box_fragments_fly_below_the_gurney_bound() {
         v_mean < v_gurney,
         "mean speed {v_mean} m/s vs Gurney {v_gurney} m/s"
     );
+    oracle::report(
+        "GURNEY",
+        "box_fragments_fly_below_the_gurney_bound",
+        "<1",
+        format!("{:.3}", v_mean / v_gurney),
+    );
     // Energy form of the same bound: the box's kinetic energy cannot exceed the charge's
     // Gurney energy shared with its own gases, E·C·M/(M + C/2).
     let e_gurney =
@@ -193,4 +204,48 @@ fn bla_imp_free_dam_under_the_crest_blast() {
         p.as_slice()
     );
     assert!(err < 1e-3, "relative error {err}");
+}
+
+/// §5.2/§5.4, the other half of the Gurney check: the box's mass-weighted mean fragment speed
+/// is below Gurney *and within a factor ≈ 2 of it* (brittle casings vent early, so Gurney
+/// over-predicts, but not by much more). A validation test (`make validate`) that FAILS with
+/// the shipped scenes (issue 20): at 0.4 ms the mean is 24.6 m/s against Gurney 115.4 m/s
+/// (0.21, M/C = 446 with the header's 1 kg/m), the fastest piece 82.9 m/s (0.72). Either the
+/// header's charge per metre (derived from the pulse's impulse) is too large for this pulse,
+/// or the box takes up less of the impulse than a Gurney casing; the physics is not changed
+/// here.
+#[test]
+#[ignore = "validation: fails (mean/Gurney = 0.21), see the doc comment"]
+fn box_fragments_within_a_factor_2_of_gurney() {
+    let s = box_alone(4e-4, None);
+    let (mut w, _) = build(&s).expect("box builds");
+    let d = w.dem.as_ref().unwrap();
+    let m_box: f64 = (0..d.len())
+        .filter(|&i| d.active[i])
+        .map(|i| d.mass[i])
+        .sum();
+    let v_gurney = GURNEY_TNT / (m_box / CHARGE_PER_METRE + 0.5).sqrt();
+    let mut st = Stepper::new();
+    st.advance(&mut w, s.scene.end_time).expect("box run");
+    let d = w.dem.as_ref().unwrap();
+    let (mut mv, mut m) = (0.0, 0.0);
+    for i in (0..d.len()).filter(|&i| d.active[i]) {
+        mv += d.mass[i] * d.v[i].norm();
+        m += d.mass[i];
+    }
+    let v_mean = mv / m;
+    println!(
+        "Gurney {v_gurney:.1} m/s, mass-weighted mean {v_mean:.1} m/s: ratio {:.3}",
+        v_mean / v_gurney
+    );
+    oracle::report(
+        "GURNEY",
+        "box_fragments_within_a_factor_2_of_gurney",
+        "0.5..1",
+        format!("{:.3}", v_mean / v_gurney),
+    );
+    assert!(
+        v_mean >= 0.5 * v_gurney,
+        "mean speed {v_mean:.1} m/s below half the Gurney {v_gurney:.1} m/s"
+    );
 }

@@ -1,3 +1,5 @@
+//! Oracles: FEM-EN-2 over long runs (drift), FMU cycles repeat bit for bit.
+//!
 //! Short versions of the leak and soak runs (issue 8) for the default suite; the long ones are
 //! `make leak` (1000 cycles under valgrind) and `make soak` (10⁶ subcycles with RSS sampling),
 //! their results in docs/reliability.md.
@@ -12,6 +14,9 @@
 
 use std::path::PathBuf;
 use std::process::Command;
+#[path = "common/scratch.rs"]
+mod scratch;
+use scratch::Scratch;
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -19,9 +24,7 @@ fn root() -> PathBuf {
 
 #[test]
 fn fmu_instance_cycles_in_one_process_are_clean_and_repeat() {
-    let d = std::env::temp_dir().join(format!("demfem-cycles-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
+    let d = Scratch::new("cycles");
     let exe = d.join("fmu_cycles");
     let cc = Command::new("cc")
         .args(["-O2", "-Wall", "-Wextra", "-Werror", "-o"])
@@ -64,7 +67,6 @@ fn fmu_instance_cycles_in_one_process_are_clean_and_repeat() {
         "{text}"
     );
     println!("{text}");
-    let _ = std::fs::remove_dir_all(&d);
 }
 
 #[test]
@@ -95,9 +97,7 @@ fn the_soak_scene_keeps_its_energy_balance_over_5e4_subcycles() {
 
 #[test]
 fn a_cli_run_that_goes_unstable_stops_with_a_message_and_writes_no_nan() {
-    let d = std::env::temp_dir().join(format!("demfem-unstable-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
+    let d = Scratch::new("unstable");
     // A fixed step 50× the stable one: central differences blow up within a few steps.
     let text = std::fs::read_to_string(root().join("tests/scenes/good/adaptive_impact_small.toml"))
         .unwrap()
@@ -152,7 +152,6 @@ fn a_cli_run_that_goes_unstable_stops_with_a_message_and_writes_no_nan() {
         msg.contains("body[0].mesh.cells") && msg.contains("elements a scene may hold"),
         "{msg}"
     );
-    let _ = std::fs::remove_dir_all(&d);
 }
 
 /// docs/reliability.md's bad-input matrix lists every bad scene of tests/scenes/bad/.

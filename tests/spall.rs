@@ -1,3 +1,5 @@
+//! Oracles: DEM-SPALL.
+//!
 //! DEM-SPALL (VERIFICATION.md §2.7): 1D Hopkinson spall in a bonded chain.
 //!
 //! A chain of N equal particles (mass m, spacing d, bonds of stiffness k between consecutive

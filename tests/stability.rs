@@ -1,3 +1,5 @@
+//! Oracles: STB-2, STB-3, STB-5, STB-7, WP-3-style full-DEM reference for a converted monitor.
+//!
 //! Stability matrix cases of VERIFICATION.md §7 not pinned elsewhere (STB-2, STB-3, STB-5,
 //! STB-7), and the monitor of a converted region (found by the work–precision study). Where
 //! the other cases live: docs/stability.md.
@@ -6,6 +8,8 @@ use demfem::scene::{build, Scene};
 use demfem::stepper::{prime, Stepper};
 use demfem::world::World;
 use std::path::Path;
+#[path = "common/oracle.rs"]
+mod oracle;
 
 fn world_of(text: &str) -> World {
     let sc = Scene::parse(text, Path::new("stability.toml")).expect("scene parses");
@@ -202,7 +206,19 @@ fn overlap_and_jacobian(w: &World) -> (f64, f64) {
     (ov, jmin)
 }
 
-fn overpressure(method: &str, peak: f64) -> (Result<(), String>, f64, f64, f64, f64) {
+/// What one STB-3 run gave: outcome, x-momentum, ∫pA dt up to the time reached, balance
+/// error, largest overlap ratio, smallest element area ratio, time reached.
+struct Over {
+    res: Result<(), String>,
+    p: f64,
+    expected: f64,
+    bal: f64,
+    ov: f64,
+    jmin: f64,
+    t: f64,
+}
+
+fn overpressure(method: &str, peak: f64) -> Over {
     let text = format!(
         r#"[scene]
 name = "stb3"
@@ -257,8 +273,8 @@ history = {{ triangle = {{ peak = {peak:e}, duration = 2e-5 }} }}
         ov = ov.max(o);
         jmin = jmin.min(j);
     }
-    // The element area ratio is reported, not asserted: the small-strain FEM has no inversion
-    // guard (docs/stability.md).
+    // The small-strain FEM has no inversion guard (docs/stability.md): the area ratio is
+    // asserted against the plane-wave bound in the test.
     println!(
         "STB-3 {method} {peak:e} Pa: largest overlap ratio δ/d {ov:.4}, smallest element area ratio {jmin:.4}"
     );
@@ -272,44 +288,102 @@ history = {{ triangle = {{ peak = {peak:e}, duration = 2e-5 }} }}
             .map(|i| d.mass[i] * d.v[i].x)
             .sum::<f64>();
     }
-    let expected = 0.5 * peak * 2e-5 * 0.2 * 1.0;
-    (res, p, expected, out(&w, "energy.balanceError"), ov)
+    // ∫₀^t p A dt of the triangle (peak, t_d = 20 µs) on the 0.2 m × 1 m face.
+    let (td, t) = (2e-5, w.time);
+    let expected = peak
+        * 0.2
+        * if t < td {
+            t - t * t / (2.0 * td)
+        } else {
+            0.5 * td
+        };
+    Over {
+        res,
+        p,
+        expected,
+        bal: out(&w, "energy.balanceError"),
+        ov,
+        jmin,
+        t,
+    }
 }
 
 /// STB-3: 6 GPa, 10× the paper's peak, far beyond the linear model's validity (without the
 /// overlap guard the particles reach δ/d = 0.31 here), ends bounded or stops with a named cause,
-/// never with NaN. A run that completes must have delivered ∫pA dt within 1 %, with a balance
-/// within the guard and no overlap beyond the guard's 0.2. At the paper's 600 MPa all three
-/// methods must complete.
+/// never with NaN. Each method's outcome is pinned: the small-strain FEM has nothing that
+/// limits the load and must complete; full DEM must be stopped by the overlap guard (its
+/// surface pairs pass δ/d = 0.2); at the paper's 600 MPa all three methods must complete.
+/// A completed run has the delivered impulse ∫pA dt as its momentum within 1 % (§7: "momentum
+/// delivered still = ∫pA dt"), a balance within the guard's 5 % and no overlap beyond 0.2. (A
+/// stopped run is left as the failed subcycle left it — the FMU restores the state of before
+/// the step — so its momentum is not asserted: full DEM stopped at 4 µs shows −11 %.) The smallest element area ratio
+/// J of the FEM runs is bounded by the plane-wave strain of the load with the C < 1 overshoot
+/// of FEM-BAR-2: J ≥ 1 − 1.29 p/M (M = λ + 2μ, plane strain), and J > 0 (no inversion).
 #[test]
 fn stb3_six_gpa_is_bounded_or_stopped_cleanly() {
+    let (young, nu): (f64, f64) = (30e9, 0.2);
+    let m_mod = young * (1.0 - nu) / ((1.0 + nu) * (1.0 - 2.0 * nu));
     for (peak, must_complete) in [(6e9, false), (6e8, true)] {
         for method in ["fem", "dem", "adaptive"] {
-            let (res, p, expected, bal, ov) = overpressure(method, peak);
+            let o = overpressure(method, peak);
+            let dp = o.p / o.expected - 1.0;
             println!(
-                "STB-3 {method} {peak:e} Pa: {}, momentum {p:.6e} N·s vs ∫pA dt {expected:.6e} ({:+.3e}), balance {bal:.3e}",
-                match &res {
+                "STB-3 {method} {peak:e} Pa: {} at t = {:.3e} s, momentum {:.6e} N·s vs ∫pA dt {:.6e} ({dp:+.3e}), balance {:.3e}, overlap {:.4}, J_min {:.4}",
+                match &o.res {
                     Ok(()) => "completed".to_string(),
                     Err(e) => format!("stopped: {e}"),
                 },
-                p / expected - 1.0
+                o.t,
+                o.p,
+                o.expected,
+                o.bal,
+                o.ov,
+                o.jmin
             );
-            match res {
-                Ok(()) => {
-                    assert!((p / expected - 1.0).abs() <= 0.01, "{method}: momentum");
-                    assert!(bal.abs() <= 0.05, "{method}: balance");
+            match (&o.res, method, must_complete) {
+                (Ok(()), _, _) => {
+                    oracle::report(
+                        "STB-3",
+                        &format!("stb3_six_gpa_is_bounded_or_stopped_cleanly:{method},{peak:e}"),
+                        "momentum 1e-2",
+                        format!("{:.2e}", dp.abs()),
+                    );
+                    assert!(dp.abs() <= 0.01, "{method}: momentum {dp:+.3e} off ∫pA dt");
                     assert!(
-                        ov <= demfem::stepper::MAX_OVERLAP_RATIO,
-                        "{method}: overlap {ov}"
+                        method != "dem" || must_complete,
+                        "dem at 6 GPa must be stopped by the overlap guard"
+                    );
+                    assert!(o.bal.abs() <= 0.05, "{method}: balance");
+                    assert!(
+                        o.ov <= demfem::stepper::MAX_OVERLAP_RATIO,
+                        "{method}: overlap {}",
+                        o.ov
                     );
                 }
-                Err(e) => {
-                    assert!(!must_complete, "{method} at {peak:e} Pa: {e}");
-                    assert!(
-                        e.contains("overlap") || e.contains("energy") || e.contains("non-finite"),
-                        "{method}: the stop names its cause: {e}"
-                    );
-                }
+                (Err(e), _, true) => panic!("{method} at {peak:e} Pa: {e}"),
+                (Err(e), "fem", _) => panic!("fem at {peak:e} Pa must complete: {e}"),
+                (Err(e), "dem", _) => assert!(
+                    e.contains("overlap"),
+                    "dem: the overlap guard must stop it: {e}"
+                ),
+                (Err(e), _, _) => assert!(
+                    e.contains("overlap") || e.contains("energy") || e.contains("non-finite"),
+                    "{method}: the stop names its cause: {e}"
+                ),
+            }
+            if method == "fem" {
+                let bound = 1.0 - 1.29 * peak / m_mod;
+                oracle::report(
+                    "STB-3",
+                    &format!("stb3_six_gpa_is_bounded_or_stopped_cleanly:J_min,{peak:e}"),
+                    format!("≥{bound:.4}"),
+                    format!("{:.4}", o.jmin),
+                );
+                assert!(
+                    o.jmin > 0.0 && o.jmin >= bound,
+                    "J_min {} below {bound}",
+                    o.jmin
+                );
             }
         }
     }
@@ -450,31 +524,74 @@ fn stb7_halving_the_step_keeps_the_broken_bond_fraction() {
     }
 }
 
-/// STB-7 near the damage onset (report, `make validate`): D_b at dt_safety 0.9, 0.45, 0.225
-/// for cavity peaks from 5 MPa to 600 MPa. Each run must end bounded or stop with the
-/// energy guard named (bursts of breaks near the onset transiently raise the balance error:
-/// 10 MPa at the default step stops at 42 µs with 9.4 %, a quarter of the step runs through).
+/// STB-7 near the damage onset (`make validate`): D_b at dt_safety 0.9, 0.45, 0.225 for cavity
+/// peaks from 5 MPa to 600 MPa. Asserted (STB-7's oracle: halving the step changes D_b by
+/// < 5 %): every run ends bounded or stops with the energy guard named (bursts of breaks near
+/// the onset transiently raise the balance error: 10 MPa at the default step stops at 42 µs
+/// with 9.4 %); the two finer steps both run through; and each pair of consecutive steps that
+/// both ran through gives D_b within 5 % (where D_b > 0; with no break at all both must be 0).
 #[test]
-#[ignore]
+#[ignore = "18 runs of the exploding box; make validate"]
 fn stb7_onset_table() {
+    let mut bad = vec![];
     for peak in ["5e6", "10e6", "30e6", "60e6", "150e6", "600e6"] {
         let mut row = format!("STB-7 {peak:>6} Pa:");
+        let mut got: Vec<Option<f64>> = vec![];
         for f in [0.9, 0.45, 0.225] {
             match box_breaks(peak, f) {
                 Ok((d, b, n)) => {
-                    row += &format!("  f {f}: D_b {d:.4} (balance {b:+.1e}, {n} steps)")
+                    row += &format!("  f {f}: D_b {d:.4} (balance {b:+.1e}, {n} steps)");
+                    got.push(Some(d));
                 }
                 Err(e) => {
-                    assert!(e.contains("energy balance"), "{e}");
+                    if !e.contains("energy balance") {
+                        bad.push(format!(
+                            "{peak} Pa, f {f}: stopped without the guard named: {e}"
+                        ));
+                    }
+                    if f < 0.9 {
+                        bad.push(format!(
+                            "{peak} Pa, f {f}: the finer step must run through: {e}"
+                        ));
+                    }
                     row += &format!(
                         "  f {f}: stopped ({})",
                         &e[..e.find(" (").unwrap_or(e.len())]
                     );
+                    got.push(None);
+                }
+            }
+        }
+        for (k, pair) in got.windows(2).enumerate() {
+            if let [Some(a), Some(b)] = pair {
+                let change = if *a > 0.0 {
+                    b / a - 1.0
+                } else if *b > 0.0 {
+                    f64::INFINITY
+                } else {
+                    0.0
+                };
+                oracle::report(
+                    "STB-7",
+                    &format!("stb7_onset_table:{peak},pair{k}"),
+                    "5e-2",
+                    format!("{:.2e}", change.abs()),
+                );
+                if change.abs() >= 0.05 {
+                    bad.push(format!(
+                        "{peak} Pa, step pair {k}: D_b {a:.4} → {b:.4} ({:+.1} %)",
+                        100.0 * change
+                    ));
                 }
             }
         }
         println!("{row}");
     }
+    assert!(
+        bad.is_empty(),
+        "STB-7 onset table off its oracle:\n{}",
+        bad.join("\n")
+    );
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -490,7 +607,23 @@ fn stb7_onset_table() {
 /// σ0 in tests/conversion.rs); a frozen monitor gives ≈ 95 %.
 #[test]
 fn a_monitor_follows_the_material_after_conversion() {
-    let text = r#"[scene]
+    let (ha, w) = monitor_history(MONITOR_SCENE, 1);
+    let (hd, _) = monitor_history(&MONITOR_SCENE.replace("\"adaptive\"", "\"dem\""), 1);
+    let e = rel_l2(&ha, &hd);
+    let target = w.monitors[0].target.clone();
+    println!(
+        "monitor: {target:?}, converted {:.3}, u = {:.4e} m (full DEM {:.4e} m), relative L2 difference {e:.3}",
+        w.converted_fraction(),
+        ha.last().unwrap(),
+        hd.last().unwrap()
+    );
+    assert!(matches!(target, demfem::world::Target::Particle(_)));
+    // A regression guard against the frozen monitor (≈ 0.95), not an oracle: the oracle of
+    // the adaptive solution against full DEM is WP-3 (`wp_3_adaptive_within_dem_resolution`).
+    assert!(e <= 0.25);
+}
+
+const MONITOR_SCENE: &str = r#"[scene]
 name = "mon"
 dimension = 2
 thickness = 1.0
@@ -521,30 +654,55 @@ history = { triangle = { peak = 1e9, duration = 2e-5 } }
 name = "m"
 point = [0.2, 0.1]
 "#;
-    let history = |text: &str| {
-        let mut w = world_of(text);
-        let mut st = Stepper::new();
-        let mut h = vec![];
-        while w.time < 2e-4 - 1e-12 {
-            st.advance(&mut w, 2e-6).expect("bounded");
-            h.push(w.monitor_displacement(&w.monitors[0]).x);
-        }
-        (h, w)
-    };
-    let (ha, w) = history(text);
-    let (hd, _) = history(&text.replace("\"adaptive\"", "\"dem\""));
-    let num: f64 = ha.iter().zip(&hd).map(|(a, d)| (a - d).powi(2)).sum();
-    let den: f64 = hd.iter().map(|d| d * d).sum();
-    let e = (num / den).sqrt();
-    let target = w.monitors[0].target.clone();
-    println!(
-        "monitor: {target:?}, converted {:.3}, u = {:.4e} m (full DEM {:.4e} m), relative L2 difference {e:.3}",
-        w.converted_fraction(),
-        ha.last().unwrap(),
-        hd.last().unwrap()
+
+/// The monitor's x-displacement every 2 µs over 200 µs of `text` refined by `refine`
+/// (`Scene::refined`: cells × N, radii ÷ N), and the final world.
+fn monitor_history(text: &str, refine: usize) -> (Vec<f64>, World) {
+    let sc = Scene::parse(text, Path::new("stability.toml"))
+        .expect("scene parses")
+        .refined(refine)
+        .expect("refines");
+    let (mut w, _) = build::build(&sc).expect("scene builds");
+    prime(&mut w);
+    let mut st = Stepper::new();
+    let mut h = vec![];
+    while w.time < 2e-4 - 1e-12 {
+        st.advance(&mut w, 2e-6).expect("bounded");
+        h.push(w.monitor_displacement(&w.monitors[0]).x);
+    }
+    (h, w)
+}
+
+/// ‖a − b‖/‖b‖ over the samples.
+fn rel_l2(a: &[f64], b: &[f64]) -> f64 {
+    let num: f64 = a.iter().zip(b).map(|(a, d)| (a - d).powi(2)).sum();
+    let den: f64 = b.iter().map(|d| d * d).sum();
+    (num / den).sqrt()
+}
+
+/// WP-3 (VERIFICATION.md §6): the adaptive model's error against full DEM at the same particle
+/// size must be ≤ the full-DEM discretisation error, the difference between full DEM at r and
+/// at r/2 (the finest pair affordable here: r = 5 and 2.5 mm). The converting block of
+/// `a_monitor_follows_the_material_after_conversion`, its monitor history.
+#[test]
+#[ignore = "full DEM at r/2 (≈ 13 000 particles); make validate"]
+fn wp_3_adaptive_within_dem_resolution() {
+    let dem = MONITOR_SCENE.replace("\"adaptive\"", "\"dem\"");
+    let (ha, _) = monitor_history(MONITOR_SCENE, 1);
+    let (hd, _) = monitor_history(&dem, 1);
+    let (hf, _) = monitor_history(&dem, 2);
+    let (e_adaptive, e_dem) = (rel_l2(&ha, &hd), rel_l2(&hd, &hf));
+    println!("WP-3: adaptive vs full DEM (r = 5 mm) {e_adaptive:.3}; full DEM r vs r/2 {e_dem:.3}");
+    oracle::report(
+        "WP-3",
+        "wp_3_adaptive_within_dem_resolution",
+        format!("≤{e_dem:.3}"),
+        format!("{e_adaptive:.3}"),
     );
-    assert!(matches!(target, demfem::world::Target::Particle(_)));
-    assert!(e <= 0.25);
+    assert!(
+        e_adaptive <= e_dem,
+        "adaptive error {e_adaptive:.3} > DEM discretisation error {e_dem:.3}"
+    );
 }
 
 /// The physical-energy sentinel (kinetic + stored + dissipated ≤ 2 × input) must not trip a

@@ -81,7 +81,10 @@ fn check(name: &str, extra: &str) -> (Series, Scene) {
         "solver.particles",
         "solver.elements",
     ] {
-        assert!(header.iter().any(|c| c == col), "{name}: column {col} missing");
+        assert!(
+            header.iter().any(|c| c == col),
+            "{name}: column {col} missing"
+        );
     }
     let rows: Vec<Vec<f64>> = csv
         .lines()
@@ -147,8 +150,18 @@ fn bar_wave() {
          50 % arrival {t50:.6e} s vs x/c + t_w/2 {:.6e} s ({e_arrival:+.3} h/c, tol 1)",
         x / c + tw / 2.0
     );
-    oracle::report("FEM-BAR-3", "verify_scenes::bar_wave:plateau", "1e-2", format!("{:.2e}", e_plateau.abs()));
-    oracle::report("FEM-BAR-3", "verify_scenes::bar_wave:arrival", "1 h/c", format!("{:.3} h/c", e_arrival.abs()));
+    oracle::report(
+        "FEM-BAR-3",
+        "verify_scenes::bar_wave:plateau",
+        "1e-2",
+        format!("{:.2e}", e_plateau.abs()),
+    );
+    oracle::report(
+        "FEM-BAR-3",
+        "verify_scenes::bar_wave:arrival",
+        "1 h/c",
+        format!("{:.3} h/c", e_arrival.abs()),
+    );
     assert!(e_plateau.abs() <= 0.01, "plateau {e_plateau:+.3e}");
     assert!(e_arrival.abs() <= 1.0, "arrival off by {e_arrival} h/c");
 }
@@ -217,7 +230,10 @@ fn lattice_wave() {
     let d = w.dem.as_ref().unwrap();
     let mass: f64 = d.mass.iter().sum();
     let rows = {
-        let mut ys: Vec<i64> = d.x.iter().map(|x| (x.y / (0.1 * r)).round() as i64).collect();
+        let mut ys: Vec<i64> =
+            d.x.iter()
+                .map(|x| (x.y / (0.1 * r)).round() as i64)
+                .collect();
         ys.sort();
         ys.dedup();
         ys.len() as f64
@@ -243,8 +259,18 @@ fn lattice_wave() {
         c / c_ps - 1.0,
         ua_end / plateau - 1.0
     );
-    oracle::report("DEM-WAVE", "verify_scenes::lattice_wave:speed", "1e-2", format!("{:.2e}", (c / c_strip - 1.0).abs()));
-    oracle::report("BLA-IMP", "verify_scenes::lattice_wave:plateau", "1e-2", format!("{:.2e}", (ua_end / plateau - 1.0).abs()));
+    oracle::report(
+        "DEM-WAVE",
+        "verify_scenes::lattice_wave:speed",
+        "1e-2",
+        format!("{:.2e}", (c / c_strip - 1.0).abs()),
+    );
+    oracle::report(
+        "BLA-IMP",
+        "verify_scenes::lattice_wave:plateau",
+        "1e-2",
+        format!("{:.2e}", (ua_end / plateau - 1.0).abs()),
+    );
     assert!((c / c_strip - 1.0).abs() <= 0.01, "speed {c}");
     assert!((c / c0 - 1.0).abs() > 0.01 || (c / c_ps - 1.0).abs() > 0.01);
     assert!((ua_end / plateau - 1.0).abs() <= 0.01, "plateau {ua_end}");

@@ -1,3 +1,5 @@
+//! Oracles: FEM-EN-2 (5 % hard limit with conversions), acceptance of the wall case.
+//!
 //! Acceptance check of the wall scene (`examples/scenes/wall.toml`, Oñate et al. 2012 case 1 in
 //! 2D): a bonded-DEM concrete box blown apart by a 600 MPa cavity pulse, its fragments hitting
 //! an adaptive masonry wall that converts to particles where it fails. Run through
@@ -7,6 +9,11 @@
 
 use demfem::scene::Scene;
 use std::path::Path;
+#[path = "common/scratch.rs"]
+mod scratch;
+use scratch::Scratch;
+#[path = "common/oracle.rs"]
+mod oracle;
 
 fn column(header: &[&str], name: &str) -> usize {
     header
@@ -19,8 +26,8 @@ fn column(header: &[&str], name: &str) -> usize {
 fn wall_scene_acceptance() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/scenes/wall.toml");
     let scene = Scene::load(&path).expect("wall.toml loads");
-    let out = std::env::temp_dir().join(format!("demfem_wall_scene_{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&out);
+    let dir = Scratch::new("wall-scene");
+    let out = dir.join("out");
     let summary = demfem::run::run(&scene, &out, |_, _| {}).expect("wall scene runs");
     println!("{summary}");
     assert!(
@@ -115,5 +122,78 @@ fn wall_scene_acceptance() {
     );
     assert!(last[frag] >= 1.0, "fragments.count {}", last[frag]);
     assert!(last[bal].abs() <= 0.05, "balanceError {}", last[bal]);
-    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// §5.4 momentum bookkeeping of the wall case: the momentum delivered to the wall equals the
+/// fragments' momentum change (CPL-IMP-type bookkeeping, 1 %). With the wall's base support
+/// removed (supports are the only external force besides the cavity pressure, whose net
+/// impulse on the closed cavity is computed from the zone's force per pascal), over the whole
+/// 4 ms: p_wall(t) + (p_box(t) − p_box(0)) = I_zone, asserted to 1 % of |p_wall| at the end
+/// and at every 0.25 ms after the first impact. The wall's momentum counts its nodes and its
+/// integrated particles (converted regions); slaved particles carry no mass of their own.
+#[test]
+#[ignore = "the 4 ms wall case (≈ the acceptance run); make validate"]
+fn wall_momentum_equals_the_fragments_momentum_change() {
+    use nalgebra::Vector3;
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/scenes/wall.toml");
+    let mut scene = Scene::load(&path).expect("wall.toml loads");
+    scene.supports.clear();
+    let (mut w, _) = demfem::scene::build::build(&scene).expect("builds");
+    demfem::stepper::prime(&mut w);
+    let box_id = scene.bodies.iter().position(|b| b.name == "box").unwrap() as u32;
+    let parts = |w: &demfem::world::World| {
+        let (mut pb, mut pw) = (Vector3::zeros(), Vector3::zeros());
+        if let Some(f) = &w.fem {
+            for (m, v) in f.mass.iter().zip(&f.v) {
+                pw += *m * v;
+            }
+        }
+        if let Some(d) = &w.dem {
+            for i in 0..d.len() {
+                if d.active[i] && !d.slave[i] {
+                    if d.body[i] == box_id {
+                        pb += d.mass[i] * d.v[i];
+                    } else {
+                        pw += d.mass[i] * d.v[i];
+                    }
+                }
+            }
+        }
+        (pb, pw)
+    };
+    let z = &w.zones[0];
+    let f1: Vector3<f64> = -(z.faces.iter().map(|f| f.1).sum::<Vector3<f64>>()
+        + z.particles.iter().map(|p| p.1).sum::<Vector3<f64>>());
+    let impulse = f1 * 0.5 * 600e6 * 2e-5;
+    let (pb0, _) = parts(&w);
+    let mut st = demfem::stepper::Stepper::new();
+    let mut worst: f64 = 0.0;
+    let mut k = 0;
+    while w.time < 4e-3 - 1e-12 {
+        st.advance(&mut w, 2.5e-4).expect("wall case runs");
+        k += 1;
+        let (pb, pw) = parts(&w);
+        let defect = (pw + (pb - pb0) - impulse).norm();
+        println!(
+            "t = {:.2e} s: |p_wall| {:.4e} N·s/m, |Δp_box| {:.4e}, defect {defect:.3e}",
+            w.time,
+            pw.norm(),
+            (pb - pb0).norm()
+        );
+        if k >= 10 {
+            // after 2.5 ms: the fragments have reached the wall.
+            assert!(pw.norm() > 0.0, "nothing reached the wall");
+            worst = worst.max(defect / pw.norm());
+        }
+    }
+    oracle::report(
+        "WALL-MOMENTUM",
+        "wall_momentum_equals_the_fragments_momentum_change",
+        "1e-2",
+        format!("{worst:.2e}"),
+    );
+    assert!(
+        worst <= 0.01,
+        "momentum bookkeeping off by {worst:.3e} of the wall's momentum"
+    );
 }

@@ -27,7 +27,6 @@ impl Scratch {
     pub fn path(&self) -> &Path {
         &self.0
     }
-
 }
 
 impl std::ops::Deref for Scratch {

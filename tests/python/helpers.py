@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import shutil
 import subprocess
 import tomllib
 from contextlib import contextmanager
@@ -168,7 +169,9 @@ class Slave:
         return early, last
 
     def free(self):
+        """Frees the instance and removes the folder the FMU was extracted to (no litter)."""
         self.fmu.freeInstance()
+        shutil.rmtree(self.dir, ignore_errors=True)
 
 
 @contextmanager

@@ -70,50 +70,63 @@ def test_nan_or_negative_pressure_mid_run_is_refused_and_the_run_goes_on(fmus, b
 def test_an_enormous_pressure_is_discarded_with_its_cause(fmus, p):
     """1e30 Pa on the bar's end: the displacement per step exceeds the element size by orders
     of magnitude. The step must come back as fmi3Discard (energy/finite guards) naming the
-    cause, with the state of before the call (outputs bit-equal), and a sane pressure must
-    then step on from there. 1e300 Pa overflows the work terms to inf: the same."""
+    cause, with the state of before the call (outputs bit-equal, solver.dt the one of before),
+    and a sane pressure must then step on from there exactly as a run that never saw the bad
+    pressure (bit-equal outputs). 1e300 Pa overflows the work terms to inf: the same."""
     with slave(fmus["bar_wave"], logging=True) as s:
         s.init()
         s.set_pressures(1e6)
         s.step(0.0, 2e-6)
         before = s.outputs()
+        dt_before = s.get("solver.dt")
         s.set_pressures(p)
         with pytest.raises(FMICallException) as e:
             s.step(2e-6, 2e-5)
-        assert e.value.status in (DISCARD, ERROR)
+        assert e.value.status == DISCARD, e.value.status
         log = s.log_text()
         assert any(w in log for w in ("non-finite", "energy balance", "growing")), log
         out = s.outputs()
         assert np.all(np.isfinite(out))
-        if e.value.status == DISCARD:
-            assert np.array_equal(out, before)
-            s.set_pressures(1e6)
-            s.step(2e-6, 2e-6)
-            assert finite(s)
-            assert math.isclose(s.get("solver.dt"), s.get("solver.dt"))
+        assert np.array_equal(out, before)
+        assert s.get("solver.dt") == dt_before
+        s.set_pressures(1e6)
+        s.step(2e-6, 2e-6)
+        assert finite(s)
+        after = s.outputs()
+    # Reference: the same two steps without the refused one in between.
+    with slave(fmus["bar_wave"]) as r:
+        r.init()
+        r.set_pressures(1e6)
+        r.step(0.0, 2e-6)
+        r.step(2e-6, 2e-6)
+        assert np.array_equal(after, r.outputs())
 
 
 def test_a_large_but_physical_overpressure_steps_or_stops_cleanly(fmus):
-    """6 GPa (10× the paper's peak, STB-3) on the 3D block for 0.1 ms in steps of 2 µs: every
-    step is OK or a Discard with a logged cause; outputs stay finite throughout."""
-    with slave(fmus["box_pulse"], logging=True) as s:
-        s.init()
-        s.set_pressures(6e9)
-        t, h = 0.0, 2e-6
-        discarded = False
-        for _ in range(50):
-            try:
+    """6 GPa (10× the paper's peak, STB-3) on the 3D block for 0.1 ms in steps of 2 µs. The
+    block is linear small-strain FEM: nothing in it limits the load, so every step must be OK
+    (no guard may trip on a stable linear run) with finite outputs and the energy account
+    within FEM-EN-2's 1 % report threshold (VERIFICATION.md §1.6) at every step. Linearity is
+    the oracle for the response: the same run at 6 MPa gives outputs 1000× smaller, except
+    for the bulk viscosity's quadratic term (a shock device that acts in compression), so the
+    monitored displacement must scale by 1000 within 5 %."""
+
+    def run(p):
+        with slave(fmus["box_pulse"], logging=True) as s:
+            s.init()
+            s.set_pressures(p)
+            t, h = 0.0, 2e-6
+            for _ in range(50):
                 s.step(t, h)
-            except FMICallException as e:
-                assert e.status in (DISCARD, ERROR)
-                assert s.log_text().strip(), "a refused step must log why"
-                discarded = True
-                break
-            assert finite(s)
-            t += h
-        assert finite(s)
-        if not discarded:
-            assert abs(s.get("energy.balanceError")) <= 0.05
+                assert finite(s)
+                assert abs(s.get("energy.balanceError")) <= 0.01, (t, s.get("energy.balanceError"))
+                t += h
+            return s.fmu.getFloat64([s.vr["monitor.top.displacement"]], 3)[2]
+
+    big, small = run(6e9), run(6e6)
+    print(f"ORACLE STB-3 test_extremes::6GPa_linearity tol=5e-2 value={abs(big / (1000.0 * small) - 1.0):.2e}")
+    assert small != 0.0
+    assert abs(big / (1000.0 * small) - 1.0) <= 0.05, (big, small)
 
 
 def test_a_dem_overpressure_beyond_the_contact_model_is_discarded(fmus):
