@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 CARGO ?= cargo
 SCENE ?= examples/scenes/wall.toml
 
-.PHONY: demo test lint rust-test python-test validate bench bench-lammps lammps venv study sweep figures cases-fmu fuzz leak soak
+.PHONY: demo test lint rust-test python-test validate oracles bench bench-lammps lammps venv study sweep figures cases-fmu fuzz leak soak
 
 # Main job: package the default scene as an FMU, drive it with FMPy through a blast pressure
 # history, print the damage and fragment metrics and save a plot (out/fmpy_blast/).
@@ -31,6 +31,16 @@ python-test: venv
 
 validate:
 	$(CARGO) test --release -- --ignored --nocapture
+
+# docs/oracles.md from the ORACLE lines the tests print: the default tests, merged into the
+# existing table (rows of the ignored validation tests are kept from their last run).
+# `make oracles ORACLE_ARGS=--include-ignored` re-measures everything (≈ `make validate`).
+ORACLE_ARGS ?=
+oracles:
+	$(CARGO) build --release
+	$(CARGO) test --release -- $(ORACLE_ARGS) --nocapture --test-threads 1 > target/oracles.log 2>&1; \
+	  st=$$?; python3 tools/oracle_table.py --merge target/oracles.log -o docs/oracles.md; \
+	  grep "^test result: FAILED\|^failures:$$\|panicked" target/oracles.log; exit $$st
 
 # Criterion kernel benches, the 1e3–1e6 scaling bench and the LAMMPS comparison
 # (docs/performance.md). `make bench-lammps` runs only the comparison.

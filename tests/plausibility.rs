@@ -1,5 +1,5 @@
 //! Oracles: Gurney bound (§5.2: below it, and within ≈ 2× of it — the latter an ignored,
-//! failing validation test), BLA-IMP (momentum = ∫pA dt).
+//! failing validation test), §5.3 damage symmetry of the box, BLA-IMP (momentum = ∫pA dt).
 //!
 //! Physical plausibility of the paper's cases (VERIFICATION.md §5.2, §5.4, BLA-IMP §4.5), on
 //! the shipped scenes themselves (`examples/scenes/tunnel.toml`, `dam.toml`), cut down to the
@@ -133,6 +133,7 @@ fn box_fragments_fly_below_the_gurney_bound() {
         "<1",
         format!("{:.3}", v_mean / v_gurney),
     );
+    symmetric_damage(d, "600 MPa");
     // Energy form of the same bound: the box's kinetic energy cannot exceed the charge's
     // Gurney energy shared with its own gases, E·C·M/(M + C/2).
     let e_gurney =
@@ -248,4 +249,55 @@ fn box_fragments_within_a_factor_2_of_gurney() {
         v_mean >= 0.5 * v_gurney,
         "mean speed {v_mean:.1} m/s below half the Gurney {v_gurney:.1} m/s"
     );
+}
+
+/// §5.3 symmetry metric of the box (symmetric about both axes through the charge, with its
+/// cavity pulse): the broken-bond fractions of the two halves differ by packing-induced
+/// scatter only, |D_b(left) − D_b(right)|/D_b ≤ 10 % (and bottom/top).
+fn symmetric_damage(d: &demfem::dem::Dem, what: &str) {
+    let c: Vector3<f64> = d.x_ref.iter().sum::<Vector3<f64>>() / d.len() as f64;
+    for (axis, name) in [(0usize, "left/right"), (1, "bottom/top")] {
+        let (mut n, mut b) = ([0usize; 2], [0usize; 2]);
+        for bond in &d.bonds {
+            let mid = 0.5 * (d.x_ref[bond.i as usize] + d.x_ref[bond.j as usize]) - c;
+            if mid[axis].abs() < 1e-9 {
+                continue;
+            }
+            let k = usize::from(mid[axis] > 0.0);
+            n[k] += 1;
+            b[k] += usize::from(bond.broken);
+        }
+        let (d0, d1) = (b[0] as f64 / n[0] as f64, b[1] as f64 / n[1] as f64);
+        let asym = (d0 - d1).abs() / (0.5 * (d0 + d1));
+        println!(
+            "{what}: D_b {name}: {d0:.4} / {d1:.4} ({} / {} bonds): asymmetry {asym:.3e} (tol 0.1)",
+            n[0], n[1]
+        );
+        oracle::report(
+            "DAMAGE-SYMMETRY",
+            &format!("box {what}:{name}"),
+            "1e-1",
+            format!("{asym:.2e}"),
+        );
+        assert!(d0 + d1 > 0.0, "{what}: nothing broke");
+        assert!(asym <= 0.1, "{what} {name}: D_b {d0} vs {d1}");
+    }
+}
+
+/// §5.3 symmetry near the damage onset, where D_b is far from saturation (600 MPa breaks 96 %
+/// of the bonds): the box under a 30 MPa cavity pulse for 0.4 ms.
+#[test]
+fn box_damage_is_symmetric_about_the_charge() {
+    let mut s = box_alone(4e-4, None);
+    s.zones[0].history = Some(demfem::load::History::Triangle {
+        peak: 30e6,
+        duration: 2e-5,
+        arrival: 0.0,
+        rise: 0.0,
+    });
+    let (mut w, _) = build(&s).expect("box builds");
+    Stepper::new()
+        .advance(&mut w, s.scene.end_time)
+        .expect("box run");
+    symmetric_damage(w.dem.as_ref().unwrap(), "30 MPa");
 }
