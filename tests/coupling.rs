@@ -1156,8 +1156,9 @@ fn cpl_refl_default_penalty() {
 /// β = 1, 4, 16; L_o = 2h with β = 1), 32 particle rows. Asserted: R_E + T_E ≤ 1.001, the
 /// "acceptable" band R_E ≤ 1e-2 for w ≥ 2h (the 1D reference itself is above the "good" 1e-3
 /// for L_o = 2h, β = 1), and §3.3's "2D R_E within a factor 2 of the 1D value" (one-sided:
-/// reflecting less is no failure), every violation listed at the end. Expected to FAIL on the
-/// β = 16 rows (and h = 4d, β = 4) — a documented validation failure, reported in issue 20:
+/// reflecting less is no failure), every violation listed at the end. FAILS (documented,
+/// issue 20) on 11 of 84 values: β = 16 at w ≥ 4h (2.3–6.9×) and β = 4 at w = 8h (2.0–2.2×),
+/// both h = 2d and 4d with L_o = 4h; every other row holds. Measured when first asserted:
 /// the ratio is 0.2–0.8 for β ≤ 4 (h = 2d) and β = 1 (h = 4d), but the 2D strip's reflection of long pulses is not
 /// monotone in β — smallest near β = 4, growing towards a Lagrange-like limit (h = 2d,
 /// L_o = 4h, w = 8h: 9.3e-5, 5.6e-5, 1.1e-4, 1.35e-4 for β = 1, 4, 16, 100) — so β = 16 is

@@ -530,6 +530,9 @@ fn stb7_halving_the_step_keeps_the_broken_bond_fraction() {
 /// the onset transiently raise the balance error: 10 MPa at the default step stops at 42 µs
 /// with 9.4 %); the two finer steps both run through; and each pair of consecutive steps that
 /// both ran through gives D_b within 5 % (where D_b > 0; with no break at all both must be 0).
+/// FAILS (documented, issue 20) at the onset only: 5 MPa, D_b 0.0379 → 0.0358 → 0.0400
+/// (−5.5 %, +11.5 %), and 10 MPa at dt_safety 0.45 stopped by the energy guard (5.12 % at
+/// 41 µs); 30 MPa and above hold (≤ 1.4 %).
 #[test]
 #[ignore = "18 runs of the exploding box; make validate"]
 fn stb7_onset_table() {
@@ -683,7 +686,10 @@ fn rel_l2(a: &[f64], b: &[f64]) -> f64 {
 /// WP-3 (VERIFICATION.md §6): the adaptive model's error against full DEM at the same particle
 /// size must be ≤ the full-DEM discretisation error, the difference between full DEM at r and
 /// at r/2 (the finest pair affordable here: r = 5 and 2.5 mm). The converting block of
-/// `a_monitor_follows_the_material_after_conversion`, its monitor history.
+/// `a_monitor_follows_the_material_after_conversion`, its monitor history. FAILS (documented,
+/// issue 20): adaptive vs full DEM 0.123 against full DEM r vs r/2 0.071 — the adaptive
+/// model's error (its FEM phase and the waves released by loaded insertion) exceeds the DEM
+/// discretisation error at this resolution.
 #[test]
 #[ignore = "full DEM at r/2 (≈ 13 000 particles); make validate"]
 fn wp_3_adaptive_within_dem_resolution() {

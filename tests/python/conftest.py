@@ -1,5 +1,8 @@
 """Session fixtures: the example scenes packaged once with `target/release/demfem package`."""
 
+import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -21,6 +24,23 @@ def pytest_collection_modifyitems(config, items):
     if slow:
         config.hook.pytest_deselected(items=slow)
         items[:] = [i for i in items if "slow" not in i.keywords]
+
+
+@pytest.fixture(scope="session", autouse=True)
+def no_litter():
+    """Every temporary folder of the session (FMPy's `extract`, which examples/cosim_master.py
+    and others call without removing what they extract, dask workers through TMPDIR) goes
+    into one folder that is removed at the end: `make test` leaves nothing in the temp dir."""
+    d = tempfile.mkdtemp(prefix="demfem-pytest-")
+    old_env, old_dir = os.environ.get("TMPDIR"), tempfile.tempdir
+    os.environ["TMPDIR"], tempfile.tempdir = d, d
+    yield
+    tempfile.tempdir = old_dir
+    if old_env is None:
+        os.environ.pop("TMPDIR", None)
+    else:
+        os.environ["TMPDIR"] = old_env
+    shutil.rmtree(d, ignore_errors=True)
 
 
 @pytest.fixture(scope="session")
