@@ -533,8 +533,10 @@ fn impact_on_a_vertex() {
 /// conserved to 1e-12 (until the discrete signal reaches the support); for the rows within
 /// STB-1's scope (k_n ≤ 100× the disc's) the balance after the contact is within STB-1's 1 %.
 /// The largest error during the contact is reported with the leapfrog sampling bound
-/// (ω_pΔt)²/4. FAILS (documented, issue 20) on the heavy disc on the coarse strip
-/// (nx = 10, mass × 33.3, k × 100): +2.6 % after the contact.
+/// (ω_pΔt)²/4. FAILS (documented, issue 20) on the coarse strip (nx = 10, elements as large
+/// as the disc) at dt_safety 0.9: +4.3 % (k × 100), +2.6 % (mass × 33.3), −1.0 % (ζ = 0.1)
+/// after the contact — the accuracy error of `stb1_stiff_contact_coarse_mesh`, not an
+/// instability (bounded, momentum exact; dt_safety 0.2 is within 1 %).
 #[test]
 #[ignore = "a table of 16 runs; make validate"]
 fn stb1_table() {
