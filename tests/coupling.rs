@@ -1194,7 +1194,7 @@ fn cpl_refl_penalty_table() {
                 );
                 assert!(rd + te <= 1.001, "w = {}h: R_E + T_E = {}", r.w_h, rd + te);
                 assert!(rd <= 1e-2, "w = {}h: R_E {rd:.2e} > 1e-2", r.w_h);
-                oracle::report(
+                oracle::report_row(
                     "CPL-REFL",
                     &format!(
                         "cpl_refl_penalty_table:h={k}d,L={layers}h,beta={beta},w={}h,{dir}",
@@ -1202,6 +1202,7 @@ fn cpl_refl_penalty_table() {
                     ),
                     "R_E/ref≤2",
                     format!("{:.2}", rd / rf),
+                    rd <= 2.0 * rf,
                 );
                 // §3.3: the 2D R_E within a factor 2 of the 1D value (one-sided, as in
                 // cpl_refl_default_penalty: reflecting less is not a failure).

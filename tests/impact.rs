@@ -579,7 +579,7 @@ fn stb1_table() {
                     "{row} {:.3e}  {:.3e}  {after:+.3e}  {bound:.3e}",
                     r.dt, r.balance_max
                 );
-                oracle::report(
+                oracle::report_row(
                     "STB-1",
                     &format!("stb1_table:nx={nx},m={mf},k={kf},zeta={zeta},f={safety}"),
                     if kf <= 100.0 {
@@ -592,6 +592,7 @@ fn stb1_table() {
                         after.abs(),
                         r.balance_max
                     ),
+                    kf > 100.0 || after.abs() <= 0.01,
                 );
                 if kf <= 100.0 && after.abs() > 0.01 {
                     bad.push(format!("{row}: after the contact {after:+.3e}"));

@@ -574,11 +574,12 @@ fn stb7_onset_table() {
                 } else {
                     0.0
                 };
-                oracle::report(
+                oracle::report_row(
                     "STB-7",
                     &format!("stb7_onset_table:{peak},pair{k}"),
                     "5e-2",
                     format!("{:.2e}", change.abs()),
+                    change.abs() < 0.05,
                 );
                 if change.abs() >= 0.05 {
                     bad.push(format!(

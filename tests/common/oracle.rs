@@ -8,3 +8,15 @@
 pub fn report(id: &str, test: &str, tol: impl std::fmt::Display, value: impl std::fmt::Display) {
     println!("ORACLE {id} {test} tol={tol} value={value}");
 }
+
+/// [`report`] for one row of a table test whose rows pass or fail on their own: the line
+/// carries ` ok=true|false`, which docs/oracles.md shows instead of the test's outcome.
+pub fn report_row(
+    id: &str,
+    test: &str,
+    tol: impl std::fmt::Display,
+    value: impl std::fmt::Display,
+    ok: bool,
+) {
+    println!("ORACLE {id} {test} tol={tol} value={value} ok={ok}");
+}
