@@ -1,3 +1,5 @@
+//! Oracles: CPL-IMP, STB-1.
+//!
 //! CPL-IMP (docs/verification.md §3.5) and STB-1 (§7): a rigid particle hits the free end of a long
 //! elastic FE bar through the particle–face contact (`src/contact.rs`).
 //!
@@ -18,6 +20,8 @@ use demfem::scene::{build::build, Scene};
 use demfem::step::{prime, Stepper};
 use demfem::world::World;
 use std::path::Path;
+#[path = "common/oracle.rs"]
+mod oracle;
 
 const RHO: f64 = 7850.0;
 const YOUNG: f64 = 200e9;
@@ -195,6 +199,23 @@ fn run(w: &mut World, window: f64, t_max: f64) -> Result<Run, Error> {
     let mut momentum_err: f64 = 0.0;
     let mut balance_max: f64 = 0.0;
     let mut steps = 0;
+    // Element columns between the loaded end and the support: the discrete signal reaches
+    // the support after that many force evaluations, whatever c says (a stiff contact makes
+    // the step, and so that time, far shorter than L/c on a coarse strip).
+    let columns = {
+        let mut xs: Vec<i64> = w
+            .fem
+            .as_ref()
+            .unwrap()
+            .x0
+            .iter()
+            .map(|x| (x.x * 1e9).round() as i64)
+            .collect();
+        xs.sort();
+        xs.dedup();
+        xs.len() - 1
+    };
+    let mut since_contact = 0usize;
     let mut dt_min = f64::INFINITY;
     let t_max = t_max + GAP / V0;
     while w.time < t_max {
@@ -215,7 +236,10 @@ fn run(w: &mut World, window: f64, t_max: f64) -> Result<Run, Error> {
         peak = peak.max(f);
         // Momentum of disc + bar is conserved until the wave reaches the fixed end; the
         // dispersive precursor of a sharp front gets there from ≈ 0.85 L/c on.
-        if t_start.is_nan() || t_n - t_start < 0.75 * len / c {
+        if !t_start.is_nan() {
+            since_contact += 1;
+        }
+        if t_start.is_nan() || (t_n - t_start < 0.75 * len / c && since_contact < columns) {
             momentum_err = momentum_err.max((momentum(w) - p0).abs() / p0.abs());
         }
         if w.energy.scale() > 0.0 {
@@ -409,10 +433,12 @@ fn stb1_stiff_contact() {
 /// STB-1 with elements as large as the disc (square cells, k_n = 100× the disc's = 87 Et ≈
 /// 100 k_FE, the end node a fifth of the disc's mass): the code's step keeps the run bounded,
 /// but the contact starts and ends within steps of ω_cΔt ≈ 1.8 (ω_c² = k_n(1/m_p + 1/m_node)),
-/// and the first sampled overlap books up to (ω_pΔt)²/4 of the impact energy (ω_p² = k_n/m_p):
-/// 7.6 % here, beyond the 1 % of STB-1 and the 5 % guard, which stops the run. The error is
-/// one of accuracy, not stability: without the guard it stays bounded, and at dt_safety 0.2 it
-/// is below 1 %.
+/// and the first sampled overlap books up to (ω_pΔt)²/4 of the impact energy (ω_p² = k_n/m_p,
+/// the leapfrog energy oscillation of §1.6): 7.6 % here, beyond the 1 % of STB-1 and the 5 %
+/// guard. Asserted: the guarded run stops with the energy guard named (Error::Unstable); the
+/// unguarded run stays bounded with its largest balance error within that sampling bound
+/// (ω_pΔt)²/4 (+2 % for the node's own motion during the first contact step), and conserves
+/// momentum to 1e-12; at dt_safety 0.2 it is below STB-1's 1 %.
 #[test]
 fn stb1_stiff_contact_coarse_mesh() {
     let nx = 10;
@@ -421,9 +447,14 @@ fn stb1_stiff_contact_coarse_mesh() {
     let r = r.expect("bounded without the guard");
     let (fine, fine_err) = stb1_run(nx, 0.2, true);
     let fine = fine.expect("runs at dt_safety 0.2");
+    let w = world(0.1, nx, 1.0, 100.0);
+    let d = w.dem.as_ref().unwrap();
+    let wp = (d.kn[0] / d.mass[0]).sqrt();
+    let bound = (wp * r.dt).powi(2) / 4.0;
     println!(
-        "STB-1 coarse: code's step {:.3e} s: {}",
+        "STB-1 coarse: code's step {:.3e} s (ω_pΔt = {:.3}, (ω_pΔt)²/4 = {bound:.3e}): {}",
         r.dt,
+        wp * r.dt,
         match &guarded {
             Ok(_) => "ran through".to_string(),
             Err(e) => format!("stopped: {e}"),
@@ -433,7 +464,28 @@ fn stb1_stiff_contact_coarse_mesh() {
         "  without the guard: largest balance error {:.3e}, after the contact {final_err:+.3e}; at dt_safety 0.2 (step {:.3e} s): largest {:.3e}, after {fine_err:+.3e}",
         r.balance_max, fine.dt, fine.balance_max
     );
-    assert!(r.balance_max < 0.1, "bounded: {:.3e}", r.balance_max);
+    match guarded {
+        Err(Error::Unstable { quantity, .. }) => {
+            assert!(quantity.contains("energy"), "the guard names {quantity}")
+        }
+        Err(e) => panic!("expected the energy guard, got {e}"),
+        Ok(g) => panic!(
+            "expected the energy guard to stop the run, it ran through (balance {:.3e})",
+            g.balance_max
+        ),
+    }
+    oracle::report(
+        "STB-1",
+        "stb1_stiff_contact_coarse_mesh",
+        format!("(ω_pΔt)²/4·1.02={:.3e}", 1.02 * bound),
+        format!("{:.3e}", r.balance_max),
+    );
+    assert!(
+        r.balance_max <= 1.02 * bound,
+        "bounded by the sampling error: {:.3e} > {:.3e}",
+        r.balance_max,
+        1.02 * bound
+    );
     assert!(r.momentum_err <= 1e-12);
     assert!(fine.balance_max < 0.01 && fine_err.abs() < 0.01);
 }
@@ -476,11 +528,20 @@ fn impact_on_a_vertex() {
     assert!(drift <= 1e-12);
 }
 
-/// The STB-1 configurations measured (report only).
+/// The STB-1 configurations measured (`make validate`). Asserted for every row: the run is
+/// bounded (the code's step includes the contact mode) and the momentum of disc + bar is
+/// conserved to 1e-12 (until the discrete signal reaches the support); for the rows within
+/// STB-1's scope (k_n ≤ 100× the disc's) the balance after the contact is within STB-1's 1 %.
+/// The largest error during the contact is reported with the leapfrog sampling bound
+/// (ω_pΔt)²/4. FAILS (documented, issue 20) on the coarse strip (nx = 10, elements as large
+/// as the disc) at dt_safety 0.9: +4.3 % (k × 100), +2.6 % (mass × 33.3), −1.0 % (ζ = 0.1)
+/// after the contact — the accuracy error of `stb1_stiff_contact_coarse_mesh`, not an
+/// instability (bounded, momentum exact; dt_safety 0.2 is within 1 %).
 #[test]
-#[ignore]
+#[ignore = "a table of 16 runs; make validate"]
 fn stb1_table() {
-    println!("nx   mass×  k×    ζ    safety step       largest|err| after");
+    println!("nx   mass×  k×    ζ    safety step       largest|err| after      (ω_pΔt)²/4");
+    let mut bad = vec![];
     for &(nx, mf, kf, zeta, safety) in &[
         (200, 1.0, 1.0, 0.0, 0.9),
         (200, 1.0, 100.0, 0.0, 0.9),
@@ -504,15 +565,51 @@ fn stb1_table() {
         w.dem.as_mut().unwrap().materials[1].damping_ratio = zeta;
         w.settings.energy_guard = f64::INFINITY;
         w.settings.dt_safety = safety;
+        let wp = {
+            let d = w.dem.as_ref().unwrap();
+            (d.kn[0] / d.mass[0]).sqrt()
+        };
         let c = w.fem.as_ref().unwrap().materials[0].wave_speed;
+        let row = format!("{nx:<4} {mf:<6} {kf:<5} {zeta:<4} {safety:<4}");
         match run(&mut w, f64::INFINITY, 2.0 * len / c) {
-            Ok(r) => println!(
-                "{nx:<4} {mf:<6} {kf:<5} {zeta:<4} {safety:<4} {:.3e}  {:.3e}  {:+.3e}",
-                r.dt,
-                r.balance_max,
-                w.energy.balance_error()
-            ),
-            Err(e) => println!("{nx:<4} {mf:<6} {kf:<5} {zeta:<4} {safety:<4} ERR {e}"),
+            Ok(r) => {
+                let bound = (wp * r.dt).powi(2) / 4.0;
+                let after = w.energy.balance_error();
+                println!(
+                    "{row} {:.3e}  {:.3e}  {after:+.3e}  {bound:.3e}",
+                    r.dt, r.balance_max
+                );
+                oracle::report_row(
+                    "STB-1",
+                    &format!("stb1_table:nx={nx},m={mf},k={kf},zeta={zeta},f={safety}"),
+                    if kf <= 100.0 {
+                        "after 1e-2"
+                    } else {
+                        "after (reported)"
+                    },
+                    format!(
+                        "{:.2e} (largest {:.2e}, (ω_pΔt)²/4 {bound:.2e})",
+                        after.abs(),
+                        r.balance_max
+                    ),
+                    kf > 100.0 || after.abs() <= 0.01,
+                );
+                if kf <= 100.0 && after.abs() > 0.01 {
+                    bad.push(format!("{row}: after the contact {after:+.3e}"));
+                }
+                if r.momentum_err > 1e-12 {
+                    bad.push(format!("{row}: momentum drift {:.2e}", r.momentum_err));
+                }
+            }
+            Err(e) => {
+                println!("{row} ERR {e}");
+                bad.push(format!("{row}: stopped: {e}"));
+            }
         }
     }
+    assert!(
+        bad.is_empty(),
+        "STB-1 rows off their oracle:\n{}",
+        bad.join("\n")
+    );
 }

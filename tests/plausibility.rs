@@ -1,3 +1,6 @@
+//! Oracles: Gurney bound (§5.2: below it, and within ≈ 2× of it — the latter an ignored,
+//! failing validation test), §5.3 damage symmetry of the box, BLA-IMP (momentum = ∫pA dt).
+//!
 //! Physical plausibility of the paper's cases (docs/verification.md §5.2, §5.4, BLA-IMP §4.5), on
 //! the shipped scenes themselves (`examples/scenes/tunnel.toml`, `dam.toml`), cut down to the
 //! part each check is about:
@@ -23,6 +26,8 @@ use demfem::step::Stepper;
 use demfem::World;
 use nalgebra::Vector3;
 use std::path::Path;
+#[path = "common/oracle.rs"]
+mod oracle;
 
 /// √(2E) of TNT (m/s), docs/verification.md §5.2.
 const GURNEY_TNT: f64 = 2440.0;
@@ -122,6 +127,13 @@ fn box_fragments_fly_below_the_gurney_bound() {
         v_mean < v_gurney,
         "mean speed {v_mean} m/s vs Gurney {v_gurney} m/s"
     );
+    oracle::report(
+        "GURNEY",
+        "box_fragments_fly_below_the_gurney_bound",
+        "<1",
+        format!("{:.3}", v_mean / v_gurney),
+    );
+    symmetric_damage(d, "600 MPa");
     // Energy form of the same bound: the box's kinetic energy cannot exceed the charge's
     // Gurney energy shared with its own gases, E·C·M/(M + C/2).
     let e_gurney =
@@ -193,4 +205,99 @@ fn bla_imp_free_dam_under_the_crest_blast() {
         p.as_slice()
     );
     assert!(err < 1e-3, "relative error {err}");
+}
+
+/// §5.2/§5.4, the other half of the Gurney check: the box's mass-weighted mean fragment speed
+/// is below Gurney *and within a factor ≈ 2 of it* (brittle casings vent early, so Gurney
+/// over-predicts, but not by much more). A validation test (`make validate`) that FAILS with
+/// the shipped scenes (issue 20): at 0.4 ms the mean is 24.6 m/s against Gurney 115.4 m/s
+/// (0.21, M/C = 446 with the header's 1 kg/m), the fastest piece 82.9 m/s (0.72). Either the
+/// header's charge per metre (derived from the pulse's impulse) is too large for this pulse,
+/// or the box takes up less of the impulse than a Gurney casing; the physics is not changed
+/// here.
+#[test]
+#[ignore = "validation: fails (mean/Gurney = 0.21), see the doc comment"]
+fn box_fragments_within_a_factor_2_of_gurney() {
+    let s = box_alone(4e-4, None);
+    let (mut w, _) = build(&s).expect("box builds");
+    let d = w.dem.as_ref().unwrap();
+    let m_box: f64 = (0..d.len())
+        .filter(|&i| d.active[i])
+        .map(|i| d.mass[i])
+        .sum();
+    let v_gurney = GURNEY_TNT / (m_box / CHARGE_PER_METRE + 0.5).sqrt();
+    let mut st = Stepper::new();
+    st.advance(&mut w, s.scene.end_time).expect("box run");
+    let d = w.dem.as_ref().unwrap();
+    let (mut mv, mut m) = (0.0, 0.0);
+    for i in (0..d.len()).filter(|&i| d.active[i]) {
+        mv += d.mass[i] * d.v[i].norm();
+        m += d.mass[i];
+    }
+    let v_mean = mv / m;
+    println!(
+        "Gurney {v_gurney:.1} m/s, mass-weighted mean {v_mean:.1} m/s: ratio {:.3}",
+        v_mean / v_gurney
+    );
+    oracle::report(
+        "GURNEY",
+        "box_fragments_within_a_factor_2_of_gurney",
+        "0.5..1",
+        format!("{:.3}", v_mean / v_gurney),
+    );
+    assert!(
+        v_mean >= 0.5 * v_gurney,
+        "mean speed {v_mean:.1} m/s below half the Gurney {v_gurney:.1} m/s"
+    );
+}
+
+/// §5.3 symmetry metric of the box (symmetric about both axes through the charge, with its
+/// cavity pulse): the broken-bond fractions of the two halves differ by packing-induced
+/// scatter only, |D_b(left) − D_b(right)|/D_b ≤ 10 % (and bottom/top).
+fn symmetric_damage(d: &demfem::dem::Dem, what: &str) {
+    let c: Vector3<f64> = d.x_ref.iter().sum::<Vector3<f64>>() / d.len() as f64;
+    for (axis, name) in [(0usize, "left/right"), (1, "bottom/top")] {
+        let (mut n, mut b) = ([0usize; 2], [0usize; 2]);
+        for bond in &d.bonds {
+            let mid = 0.5 * (d.x_ref[bond.i as usize] + d.x_ref[bond.j as usize]) - c;
+            if mid[axis].abs() < 1e-9 {
+                continue;
+            }
+            let k = usize::from(mid[axis] > 0.0);
+            n[k] += 1;
+            b[k] += usize::from(bond.broken);
+        }
+        let (d0, d1) = (b[0] as f64 / n[0] as f64, b[1] as f64 / n[1] as f64);
+        let asym = (d0 - d1).abs() / (0.5 * (d0 + d1));
+        println!(
+            "{what}: D_b {name}: {d0:.4} / {d1:.4} ({} / {} bonds): asymmetry {asym:.3e} (tol 0.1)",
+            n[0], n[1]
+        );
+        oracle::report(
+            "DAMAGE-SYMMETRY",
+            &format!("box {what}:{name}"),
+            "1e-1",
+            format!("{asym:.2e}"),
+        );
+        assert!(d0 + d1 > 0.0, "{what}: nothing broke");
+        assert!(asym <= 0.1, "{what} {name}: D_b {d0} vs {d1}");
+    }
+}
+
+/// §5.3 symmetry near the damage onset, where D_b is far from saturation (600 MPa breaks 96 %
+/// of the bonds): the box under a 30 MPa cavity pulse for 0.4 ms.
+#[test]
+fn box_damage_is_symmetric_about_the_charge() {
+    let mut s = box_alone(4e-4, None);
+    s.zones[0].history = Some(demfem::load::History::Triangle {
+        peak: 30e6,
+        duration: 2e-5,
+        arrival: 0.0,
+        rise: 0.0,
+    });
+    let (mut w, _) = build(&s).expect("box builds");
+    Stepper::new()
+        .advance(&mut w, s.scene.end_time)
+        .expect("box run");
+    symmetric_damage(w.dem.as_ref().unwrap(), "30 MPa");
 }
