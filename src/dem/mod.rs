@@ -1,10 +1,12 @@
 //! Discrete elements: rigid discs (2D, of the scene's thickness) and spheres (3D) with linear
 //! normal and tangential springs, a normal dashpot, Coulomb friction, and cohesive bonds that
-//! break for good. In the step this module finds neighbour pairs (a Verlet list, `grid`),
-//! computes pair forces in parallel (one slot per bond or pair) and gathers them per particle in
-//! a fixed order, integrates translation and rotation by central differences, and keeps its part
-//! of the energy account. Stiffnesses come from the material's E, ν through the lattice
-//! relations (`lattice`); packings are generated inside a mesh (`packing`).
+//! break for good. This file holds the particle state and its topology (bonds, neighbour
+//! pairs, walls), the neighbour-list rebuild, the central-difference update and the bond
+//! failures; the contact law is in `law`, the force pass (one slot per bond or pair, gathered
+//! per particle in a fixed order) in `forces`, the stable-step bound in `stability`, the
+//! neighbour search in `grid` (a Verlet list), particle–face contact in `face_contact`.
+//! Stiffnesses come from the material's E, ν through the lattice relations (`lattice`);
+//! packings are generated inside a mesh (`packing`).
 
 pub mod face_contact;
 mod forces;

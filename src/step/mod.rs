@@ -196,7 +196,7 @@ impl Stepper {
         world: &mut World,
         dt: f64,
     ) -> (f64, Option<ConversionJump>) {
-        if !world.coupling.as_ref().is_some_and(|c| !c.queue.is_empty()) {
+        if world.coupling.as_ref().is_none_or(|c| c.queue.is_empty()) {
             return (dt, None);
         }
         let t5 = Instant::now();
