@@ -4,7 +4,10 @@
 //! rebuilt when the largest displacement since the last build exceeds half the skin. Pairs come
 //! out sorted by (i, j), so the list, and the results, do not depend on thread timing.
 //! [`CellHash`]: a sparse hash of cubic cells for the searches off the hot path (particle–face
-//! candidates, the scene builder's nearest particle).
+//! candidates, the scene builder's nearest particle). The neighbour search keeps its own dense
+//! grid: it runs at every rebuild, needs an integer number of cells across periodic axes with
+//! wrap-around neighbours, and its sorted output does not depend on the grid, so moving it onto
+//! the hash would change its cost, not its results.
 
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
