@@ -19,28 +19,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Run a scene: writes DIR/series.csv and VTK frames, prints a summary.
-    Run {
-        /// The scene file (TOML).
-        scene: PathBuf,
-        /// Output folder (default: out/<scene name>).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
-        /// Resolution factor: generator cell counts × N, particle radii ÷ N.
-        #[arg(long, default_value_t = 1)]
-        refine: usize,
-        /// Write DIR/checkpoint-<time>.ckpt every T seconds of simulated time.
-        #[arg(long, value_name = "T")]
-        checkpoint_every: Option<f64>,
-        /// Carry on from a checkpoint written by --checkpoint-every.
-        #[arg(long, value_name = "FILE")]
-        resume: Option<PathBuf>,
-        /// Threads of the force loops (default: all cores; 1 = serial loops).
-        #[arg(long)]
-        threads: Option<usize>,
-    },
+    Run(RunArgs),
     /// Measure throughput of whole subcycles on synthetic scenes.
     Bench {
         /// Threads (1 = serial force loops).
@@ -120,28 +99,37 @@ enum Command {
     },
 }
 
+// The arguments of `demfem run` (its help text is the `Run` variant's).
+#[derive(clap::Args)]
+struct RunArgs {
+    /// The scene file (TOML).
+    scene: PathBuf,
+    /// Output folder (default: out/<scene name>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+    /// Resolution factor: generator cell counts × N, particle radii ÷ N.
+    #[arg(long, default_value_t = 1)]
+    refine: usize,
+    /// Write DIR/checkpoint-<time>.ckpt every T seconds of simulated time.
+    #[arg(long, value_name = "T")]
+    checkpoint_every: Option<f64>,
+    /// Carry on from a checkpoint written by --checkpoint-every.
+    #[arg(long, value_name = "FILE")]
+    resume: Option<PathBuf>,
+    /// Threads of the force loops (default: all cores; 1 = serial loops).
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
 /// What a subcommand ends with: its exit code, or the error that `main` prints (exit code 2).
 type Outcome = Result<ExitCode, String>;
 
 fn main() -> ExitCode {
     let outcome = match Cli::parse().command {
-        Command::Run {
-            scene,
-            out,
-            quiet,
-            refine,
-            checkpoint_every,
-            resume,
-            threads,
-        } => run(
-            &scene,
-            out,
-            quiet,
-            refine,
-            checkpoint_every,
-            resume,
-            threads,
-        ),
+        Command::Run(args) => run(args),
         Command::Bench {
             threads,
             size,
@@ -188,15 +176,17 @@ fn main() -> ExitCode {
 }
 
 /// `demfem run`: exit code 1 when the run stopped early (the summary says why).
-fn run(
-    scene: &Path,
-    out: Option<PathBuf>,
-    quiet: bool,
-    refine: usize,
-    checkpoint_every: Option<f64>,
-    resume: Option<PathBuf>,
-    threads: Option<usize>,
-) -> Outcome {
+fn run(args: RunArgs) -> Outcome {
+    let RunArgs {
+        scene,
+        out,
+        quiet,
+        refine,
+        checkpoint_every,
+        resume,
+        threads,
+    } = args;
+    let scene = scene.as_path();
     let mut sc = Scene::load(scene)
         .and_then(|s| s.refined(refine))
         .map_err(|e| e.to_string())?;
