@@ -1389,9 +1389,7 @@ fn bond_strength_and_min_particles_parameters_take_effect() {
         let (mut w, _) = demfem::scene::build::build(&sc).unwrap();
         w.zones[0].source = demfem::world::Source::Held(10e6);
         demfem::step::prime(&mut w);
-        demfem::step::Stepper::new()
-            .advance(&mut w, 5e-5)
-            .unwrap();
+        demfem::step::Stepper::new().advance(&mut w, 5e-5).unwrap();
         demfem::metrics::pieces(w.dem.as_ref().unwrap(), None)
             .iter()
             .filter(|p| !p.main)
