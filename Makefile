@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 CARGO ?= cargo
 SCENE ?= examples/scenes/wall.toml
 
-.PHONY: demo test lint rust-test python-test validate bench bench-lammps lammps venv study sweep figures cases-fmu fuzz leak soak
+.PHONY: demo test lint rust-test python-test fmi-sim validate bench bench-lammps lammps venv study sweep figures cases-fmu fuzz leak soak
 
 # Main job: package the default scene as an FMU, drive it with FMPy through a blast pressure
 # history, print the damage and fragment metrics and save a plot (out/fmpy_blast/).
@@ -25,9 +25,21 @@ rust-test:
 	$(CARGO) build --release
 	$(CARGO) test --release
 
-python-test: venv
+python-test: venv fmi-sim
 	$(CARGO) build --release
-	$(PY) -m pytest tests/python -q
+	FMI_SIM=$(FMI_SIM) $(PY) -m pytest tests/python -q
+
+# fmi-sim (the rust-fmi project's simulator), a second FMI 3.0 importer for tests/python/
+# test_importers.py, installed into .tools/ (not on PATH). It is a test tool: its fmi-sys
+# runs bindgen and so needs libclang, installed here when missing; demfem itself does not.
+FMI_SIM_VERSION ?= 0.7.0
+FMI_SIM := $(CURDIR)/.tools/bin/fmi-sim
+fmi-sim: $(FMI_SIM)
+$(FMI_SIM):
+	@dpkg -s libclang-dev >/dev/null 2>&1 || { \
+		if [ "$$(id -u)" = 0 ]; then apt-get update -qq && apt-get install -y -qq libclang-dev; \
+		else sudo apt-get update -qq && sudo apt-get install -y -qq libclang-dev; fi; }
+	$(CARGO) install fmi-sim --version $(FMI_SIM_VERSION) --locked --root $(CURDIR)/.tools --target-dir $(CURDIR)/target/tools
 
 validate:
 	$(CARGO) test --release -- --ignored --nocapture

@@ -24,8 +24,10 @@ What it does:
 
 SSP: FMPy 0.3.32's `simulate_ssp` instantiates every non-FMI-1.0 component as an FMI 2.0 slave
 (`FMU2Slave`), so it cannot run these FMI 3.0 FMUs. `--ssd FILE` writes the connections as an
-SSP 1.0 SystemStructure.ssd anyway (for tools that can run FMI 3.0 in SSP), and
-`--connections FILE.ssd` makes this master read its connections from such a file.
+SSP 1.0 SystemStructure.ssd anyway (for tools that can run FMI 3.0 in SSP; FMU paths relative
+to the .ssd), `--ssd FILE.ssp` an SSP archive with both FMUs inside, and `--connections
+FILE.ssd|FILE.ssp` makes this master read its connections (and, unless `--step` is given, the
+communication step) from such a file.
 """
 
 from __future__ import annotations
@@ -122,8 +124,14 @@ class Component:
     def get(self, names: list[str]) -> list[float]:
         if not names:
             return []
-        vrs = [self.vars[n].valueReference for n in names]
-        return list(self.fmu.getFloat64(vrs, sum(self.size(n) for n in names)))
+        # Counts are UInt64 outputs: read them with getUInt64, the rest with getFloat64.
+        out = [0.0] * len(names)
+        for ty, get in (("Float64", self.fmu.getFloat64), ("UInt64", self.fmu.getUInt64)):
+            at = [k for k, n in enumerate(names) if self.vars[n].type == ty]
+            if at:
+                for k, x in zip(at, get([self.vars[names[k]].valueReference for k in at])):
+                    out[k] = float(x)
+        return out
 
     def set(self, names: list[str], values: list[float]):
         if names:
@@ -157,17 +165,21 @@ def connections_by_name(load: Component, structure: Component) -> list[tuple[str
     return conns
 
 
-def write_ssd(path: Path, structure_fmu: Path, load_fmu: Path, conns, stop: float, step: float):
-    """The connections as an SSP 1.0 SystemStructure.ssd (components referenced by file)."""
-    ns = "http://ssp-standard.org/SSP1/SystemStructureDescription"
-    nc = "http://ssp-standard.org/SSP1/SystemStructureCommon"
+SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
+SSC_NS = "http://ssp-standard.org/SSP1/SystemStructureCommon"
+# The communication step rides in an annotation: SSP 1.0's DefaultExperiment has no step size.
+STEP_ANNOTATION = "org.demfem.cosim"
+
+
+def _ssd_tree(sources: dict[str, str], conns, stop: float, step: float) -> ET.ElementTree:
+    ns, nc = SSD_NS, SSC_NS
     ET.register_namespace("ssd", ns)
     ET.register_namespace("ssc", nc)
     root = ET.Element(f"{{{ns}}}SystemStructureDescription", version="1.0", name="demfem_cosim")
     system = ET.SubElement(root, f"{{{ns}}}System", name="blast")
     elements = ET.SubElement(system, f"{{{ns}}}Elements")
-    for name, fmu in (("load", load_fmu), ("structure", structure_fmu)):
-        comp = ET.SubElement(elements, f"{{{ns}}}Component", name=name, source=str(fmu),
+    for name in ("load", "structure"):
+        comp = ET.SubElement(elements, f"{{{ns}}}Component", name=name, source=sources[name],
                              type="application/x-fmu-sharedlibrary")
         conn = ET.SubElement(comp, f"{{{ns}}}Connectors")
         for a, out, b, inp in conns:
@@ -181,15 +193,60 @@ def write_ssd(path: Path, structure_fmu: Path, load_fmu: Path, conns, stop: floa
     for a, out, b, inp in conns:
         ET.SubElement(cs, f"{{{ns}}}Connection", startElement=a, startConnector=out, endElement=b, endConnector=inp)
     ET.SubElement(root, f"{{{ns}}}DefaultExperiment", startTime="0", stopTime=repr(stop))
-    ET.ElementTree(root).write(path, xml_declaration=True, encoding="UTF-8")
+    ann = ET.SubElement(ET.SubElement(root, f"{{{nc}}}Annotations"), f"{{{nc}}}Annotation", type=STEP_ANNOTATION)
+    ET.SubElement(ann, "CommunicationStep", stepSize=repr(step))
+    return ET.ElementTree(root)
+
+
+def write_ssd(path: Path, structure_fmu: Path, load_fmu: Path, conns, stop: float, step: float):
+    """The connections as SSP 1.0: `path` ending in .ssp writes an archive (SystemStructure.ssd
+    with the two FMUs under resources/); otherwise a SystemStructure.ssd whose components are
+    referenced relative to its own folder. The step goes into an annotation
+    (`read_ssd_step`)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fmus = {"load": Path(load_fmu), "structure": Path(structure_fmu)}
+    if path.suffix == ".ssp":
+        import zipfile
+        sources = {k: f"resources/{k}.fmu" for k in fmus}
+        tree = _ssd_tree(sources, conns, stop, step)
+        with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
+            z.writestr("SystemStructure.ssd", ET.tostring(tree.getroot(), xml_declaration=True, encoding="UTF-8"))
+            for k, f in fmus.items():
+                z.write(f, sources[k])
+        return path
+    base = path.resolve().parent
+    sources = {k: Path(os.path.relpath(f.resolve(), base)).as_posix() for k, f in fmus.items()}
+    _ssd_tree(sources, conns, stop, step).write(path, xml_declaration=True, encoding="UTF-8")
     return path
 
 
+def _ssd_root(path: Path):
+    path = Path(path)
+    if path.suffix == ".ssp":
+        import zipfile
+        with zipfile.ZipFile(path) as z:
+            return ET.fromstring(z.read("SystemStructure.ssd"))
+    return ET.parse(path).getroot()
+
+
 def read_ssd(path: Path) -> list[tuple[str, str, str, str]]:
-    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription"}
-    root = ET.parse(path).getroot()
+    """The connections of an .ssd file or .ssp archive."""
+    ns = {"ssd": SSD_NS}
+    root = _ssd_root(path)
     return [(c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
             for c in root.iterfind(".//ssd:Connection", ns)]
+
+
+def read_ssd_step(path: Path) -> float | None:
+    """The communication step stored by write_ssd, if any."""
+    ns = {"ssc": SSC_NS}
+    for a in _ssd_root(path).iterfind(".//ssc:Annotation", ns):
+        if a.get("type") == STEP_ANNOTATION:
+            s = a.find("CommunicationStep")
+            if s is not None:
+                return float(s.get("stepSize"))
+    return None
 
 
 class CosimError(RuntimeError):
@@ -326,7 +383,7 @@ def main(argv=None) -> int:
     ap.add_argument("--step", type=float, help="communication step (s); default: its step size")
     ap.add_argument("--min-step", type=float, help="smallest retry step after fmi3Discard (s)")
     ap.add_argument("--no-intermediate", action="store_true", help="hold inputs over each step")
-    ap.add_argument("--ssd", type=Path, help="also write the connections as SystemStructure.ssd")
+    ap.add_argument("--ssd", type=Path, help="also write the connections as SystemStructure.ssd (or an .ssp archive)")
     ap.add_argument("--connections", type=Path, help="read the connections from an .ssd file")
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "cosim", help="output folder")
     a = ap.parse_args(argv)
@@ -344,7 +401,7 @@ def main(argv=None) -> int:
         load = a.load
     de = read_model_description(str(structure)).defaultExperiment
     stop = a.stop or float(de.stopTime)
-    step = a.step or float(de.stepSize)
+    step = a.step or (a.connections and read_ssd_step(a.connections)) or float(de.stepSize)
     conns = read_ssd(a.connections) if a.connections else None
     if a.ssd:
         c = Component(load, "load"), Component(structure, "structure")

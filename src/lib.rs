@@ -29,6 +29,7 @@ pub mod coupling;
 pub mod fmi;
 pub mod metrics;
 pub mod output;
+pub mod outputs;
 pub mod package;
 pub mod run;
 pub mod scene;

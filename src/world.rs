@@ -91,7 +91,7 @@ pub enum Target {
     Particle(usize),
 }
 
-/// A monitor point (FMU output `monitor.<name>.displacement`).
+/// A monitor point (FMU outputs `monitor.<name>.displacement.x|y|z`).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Monitor {
     /// Name.
@@ -367,13 +367,14 @@ impl World {
         }
     }
 
-    /// Sets the held pressure of zone `name`; refuses unknown zones and negative or non-finite
+    /// Sets the held (gauge) pressure of zone `name`; refuses unknown zones and non-finite
     /// values.
     pub fn set_pressure(&mut self, name: &str, p: f64) -> crate::Result<()> {
-        if !(p.is_finite() && p >= 0.0) {
+        // Gauge pressure: suction (p < 0) is real; the FMU bounds it below by −ambient.
+        if !p.is_finite() {
             return Err(crate::Error::Input {
                 name: format!("load.{name}.pressure"),
-                message: format!("pressure must be finite and ≥ 0 Pa, got {p}"),
+                message: format!("pressure must be finite, got {p}"),
             });
         }
         match self.zones.iter_mut().find(|z| z.name == name) {
@@ -502,52 +503,13 @@ impl World {
             .map_or(0.0, |c| c.converted_fraction())
     }
 
-    /// The output row at the current time (names of DESIGN.md's public contract; the order is
-    /// that of the FMU's output variables).
+    /// The output row at the current time: names and layout from [`crate::outputs`] (DESIGN.md's
+    /// public contract; the order is that of the FMU's output variables).
     pub fn outputs(&self) -> Outputs {
-        let e = &self.energy;
-        let fr = self
-            .dem
-            .as_ref()
-            .map(|d| {
-                let attached = self.coupling.as_ref().map(|c| c.attached(d.len()));
-                crate::metrics::fragments(d, attached.as_deref(), self.settings.min_particles)
-            })
-            .unwrap_or_default();
-        let mut o: Outputs = vec![
-            ("damage.convertedFraction".into(), self.converted_fraction()),
-            (
-                "damage.brokenBondFraction".into(),
-                self.broken_bond_fraction(),
-            ),
-            ("damage.maxTrescaRatio".into(), self.max_tresca_ratio()),
-            ("fragments.count".into(), fr.count as f64),
-            ("fragments.largestMass".into(), fr.largest_mass),
-            ("fragments.ejectedMass".into(), fr.ejected_mass),
-            ("fragments.maxSpeed".into(), fr.max_speed),
-            ("fragments.kineticEnergy".into(), fr.kinetic_energy),
-            ("energy.kinetic".into(), e.kinetic),
-            ("energy.strain".into(), e.strain),
-            ("energy.externalWork".into(), e.external),
-            ("energy.dissipated".into(), e.dissipated()),
-            ("energy.balanceError".into(), e.balance_error()),
-            ("solver.substeps".into(), self.last_substeps as f64),
-            ("solver.dt".into(), self.dt_prev),
-            ("solver.particles".into(), self.particles() as f64),
-            ("solver.elements".into(), self.elements() as f64),
-        ];
-        for m in &self.monitors {
-            let u = self.monitor_displacement(m);
-            for k in 0..self.dim {
-                o.push((format!("monitor.{}.displacement[{}]", m.name, k + 1), u[k]));
-            }
-        }
-        for z in &self.zones {
-            let (un, vn) = self.zone_normal_motion(z);
-            o.push((format!("load.{}.normalDisplacement", z.name), un));
-            o.push((format!("load.{}.normalVelocity", z.name), vn));
-        }
-        o
+        crate::outputs::names(self)
+            .into_iter()
+            .zip(crate::outputs::values(self))
+            .collect()
     }
 
     /// Mean normal displacement (m) and velocity (m/s) of a zone, for two-way coupling:

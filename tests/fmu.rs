@@ -9,14 +9,16 @@
 //! each with the standard's contract as its safety argument.
 
 use demfem::fmi::api::*;
-use demfem::fmi::instance::{Instance, Mode, Setup};
+use demfem::fmi::instance::{Instance, Setup};
 use demfem::fmi::logging::Logger;
+use demfem::fmi::mode::Mode;
+use demfem::fmi::sys::*;
 use demfem::fmi::token::token;
 use demfem::fmi::variables::{
-    Causality, Table, VR_DT_SAFETY, VR_INPUTS, VR_MIN_PARTICLES, VR_OUTPUTS, VR_TIME,
+    Causality, Table, Type, Var, VR_DT_SAFETY, VR_INPUTS, VR_MIN_PARTICLES, VR_MONITORS,
+    VR_OUTPUTS, VR_TIME,
 };
 use demfem::scene::Scene;
-use fmi_sys::fmi3::*;
 use std::ffi::{c_void, CStr, CString};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
@@ -139,7 +141,7 @@ unsafe extern "C" fn update_cb(
         env.set_status.lock().unwrap().push(s);
     }
     if *env.illegal_at.lock().unwrap() == Some(n) {
-        let (vr, mut v) = ([VR_SUBSTEPS], [0.0]);
+        let (vr, mut v) = ([VR_OUTPUTS], [0.0]);
         // SAFETY: as above.
         let s = unsafe { fmi3GetFloat64(inst, vr.as_ptr(), 1, v.as_mut_ptr(), 1) };
         env.set_status.lock().unwrap().push(s);
@@ -257,17 +259,35 @@ impl Fmu {
         (s, v)
     }
 
-    /// All Float64 outputs, flattened.
+    fn get_u64(&self, vrs: &[u32], n: usize) -> (fmi3Status, Vec<u64>) {
+        let mut v = vec![u64::MAX; n];
+        // SAFETY: arrays of the lengths given.
+        let s = unsafe { fmi3GetUInt64(self.inst, vrs.as_ptr(), vrs.len(), v.as_mut_ptr(), n) };
+        (s, v)
+    }
+
+    /// All outputs in row order (value-reference order), the UInt64 counts as f64.
     fn outputs(&self, table: &Table) -> Vec<f64> {
-        let vrs: Vec<u32> = table
+        let outs: Vec<&Var> = table
             .vars
             .iter()
             .filter(|v| v.causality == Causality::Output)
-            .map(|v| v.vr)
             .collect();
-        let (s, v) = self.get(&vrs, table.row_len);
+        assert_eq!(outs.len(), table.row_len);
+        let of =
+            |ty: Type| -> Vec<u32> { outs.iter().filter(|v| v.ty == ty).map(|v| v.vr).collect() };
+        let (f, u) = (of(Type::Float64), of(Type::UInt64));
+        let (s, fv) = self.get(&f, f.len());
         assert_eq!(s, OK, "{}", self.log_text());
-        v
+        let (s, uv) = self.get_u64(&u, u.len());
+        assert_eq!(s, OK, "{}", self.log_text());
+        let (mut fi, mut ui) = (fv.into_iter(), uv.into_iter());
+        outs.iter()
+            .map(|v| match v.ty {
+                Type::Float64 => fi.next().unwrap(),
+                Type::UInt64 => ui.next().unwrap() as f64,
+            })
+            .collect()
     }
 
     fn step(&self, t: f64, h: f64) -> (fmi3Status, bool, f64) {
@@ -344,6 +364,18 @@ fn table_of(text: &str) -> Table {
 // modelDescription.xml and the variable table
 // ------------------------------------------------------------------------------------------
 
+/// modelDescription.xml without its generationDateAndTime (the one attribute that changes from
+/// packaging to packaging).
+fn undated(xml: &str) -> String {
+    match xml.find("generationDateAndTime=\"") {
+        Some(i) => {
+            let j = i + xml[i..].find("\" ").map_or(0, |k| k + 2);
+            format!("{}{}", &xml[..i], &xml[j..])
+        }
+        None => xml.to_string(),
+    }
+}
+
 #[test]
 fn kept_model_descriptions_match_the_packager() {
     let bless = std::env::var_os("DEMFEM_BLESS").is_some();
@@ -360,7 +392,7 @@ fn kept_model_descriptions_match_the_packager() {
         if bless {
             std::fs::create_dir_all(kept.parent().unwrap()).unwrap();
             std::fs::write(&kept, &xml).unwrap();
-        } else if std::fs::read_to_string(&kept).ok().as_deref() != Some(xml.as_str()) {
+        } else if std::fs::read_to_string(&kept).ok().map(|k| undated(&k)) != Some(undated(&xml)) {
             drift.push(kept.display().to_string());
         }
     }
@@ -437,13 +469,37 @@ fn every_value_reference_of_the_table_is_in_the_kept_xml() {
     }
 }
 
+/// The FMU's output variables and the world's row (`series.csv`) come from one table: for the
+/// verification scenes (plain names, so FMU name = column name) the variable bound to column k
+/// is named like column k, and every column has exactly one variable.
 #[test]
-fn table_row_matches_the_world_outputs() {
+fn output_variables_are_the_columns_of_the_world_row() {
     for path in verification_scenes() {
         let scene = Scene::load(&path).unwrap();
         let (world, _) = demfem::scene::build::build(&scene).unwrap();
         let names: Vec<String> = world.outputs().into_iter().map(|(n, _)| n).collect();
-        assert_eq!(names, Table::new(&scene).row_names(), "{}", path.display());
+        let table = Table::new(&scene);
+        assert_eq!(names.len(), table.row_len, "{}", path.display());
+        let mut seen = vec![0; names.len()];
+        for v in table
+            .vars
+            .iter()
+            .filter(|v| v.causality == Causality::Output)
+        {
+            let demfem::fmi::variables::Binding::Output { column } = v.binding else {
+                panic!("{} is not bound to a column", v.name)
+            };
+            assert_eq!(v.name, names[column], "{}", path.display());
+            seen[column] += 1;
+        }
+        assert!(seen.iter().all(|&n| n == 1), "{}", path.display());
+        for m in &scene.monitors {
+            for (a, axis) in ["x", "y", "z"][..scene.scene.dimension].iter().enumerate() {
+                let name = format!("monitor.{}.displacement.{axis}", m.name);
+                assert!(names.contains(&name), "{name} in {}", path.display());
+                let _ = a;
+            }
+        }
     }
 }
 
@@ -458,7 +514,9 @@ fn table_has_one_input_per_zone_and_strength_parameters() {
         !names.contains(&"material.concrete.trescaStrength"),
         "no Tresca strength in that scene"
     );
-    assert!(names.contains(&"monitor.mid.displacement"));
+    assert!(names.contains(&"monitor.mid.displacement.x"));
+    assert!(names.contains(&"monitor.mid.displacement.y"));
+    assert!(!names.contains(&"monitor.mid.displacement.z"), "a 2D scene");
     let c = table_of(&example("collision"));
     assert!(
         c.vars.iter().all(|v| v.causality != Causality::Input),
@@ -594,31 +652,49 @@ fn illegal_calls_are_errors_and_the_error_mode_is_left_by_reset() {
     // Terminate, then outputs can still be read but no more steps.
     // SAFETY: live instance.
     assert_eq!(unsafe { fmi3Terminate(fmu.inst) }, OK);
-    assert_eq!(fmu.get(&[VR_SUBSTEPS], 1).0, OK);
+    assert_eq!(fmu.get(&[VR_OUTPUTS], 1).0, OK);
+    assert_eq!(fmu.get_u64(&[VR_SUBSTEPS], 1).0, OK);
     assert_eq!(fmu.step(0.0, 1e-5).0, ERROR);
 }
 
+/// Inputs are gauge pressures: any finite value ≥ −ambient is taken (suction), NaN, ±inf and
+/// values below −ambient are refused with fmi3Error, the input keeps its value and the
+/// instance stays in its mode (README "Input pressures").
 #[test]
-fn pressures_must_be_finite_and_not_negative() {
+fn pressures_are_finite_gauge_pressures_above_vacuum() {
     let text = example("box_pulse");
     let (res, tok) = resources_with("pressure", &text);
-    for bad in [-1.0, f64::NAN, f64::INFINITY] {
-        let fmu = Fmu::new(&res, &tok);
-        fmu.init();
-        assert_eq!(fmu.set(&[VR_INPUTS], &[2e6]), OK);
-        let st = fmu.get_state();
-        assert_eq!(fmu.set(&[VR_INPUTS], &[bad]), ERROR);
+    let fmu = Fmu::new(&res, &tok);
+    fmu.init();
+    for good in [-1.0, -5e4, -101_325.0, 0.0, 2e6] {
+        assert_eq!(fmu.set(&[VR_INPUTS], &[good]), OK, "{good}");
+        assert_eq!(fmu.get(&[VR_INPUTS], 1), (OK, vec![good]));
+    }
+    assert_eq!(fmu.set(&[VR_INPUTS], &[2e6]), OK);
+    for bad in [-101_325.5, -1e9, f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+        assert_eq!(fmu.set(&[VR_INPUTS], &[bad]), ERROR, "{bad}");
         assert!(
             fmu.log_text()
-                .contains("load.top.pressure: the pressure must be finite and ≥ 0 Pa"),
+                .contains("load.top.pressure: ")
+                && fmu.log_text().contains("refused: an input pressure is a gauge pressure, finite and >= -ambient = -101325 Pa; the input keeps its previous value"),
             "{}",
             fmu.log_text()
         );
-        // The instance is in its Error mode; the state saved before is intact and restorable.
-        assert_eq!(fmu.set_state(st), OK);
-        assert_eq!(fmu.get(&[VR_INPUTS], 1), (OK, vec![2e6]));
-        fmu.free_state(st);
+        // Not in the Error mode: the input reads back unchanged and the FMU steps on.
+        assert_eq!(fmu.get(&[VR_INPUTS], 1), (OK, vec![2e6]), "{bad}");
     }
+    let (s, _, t) = fmu.step(0.0, 1e-5);
+    assert_eq!(s, OK, "{}", fmu.log_text());
+    assert!((t - 1e-5).abs() < 1e-18);
+    // A scene's own ambient pressure moves the bound.
+    let thin = text.replacen("[scene]\n", "[scene]\nambient_pressure = 5e4\n", 1);
+    assert_ne!(thin, text);
+    let (res2, tok2) = resources_with("pressure_ambient", &thin);
+    let fmu2 = Fmu::new(&res2, &tok2);
+    fmu2.init();
+    assert_eq!(fmu2.set(&[VR_INPUTS], &[-5e4]), OK);
+    assert_eq!(fmu2.set(&[VR_INPUTS], &[-5.0001e4]), ERROR);
+    assert_eq!(fmu2.get(&[VR_INPUTS], 1), (OK, vec![-5e4]));
     // Safe layer: a refused value leaves the held input as it was, and the instance usable.
     let inst = Instance::new(
         Setup {
@@ -636,7 +712,9 @@ fn pressures_must_be_finite_and_not_negative() {
     inst.enter_initialization_mode(0.0, None).unwrap();
     inst.exit_initialization_mode().unwrap();
     inst.set_f64(&[VR_INPUTS], &[3e6]).unwrap();
-    assert!(inst.set_f64(&[VR_INPUTS, VR_INPUTS], &[1.0, -5.0]).is_err());
+    assert!(inst
+        .set_f64(&[VR_INPUTS, VR_INPUTS], &[1.0, f64::NAN])
+        .is_err());
     let mut v = [0.0];
     inst.get_f64(&[VR_INPUTS], &mut v).unwrap();
     assert_eq!(v[0], 3e6, "all values are checked before any is applied");
@@ -681,22 +759,34 @@ fn parameters_apply_before_initialization_only() {
     assert_eq!(third.set(&[VR_DT_SAFETY], &[1.5]), ERROR);
 }
 
+/// A value inside the declared range that the scene refuses (a strength of 0: min is inclusive
+/// in FMI 3.0, strengths must be > 0) is reported at exit from initialization; a value outside
+/// it (dtSafety = 0, below its small positive min) is refused at once without entering the
+/// Error mode.
 #[test]
 fn a_bad_parameter_value_is_reported_at_exit_initialization() {
-    let text = example("box_pulse");
+    let text = example("lattice_wave");
+    let table = table_of(&text);
+    let vr = table
+        .by_name("material.concrete.tensileStrength")
+        .expect("parameter")
+        .vr;
     let (res, tok) = resources_with("badparam", &text);
     let fmu = Fmu::new(&res, &tok);
-    assert_eq!(
-        fmu.set(&[VR_DT_SAFETY], &[0.0]),
-        OK,
-        "in its declared range [0, 1]"
+    assert_eq!(fmu.set(&[VR_DT_SAFETY], &[0.0]), ERROR, "below min = 1e-3");
+    assert!(
+        fmu.log_text()
+            .contains("solver.dtSafety: 0 is outside its range [0.001, 1]"),
+        "{}",
+        fmu.log_text()
     );
+    assert_eq!(fmu.set(&[vr], &[0.0]), OK, "in its declared range [0, inf)");
     assert_eq!(fmu.enter(None), OK);
     assert_eq!(fmu.exit(), ERROR);
     let log = fmu.log_text();
     assert!(
-        log.contains("solver.dt_safety: expected a fraction in (0, 1], got 0")
-            && log.contains("solver.dtSafety = 0"),
+        log.contains("tensile_strength: expected a finite number > 0, got 0")
+            && log.contains("material.concrete.tensileStrength = 0"),
         "{log}"
     );
 }
@@ -1214,4 +1304,131 @@ fn value_reference_blocks_refuse_to_overflow() {
     assert!(e.contains("would share value reference"), "{e}");
     assert!(demfem::package::model_description(&scene, "{x}").is_err());
     assert!(table_of(&example("box_pulse")).check().is_ok());
+}
+
+/// Suction is applied as a load: with bulk viscosity off, the bar of bar_wave is linear elastic
+/// and every operation of a subcycle is linear in the load, and IEEE negation is exact, so the
+/// response to −p is bit for bit the negation of the response to +p (monitor displacement and
+/// zone motion); the zone moves inward (negative normal displacement) under +p and outward
+/// under suction.
+#[test]
+fn suction_is_applied_as_the_exact_negative_of_pressure() {
+    let text = example("bar_wave").replacen(
+        "[solver]\n",
+        "[solver]\nbulk_viscosity = { linear = 0.0, quadratic = 0.0 }\n",
+        1,
+    );
+    assert!(text.contains("bulk_viscosity"));
+    let table = table_of(&text);
+    let (res, tok) = resources_with("suction", &text);
+    let run = |p: f64| {
+        let fmu = Fmu::new(&res, &tok);
+        fmu.init();
+        assert_eq!(fmu.set(&[VR_INPUTS], &[p]), OK);
+        let mut t = 0.0;
+        for _ in 0..5 {
+            let (s, _, last) = fmu.step(t, 2e-6);
+            assert_eq!(s, OK, "{}", fmu.log_text());
+            t = last;
+        }
+        let names: Vec<&str> = table
+            .vars
+            .iter()
+            .filter(|v| v.causality == Causality::Output)
+            .map(|v| v.name.as_str())
+            .collect();
+        let out = fmu.outputs(&table);
+        let at = |n: &str| out[names.iter().position(|x| *x == n).unwrap()];
+        (
+            at("monitor.mid.displacement.x"),
+            at("load.end.normalDisplacement"),
+        )
+    };
+    let (up, zp) = run(5e4);
+    let (us, zs) = run(-5e4);
+    assert!(
+        zp < 0.0 && zs > 0.0,
+        "inward under pressure {zp}, outward under suction {zs}"
+    );
+    assert_eq!(zs.to_bits(), (-zp).to_bits(), "zone: {zs} vs {zp}");
+    // (== rather than bits here: at a point the wave has not reached both are ±0.)
+    assert_eq!(us, -up, "monitor: {us} vs {up}");
+}
+
+/// A wrong nValues is refused with fmi3Error and a message, reads or writes nothing, and does
+/// not put the instance in its Error mode (README "Wrong nValues").
+#[test]
+fn a_wrong_n_values_is_refused_without_entering_the_error_mode() {
+    let text = example("box_pulse");
+    let (res, tok) = resources_with("nvalues", &text);
+    let fmu = Fmu::new(&res, &tok);
+    fmu.init();
+    assert_eq!(fmu.set(&[VR_INPUTS], &[1e6]), OK);
+    let (s, v) = fmu.get(&[VR_TIME, VR_INPUTS], 3);
+    assert_eq!(s, ERROR);
+    assert!(v.iter().all(|x| x.is_nan()), "nothing written: {v:?}");
+    assert!(
+        fmu.log_text()
+            .contains("fmi3GetFloat64: nValues = 3 but the 2 value references hold 2 values"),
+        "{}",
+        fmu.log_text()
+    );
+    // SAFETY: arrays of the lengths given (1 reference, 2 values).
+    let s = unsafe { fmi3SetFloat64(fmu.inst, [VR_INPUTS].as_ptr(), 1, [2e6, 3e6].as_ptr(), 2) };
+    assert_eq!(s, ERROR);
+    assert_eq!(fmu.get_u64(&[VR_SUBSTEPS], 2).0, ERROR);
+    // Still in step mode, nothing changed: the input is 1e6 and the FMU steps.
+    assert_eq!(fmu.get(&[VR_INPUTS], 1), (OK, vec![1e6]));
+    assert_eq!(fmu.step(0.0, 1e-5).0, OK, "{}", fmu.log_text());
+    assert!(fmu.get_u64(&[VR_SUBSTEPS], 1).1[0] >= 1);
+}
+
+/// Monitor outputs are scalars `.x`, `.y` (`.z` in 3D) at 2100 + 3 m + axis, and equal the
+/// world's monitor displacement; counts are UInt64 outputs.
+#[test]
+fn monitors_are_scalars_and_counts_are_uint64() {
+    let text = example("bar_wave");
+    let table = table_of(&text);
+    let x = table.by_name("monitor.mid.displacement.x").expect(".x");
+    let y = table.by_name("monitor.mid.displacement.y").expect(".y");
+    assert_eq!((x.vr, y.vr), (VR_MONITORS, VR_MONITORS + 1));
+    assert!(table.by_name("monitor.mid.displacement").is_none());
+    for n in [
+        "fragments.count",
+        "solver.substeps",
+        "solver.particles",
+        "solver.elements",
+    ] {
+        assert_eq!(table.by_name(n).unwrap().ty, Type::UInt64, "{n}");
+    }
+    let (res, tok) = resources_with("monitor_scalars", &text);
+    let fmu = Fmu::new(&res, &tok);
+    fmu.init();
+    assert_eq!(fmu.set(&[VR_INPUTS], &[1e7]), OK);
+    let mut t = 0.0;
+    for _ in 0..10 {
+        t = fmu.step(t, 2e-6).2;
+    }
+    // The pulse has not reached the middle of the 1 m bar (c ≈ 5 km/s, 20 µs ≈ 0.1 m).
+    let (s, v) = fmu.get(&[x.vr, y.vr], 2);
+    assert_eq!(s, OK);
+    assert_eq!(v, vec![0.0, 0.0]);
+    let (s, n) = fmu.get_u64(&[VR_OUTPUTS + 16], 1);
+    assert_eq!((s, n[0] > 0), (OK, true), "solver.elements");
+}
+
+/// Non-ASCII names give valid structured names (`_` for each other character), the
+/// description keeps the original, and two names that map to one are refused.
+#[test]
+fn non_ascii_material_names_are_sanitized() {
+    let text = example("lattice_wave").replace("\"concrete\"", "\"béton\"");
+    assert!(text.contains("béton"));
+    let t = table_of(&text);
+    let v = t
+        .by_name("material.b_ton.tensileStrength")
+        .expect("sanitized");
+    assert!(v.description.contains("béton"), "{}", v.description);
+    assert!(t.vars.iter().all(|v| v.name.is_ascii()));
+    assert_eq!(demfem::fmi::variables::element("été 1"), "'_t_ 1'");
+    assert_eq!(demfem::fmi::variables::element("a'b"), "'a\\'b'");
 }

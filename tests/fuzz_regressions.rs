@@ -13,7 +13,7 @@
 //! seeds (serialized FMU states and checkpoints of two small scenes) after a format change.
 
 use demfem::checkpoint::{self, Checkpoint, CheckpointRef};
-use demfem::fmi::instance::Mode;
+use demfem::fmi::mode::Mode;
 use demfem::fmi::state::{self, Snapshot};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::path::PathBuf;
@@ -213,7 +213,7 @@ fn state_seeds_round_trip() {
             mode: Mode::StepMode,
             params: Default::default(),
             inputs: vec![0.0; world.zones.len()],
-            outputs: Some(world.outputs().into_iter().map(|(_, v)| v).collect()),
+            load_time: None,
             world: Some(world.clone()),
             start_time: 0.0,
             stop_time: Some(1e-3),

@@ -1,12 +1,15 @@
-//! The C API: all 75 functions of `fmi3Functions.h`, hand-written, with the C types of
-//! `fmi-sys` and a compile-time check of each against its `fmi3…TYPE` typedef.
+//! The C API: all 75 functions of `fmi3Functions.h`, hand-written, with the committed C types
+//! of [`super::sys`] and a compile-time check of each against its `fmi3…TYPE` typedef.
 //!
 //! This shell only turns C arguments into Rust values (NULL checks, arrays into slices, C
 //! strings into `String`s) and hands them to [`Instance`]; every body runs inside
 //! `catch_unwind`, so no panic reaches the importer: a panic is logged and answered with
 //! fmi3Error (the instance then is in its Error mode), or fmi3Fatal if even that failed.
 //! Failures are logged under the category of their status, prefixed with the function's name;
-//! every fmi3Error moves the instance to Error.
+//! every fmi3Error moves the instance to Error, except a refused value (a wrong `nValues` on a
+//! get or set, a NaN, infinite or below −ambient input pressure, an out-of-range parameter):
+//! that call returns fmi3Error and logs why, changes nothing, and the instance stays usable in
+//! its mode.
 //!
 //! Supported: everything Co-Simulation needs (instantiation, initialization, Float64 and
 //! UInt64 get/set, DoStep with intermediate update and early return, Terminate, Reset, FMU
@@ -26,10 +29,11 @@
 // The safety contract of every function is the one stated for the module (the standard's).
 #![allow(clippy::missing_safety_doc)]
 
-use super::instance::{Call, Failure, Instance, Intermediate, Res, Setup, Status};
+use super::instance::{Instance, Intermediate, Setup};
 use super::logging::{Category, Logger};
+use super::mode::{Call, Failure, Res, Status};
 use super::state::{self, FmuState};
-use fmi_sys::fmi3::*;
+use super::sys::*;
 use std::ffi::{c_char, CStr};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
@@ -82,7 +86,7 @@ fn with_instance(
     let r = catch_unwind(AssertUnwindSafe(|| match body(inst) {
         Ok(s) => c_status(s),
         Err(fail) => {
-            if fail.status >= Status::Error {
+            if fail.status >= Status::Error && fail.enters_error {
                 inst.fail();
             }
             inst.log
@@ -444,10 +448,11 @@ const _: fmi3ResetTYPE = Some(fmi3Reset);
 // Getting and setting variable values
 // ------------------------------------------------------------------------------------------
 
-/// Get of a type without variables: fine for an empty list.
-fn get_none(
+/// Get or set of a type without variables: fine for an empty list.
+fn no_variables(
     instance: fmi3Instance,
     f: &str,
+    call: Call,
     ty: &str,
     vrs: *const fmi3ValueReference,
     n: usize,
@@ -455,45 +460,39 @@ fn get_none(
     with_instance(instance, f, |inst| {
         // SAFETY: valueReferences holds nValueReferences elements (FMI 3.0 §2.2.6.2).
         let vrs = unsafe { slice(vrs, n, "valueReferences")? };
-        inst.no_variables_of(Call::Get, ty, vrs).map(|_| Status::Ok)
+        inst.no_variables_of(call, ty, vrs).map(|_| Status::Ok)
     })
 }
 
-/// Set of a type without variables: fine for an empty list.
-fn set_none(
-    instance: fmi3Instance,
-    f: &str,
-    ty: &str,
-    vrs: *const fmi3ValueReference,
-    n: usize,
-) -> fmi3Status {
-    with_instance(instance, f, |inst| {
-        // SAFETY: valueReferences holds nValueReferences elements (FMI 3.0 §2.2.6.2).
-        let vrs = unsafe { slice(vrs, n, "valueReferences")? };
-        inst.no_variables_of(Call::Set, ty, vrs).map(|_| Status::Ok)
-    })
+/// The getters and setters of the types this FMU has no variable of: each checks its mode
+/// and succeeds for an empty list only (a value reference of another type is an error), and
+/// each is checked against its `fmi3…TYPE` typedef.
+macro_rules! no_variables {
+    ($($name:ident / $typedef:ident: $call:ident, $ty:literal, ($($arg:ident: $argty:ty),*);)*) => {
+        $(
+            #[doc = concat!("`", stringify!($name), "`: this FMU has no ", $ty, " variables; an empty list succeeds.")]
+            #[no_mangle]
+            pub unsafe extern "C" fn $name(
+                instance: fmi3Instance,
+                value_references: *const fmi3ValueReference,
+                n_value_references: usize,
+                $($arg: $argty),*
+            ) -> fmi3Status {
+                no_variables(
+                    instance,
+                    stringify!($name),
+                    Call::$call,
+                    $ty,
+                    value_references,
+                    n_value_references,
+                )
+            }
+            const _: $typedef = Some($name);
+        )*
+    };
 }
 
-/// fmi3GetFloat32: no Float32 variables.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3GetFloat32(
-    instance: fmi3Instance,
-    value_references: *const fmi3ValueReference,
-    n_value_references: usize,
-    _values: *mut fmi3Float32,
-    _n_values: usize,
-) -> fmi3Status {
-    get_none(
-        instance,
-        "fmi3GetFloat32",
-        "Float32",
-        value_references,
-        n_value_references,
-    )
-}
-const _: fmi3GetFloat32TYPE = Some(fmi3GetFloat32);
-
-/// fmi3GetFloat64: time, Float64 parameters, inputs and outputs (arrays flattened).
+/// fmi3GetFloat64: time, Float64 parameters, inputs and outputs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi3GetFloat64(
     instance: fmi3Instance,
@@ -515,140 +514,7 @@ pub unsafe extern "C" fn fmi3GetFloat64(
 }
 const _: fmi3GetFloat64TYPE = Some(fmi3GetFloat64);
 
-/// fmi3GetInt8: no Int8 variables.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3GetInt8(
-    instance: fmi3Instance,
-    value_references: *const fmi3ValueReference,
-    n_value_references: usize,
-    _values: *mut fmi3Int8,
-    _n_values: usize,
-) -> fmi3Status {
-    get_none(
-        instance,
-        "fmi3GetInt8",
-        "Int8",
-        value_references,
-        n_value_references,
-    )
-}
-const _: fmi3GetInt8TYPE = Some(fmi3GetInt8);
-
-/// fmi3GetUInt8: no UInt8 variables.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3GetUInt8(
-    instance: fmi3Instance,
-    value_references: *const fmi3ValueReference,
-    n_value_references: usize,
-    _values: *mut fmi3UInt8,
-    _n_values: usize,
-) -> fmi3Status {
-    get_none(
-        instance,
-        "fmi3GetUInt8",
-        "UInt8",
-        value_references,
-        n_value_references,
-    )
-}
-const _: fmi3GetUInt8TYPE = Some(fmi3GetUInt8);
-
-/// fmi3GetInt16: no Int16 variables.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3GetInt16(
-    instance: fmi3Instance,
-    value_references: *const fmi3ValueReference,
-    n_value_references: usize,
-    _values: *mut fmi3Int16,
-    _n_values: usize,
-) -> fmi3Status {
-    get_none(
-        instance,
-        "fmi3GetInt16",
-        "Int16",
-        value_references,
-        n_value_references,
-    )
-}
-const _: fmi3GetInt16TYPE = Some(fmi3GetInt16);
-
-/// fmi3GetUInt16: no UInt16 variables.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3GetUInt16(
-    instance: fmi3Instance,
-    value_references: *const fmi3ValueReference,
-    n_value_references: usize,
-    _values: *mut fmi3UInt16,
-    _n_values: usize,
-) -> fmi3Status {
-    get_none(
-        instance,
-        "fmi3GetUInt16",
-        "UInt16",
-        value_references,
-        n_value_references,
-    )
-}
-const _: fmi3GetUInt16TYPE = Some(fmi3GetUInt16);
-
-/// fmi3GetInt32: no Int32 variables.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3GetInt32(
-    instance: fmi3Instance,
-    value_references: *const fmi3ValueReference,
-    n_value_references: usize,
-    _values: *mut fmi3Int32,
-    _n_values: usize,
-) -> fmi3Status {
-    get_none(
-        instance,
-        "fmi3GetInt32",
-        "Int32",
-        value_references,
-        n_value_references,
-    )
-}
-const _: fmi3GetInt32TYPE = Some(fmi3GetInt32);
-
-/// fmi3GetUInt32: no UInt32 variables.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3GetUInt32(
-    instance: fmi3Instance,
-    value_references: *const fmi3ValueReference,
-    n_value_references: usize,
-    _values: *mut fmi3UInt32,
-    _n_values: usize,
-) -> fmi3Status {
-    get_none(
-        instance,
-        "fmi3GetUInt32",
-        "UInt32",
-        value_references,
-        n_value_references,
-    )
-}
-const _: fmi3GetUInt32TYPE = Some(fmi3GetUInt32);
-
-/// fmi3GetInt64: no Int64 variables.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3GetInt64(
-    instance: fmi3Instance,
-    value_references: *const fmi3ValueReference,
-    n_value_references: usize,
-    _values: *mut fmi3Int64,
-    _n_values: usize,
-) -> fmi3Status {
-    get_none(
-        instance,
-        "fmi3GetInt64",
-        "Int64",
-        value_references,
-        n_value_references,
-    )
-}
-const _: fmi3GetInt64TYPE = Some(fmi3GetInt64);
-
-/// fmi3GetUInt64: `fragments.minParticles`.
+/// fmi3GetUInt64: `fragments.minParticles` and the count outputs.
 #[no_mangle]
 pub unsafe extern "C" fn fmi3GetUInt64(
     instance: fmi3Instance,
@@ -670,64 +536,6 @@ pub unsafe extern "C" fn fmi3GetUInt64(
 }
 const _: fmi3GetUInt64TYPE = Some(fmi3GetUInt64);
 
-/// fmi3GetBoolean: no Boolean variables.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3GetBoolean(
-    instance: fmi3Instance,
-    value_references: *const fmi3ValueReference,
-    n_value_references: usize,
-    _values: *mut fmi3Boolean,
-    _n_values: usize,
-) -> fmi3Status {
-    get_none(
-        instance,
-        "fmi3GetBoolean",
-        "Boolean",
-        value_references,
-        n_value_references,
-    )
-}
-const _: fmi3GetBooleanTYPE = Some(fmi3GetBoolean);
-
-/// fmi3GetString: no String variables (so no string memory is ever handed out).
-#[no_mangle]
-pub unsafe extern "C" fn fmi3GetString(
-    instance: fmi3Instance,
-    value_references: *const fmi3ValueReference,
-    n_value_references: usize,
-    _values: *mut fmi3String,
-    _n_values: usize,
-) -> fmi3Status {
-    get_none(
-        instance,
-        "fmi3GetString",
-        "String",
-        value_references,
-        n_value_references,
-    )
-}
-const _: fmi3GetStringTYPE = Some(fmi3GetString);
-
-/// fmi3GetBinary: no Binary variables.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3GetBinary(
-    instance: fmi3Instance,
-    value_references: *const fmi3ValueReference,
-    n_value_references: usize,
-    _value_sizes: *mut usize,
-    _values: *mut fmi3Binary,
-    _n_values: usize,
-) -> fmi3Status {
-    get_none(
-        instance,
-        "fmi3GetBinary",
-        "Binary",
-        value_references,
-        n_value_references,
-    )
-}
-const _: fmi3GetBinaryTYPE = Some(fmi3GetBinary);
-
 /// fmi3GetClock: not supported.
 #[no_mangle]
 pub unsafe extern "C" fn fmi3GetClock(
@@ -740,27 +548,8 @@ pub unsafe extern "C" fn fmi3GetClock(
 }
 const _: fmi3GetClockTYPE = Some(fmi3GetClock);
 
-/// fmi3SetFloat32: no Float32 variables.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3SetFloat32(
-    instance: fmi3Instance,
-    value_references: *const fmi3ValueReference,
-    n_value_references: usize,
-    _values: *const fmi3Float32,
-    _n_values: usize,
-) -> fmi3Status {
-    set_none(
-        instance,
-        "fmi3SetFloat32",
-        "Float32",
-        value_references,
-        n_value_references,
-    )
-}
-const _: fmi3SetFloat32TYPE = Some(fmi3SetFloat32);
-
 /// fmi3SetFloat64: Float64 parameters (before initialization ends) and input pressures
-/// (finite and ≥ 0; also inside the intermediate-update callback).
+/// (gauge, finite and ≥ −ambient; also inside the intermediate-update callback).
 #[no_mangle]
 pub unsafe extern "C" fn fmi3SetFloat64(
     instance: fmi3Instance,
@@ -781,139 +570,6 @@ pub unsafe extern "C" fn fmi3SetFloat64(
     })
 }
 const _: fmi3SetFloat64TYPE = Some(fmi3SetFloat64);
-
-/// fmi3SetInt8: no Int8 variables.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3SetInt8(
-    instance: fmi3Instance,
-    value_references: *const fmi3ValueReference,
-    n_value_references: usize,
-    _values: *const fmi3Int8,
-    _n_values: usize,
-) -> fmi3Status {
-    set_none(
-        instance,
-        "fmi3SetInt8",
-        "Int8",
-        value_references,
-        n_value_references,
-    )
-}
-const _: fmi3SetInt8TYPE = Some(fmi3SetInt8);
-
-/// fmi3SetUInt8: no UInt8 variables.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3SetUInt8(
-    instance: fmi3Instance,
-    value_references: *const fmi3ValueReference,
-    n_value_references: usize,
-    _values: *const fmi3UInt8,
-    _n_values: usize,
-) -> fmi3Status {
-    set_none(
-        instance,
-        "fmi3SetUInt8",
-        "UInt8",
-        value_references,
-        n_value_references,
-    )
-}
-const _: fmi3SetUInt8TYPE = Some(fmi3SetUInt8);
-
-/// fmi3SetInt16: no Int16 variables.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3SetInt16(
-    instance: fmi3Instance,
-    value_references: *const fmi3ValueReference,
-    n_value_references: usize,
-    _values: *const fmi3Int16,
-    _n_values: usize,
-) -> fmi3Status {
-    set_none(
-        instance,
-        "fmi3SetInt16",
-        "Int16",
-        value_references,
-        n_value_references,
-    )
-}
-const _: fmi3SetInt16TYPE = Some(fmi3SetInt16);
-
-/// fmi3SetUInt16: no UInt16 variables.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3SetUInt16(
-    instance: fmi3Instance,
-    value_references: *const fmi3ValueReference,
-    n_value_references: usize,
-    _values: *const fmi3UInt16,
-    _n_values: usize,
-) -> fmi3Status {
-    set_none(
-        instance,
-        "fmi3SetUInt16",
-        "UInt16",
-        value_references,
-        n_value_references,
-    )
-}
-const _: fmi3SetUInt16TYPE = Some(fmi3SetUInt16);
-
-/// fmi3SetInt32: no Int32 variables.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3SetInt32(
-    instance: fmi3Instance,
-    value_references: *const fmi3ValueReference,
-    n_value_references: usize,
-    _values: *const fmi3Int32,
-    _n_values: usize,
-) -> fmi3Status {
-    set_none(
-        instance,
-        "fmi3SetInt32",
-        "Int32",
-        value_references,
-        n_value_references,
-    )
-}
-const _: fmi3SetInt32TYPE = Some(fmi3SetInt32);
-
-/// fmi3SetUInt32: no UInt32 variables.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3SetUInt32(
-    instance: fmi3Instance,
-    value_references: *const fmi3ValueReference,
-    n_value_references: usize,
-    _values: *const fmi3UInt32,
-    _n_values: usize,
-) -> fmi3Status {
-    set_none(
-        instance,
-        "fmi3SetUInt32",
-        "UInt32",
-        value_references,
-        n_value_references,
-    )
-}
-const _: fmi3SetUInt32TYPE = Some(fmi3SetUInt32);
-
-/// fmi3SetInt64: no Int64 variables.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3SetInt64(
-    instance: fmi3Instance,
-    value_references: *const fmi3ValueReference,
-    n_value_references: usize,
-    _values: *const fmi3Int64,
-    _n_values: usize,
-) -> fmi3Status {
-    set_none(
-        instance,
-        "fmi3SetInt64",
-        "Int64",
-        value_references,
-        n_value_references,
-    )
-}
-const _: fmi3SetInt64TYPE = Some(fmi3SetInt64);
 
 /// fmi3SetUInt64: `fragments.minParticles` (before initialization ends).
 #[no_mangle]
@@ -937,63 +593,30 @@ pub unsafe extern "C" fn fmi3SetUInt64(
 }
 const _: fmi3SetUInt64TYPE = Some(fmi3SetUInt64);
 
-/// fmi3SetBoolean: no Boolean variables.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3SetBoolean(
-    instance: fmi3Instance,
-    value_references: *const fmi3ValueReference,
-    n_value_references: usize,
-    _values: *const fmi3Boolean,
-    _n_values: usize,
-) -> fmi3Status {
-    set_none(
-        instance,
-        "fmi3SetBoolean",
-        "Boolean",
-        value_references,
-        n_value_references,
-    )
+no_variables! {
+    fmi3GetFloat32 / fmi3GetFloat32TYPE: Get, "Float32", (_values: *mut fmi3Float32, _n_values: usize);
+    fmi3GetInt8 / fmi3GetInt8TYPE: Get, "Int8", (_values: *mut fmi3Int8, _n_values: usize);
+    fmi3GetUInt8 / fmi3GetUInt8TYPE: Get, "UInt8", (_values: *mut fmi3UInt8, _n_values: usize);
+    fmi3GetInt16 / fmi3GetInt16TYPE: Get, "Int16", (_values: *mut fmi3Int16, _n_values: usize);
+    fmi3GetUInt16 / fmi3GetUInt16TYPE: Get, "UInt16", (_values: *mut fmi3UInt16, _n_values: usize);
+    fmi3GetInt32 / fmi3GetInt32TYPE: Get, "Int32", (_values: *mut fmi3Int32, _n_values: usize);
+    fmi3GetUInt32 / fmi3GetUInt32TYPE: Get, "UInt32", (_values: *mut fmi3UInt32, _n_values: usize);
+    fmi3GetInt64 / fmi3GetInt64TYPE: Get, "Int64", (_values: *mut fmi3Int64, _n_values: usize);
+    fmi3GetBoolean / fmi3GetBooleanTYPE: Get, "Boolean", (_values: *mut fmi3Boolean, _n_values: usize);
+    fmi3GetString / fmi3GetStringTYPE: Get, "String", (_values: *mut fmi3String, _n_values: usize);
+    fmi3GetBinary / fmi3GetBinaryTYPE: Get, "Binary", (_value_sizes: *mut usize, _values: *mut fmi3Binary, _n_values: usize);
+    fmi3SetFloat32 / fmi3SetFloat32TYPE: Set, "Float32", (_values: *const fmi3Float32, _n_values: usize);
+    fmi3SetInt8 / fmi3SetInt8TYPE: Set, "Int8", (_values: *const fmi3Int8, _n_values: usize);
+    fmi3SetUInt8 / fmi3SetUInt8TYPE: Set, "UInt8", (_values: *const fmi3UInt8, _n_values: usize);
+    fmi3SetInt16 / fmi3SetInt16TYPE: Set, "Int16", (_values: *const fmi3Int16, _n_values: usize);
+    fmi3SetUInt16 / fmi3SetUInt16TYPE: Set, "UInt16", (_values: *const fmi3UInt16, _n_values: usize);
+    fmi3SetInt32 / fmi3SetInt32TYPE: Set, "Int32", (_values: *const fmi3Int32, _n_values: usize);
+    fmi3SetUInt32 / fmi3SetUInt32TYPE: Set, "UInt32", (_values: *const fmi3UInt32, _n_values: usize);
+    fmi3SetInt64 / fmi3SetInt64TYPE: Set, "Int64", (_values: *const fmi3Int64, _n_values: usize);
+    fmi3SetBoolean / fmi3SetBooleanTYPE: Set, "Boolean", (_values: *const fmi3Boolean, _n_values: usize);
+    fmi3SetString / fmi3SetStringTYPE: Set, "String", (_values: *const fmi3String, _n_values: usize);
+    fmi3SetBinary / fmi3SetBinaryTYPE: Set, "Binary", (_value_sizes: *const usize, _values: *const fmi3Binary, _n_values: usize);
 }
-const _: fmi3SetBooleanTYPE = Some(fmi3SetBoolean);
-
-/// fmi3SetString: no String variables.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3SetString(
-    instance: fmi3Instance,
-    value_references: *const fmi3ValueReference,
-    n_value_references: usize,
-    _values: *const fmi3String,
-    _n_values: usize,
-) -> fmi3Status {
-    set_none(
-        instance,
-        "fmi3SetString",
-        "String",
-        value_references,
-        n_value_references,
-    )
-}
-const _: fmi3SetStringTYPE = Some(fmi3SetString);
-
-/// fmi3SetBinary: no Binary variables.
-#[no_mangle]
-pub unsafe extern "C" fn fmi3SetBinary(
-    instance: fmi3Instance,
-    value_references: *const fmi3ValueReference,
-    n_value_references: usize,
-    _value_sizes: *const usize,
-    _values: *const fmi3Binary,
-    _n_values: usize,
-) -> fmi3Status {
-    set_none(
-        instance,
-        "fmi3SetBinary",
-        "Binary",
-        value_references,
-        n_value_references,
-    )
-}
-const _: fmi3SetBinaryTYPE = Some(fmi3SetBinary);
 
 /// fmi3SetClock: not supported.
 #[no_mangle]

@@ -2,174 +2,34 @@
 //! stepper): the Co-Simulation state machine, variable access through the [`Table`], loading
 //! the scene, communication steps with subcycling and intermediate update, FMU states.
 //!
-//! Modes: Instantiated → InitializationMode → StepMode (⇄ IntermediateUpdateMode inside
-//! `fmi3DoStep`) → Terminated, `fmi3Reset` back to Instantiated from any of them, and Error,
-//! entered by every call that returns fmi3Error (an illegal call included), from which only
-//! `fmi3SetFMUState`, `fmi3Reset` and `fmi3FreeInstance` lead on (FMI 3.0 §2.2.4). [`allowed`]
-//! is the table of modes per function.
+//! The modes and the table of the calls allowed in each are in [`super::mode`].
+//!
+//! Two kinds of FMU share the binary: a structure FMU (`resources/scene.toml`: the solver) and
+//! a load FMU (`resources/load.toml`: pressures as functions of time), [`Kind`].
+//!
+//! Outputs are computed when read, once per communication step: the cheap columns on the first
+//! read after a step, the fragment columns (a union–find) on the first read of one of them
+//! ([`crate::outputs::Row`]). The rollback copy of a step reuses its buffers.
 //!
 //! The instance is reached through shared references only: the importer may call back into it
 //! from the intermediate-update callback while `fmi3DoStep` runs, so the parts such a call may
 //! touch (mode, inputs, logger) sit in cells apart from the core that the step holds.
 
 use super::logging::{Category, Logger};
-use super::state::Snapshot;
+use super::mode::{self, Call, Failure, Mode, Res};
+use super::state::{Snapshot, Value};
+use super::sys::{
+    fmi3Boolean, fmi3Float64, fmi3InstanceEnvironment, fmi3IntermediateUpdateCallback,
+};
 use super::variables::{Binding, Causality, Table, Type, Var};
+use crate::load::field::LoadField;
+use crate::outputs::{self, Row};
 use crate::scene::{build, Scene};
 use crate::stepper::Stepper;
 use crate::world::World;
-use fmi_sys::fmi3::{
-    fmi3Boolean, fmi3Float64, fmi3InstanceEnvironment, fmi3IntermediateUpdateCallback,
-};
-use serde::{Deserialize, Serialize};
 use std::cell::{Cell, RefCell, RefMut};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-
-/// State of the FMI 3.0 Co-Simulation state machine (no event or configuration mode: the FMU
-/// declares `hasEventMode="false"` and has no structural parameters).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub enum Mode {
-    /// After instantiation or reset: parameters and inputs may be set.
-    Instantiated,
-    /// Between fmi3EnterInitializationMode and fmi3ExitInitializationMode.
-    InitializationMode,
-    /// Communication steps.
-    StepMode,
-    /// Inside the intermediate-update callback of fmi3DoStep: inputs may be set.
-    IntermediateUpdateMode,
-    /// After fmi3Terminate: outputs may still be read.
-    Terminated,
-    /// After a call returned fmi3Error.
-    Error,
-}
-
-/// The functions the state machine rules, for [`allowed`].
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Call {
-    /// fmi3SetDebugLogging.
-    SetDebugLogging,
-    /// fmi3FreeInstance.
-    FreeInstance,
-    /// fmi3EnterInitializationMode.
-    EnterInitializationMode,
-    /// fmi3ExitInitializationMode.
-    ExitInitializationMode,
-    /// fmi3Terminate.
-    Terminate,
-    /// fmi3Reset.
-    Reset,
-    /// fmi3Get{Float64, UInt64, …}.
-    Get,
-    /// fmi3Set{Float64, UInt64, …} (each variable's causality narrows it further).
-    Set,
-    /// fmi3GetFMUState, fmi3SerializedFMUStateSize, fmi3SerializeFMUState.
-    GetFmuState,
-    /// fmi3SetFMUState, fmi3DeserializeFMUState.
-    SetFmuState,
-    /// fmi3FreeFMUState.
-    FreeFmuState,
-    /// fmi3DoStep.
-    DoStep,
-}
-
-/// The modes in which `call` is allowed.
-pub fn allowed(call: Call) -> &'static [Mode] {
-    use Mode::*;
-    match call {
-        Call::SetDebugLogging | Call::FreeFmuState => &[
-            Instantiated,
-            InitializationMode,
-            StepMode,
-            IntermediateUpdateMode,
-            Terminated,
-            Error,
-        ],
-        Call::FreeInstance | Call::Reset | Call::SetFmuState => &[
-            Instantiated,
-            InitializationMode,
-            StepMode,
-            Terminated,
-            Error,
-        ],
-        Call::EnterInitializationMode => &[Instantiated],
-        Call::ExitInitializationMode => &[InitializationMode],
-        Call::Terminate | Call::DoStep => &[StepMode],
-        Call::Get => &[InitializationMode, StepMode, Terminated],
-        Call::Set => &[
-            Instantiated,
-            InitializationMode,
-            StepMode,
-            IntermediateUpdateMode,
-        ],
-        Call::GetFmuState => &[Instantiated, InitializationMode, StepMode, Terminated],
-    }
-}
-
-/// Return status of the safe layer (mapped to `fmi3Status` by the shell).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
-pub enum Status {
-    /// fmi3OK.
-    Ok,
-    /// fmi3Warning.
-    Warning,
-    /// fmi3Discard.
-    Discard,
-    /// fmi3Error.
-    Error,
-    /// fmi3Fatal.
-    Fatal,
-}
-
-/// Why a call did not succeed; the shell logs `message` under the status's category.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Failure {
-    /// Discard, Error or Fatal.
-    pub status: Status,
-    /// What went wrong, for the importer's log.
-    pub message: String,
-}
-
-impl Failure {
-    /// An fmi3Error.
-    pub fn error(message: impl Into<String>) -> Self {
-        Failure {
-            status: Status::Error,
-            message: message.into(),
-        }
-    }
-
-    /// An fmi3Discard.
-    pub fn discard(message: impl Into<String>) -> Self {
-        Failure {
-            status: Status::Discard,
-            message: message.into(),
-        }
-    }
-
-    /// The log category of this failure.
-    pub fn category(&self) -> Category {
-        match self.status {
-            Status::Ok => Category::Events,
-            Status::Warning => Category::Warning,
-            Status::Discard => Category::Discard,
-            Status::Error => Category::Error,
-            Status::Fatal => Category::Fatal,
-        }
-    }
-}
-
-/// Result of the safe layer.
-pub type Res<T> = std::result::Result<T, Failure>;
-
-/// A parameter value.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub enum Value {
-    /// Float64 parameter.
-    F64(f64),
-    /// UInt64 parameter.
-    U64(u64),
-}
 
 /// The importer's intermediate-update callback.
 pub struct Intermediate {
@@ -237,19 +97,65 @@ pub struct Setup {
     pub intermediate: Option<Intermediate>,
 }
 
-/// The solver proper: a built world and the stepper that advances it.
-struct Model {
+/// What an FMU of this binary models.
+enum Kind {
+    /// A structure FMU: the solver on a scene.
+    Solver(Box<Scene>),
+    /// A load FMU: pressures and impulses as functions of time.
+    Load(LoadField),
+}
+
+/// A built world and the stepper that advances it.
+struct Solver {
     world: World,
     stepper: Stepper,
+}
+
+/// The built model.
+enum Model {
+    /// The solver: a built world and the stepper that advances it (boxed: a world is large).
+    Solver(Box<Solver>),
+    /// A load FMU needs only the time.
+    Load { time: f64 },
+}
+
+impl Model {
+    fn time(&self) -> f64 {
+        match self {
+            Model::Solver(s) => s.world.time,
+            Model::Load { time } => *time,
+        }
+    }
 }
 
 /// Everything a communication step holds.
 struct Core {
     params: BTreeMap<u32, Value>,
     model: Option<Model>,
-    outputs: Option<Vec<f64>>,
+    /// The output row of the model's current state, computed on demand.
+    outputs: Row,
+    /// The rollback copy of the world taken at the start of a step (kept to reuse its buffers).
+    backup: Option<World>,
     start_time: f64,
     stop_time: Option<f64>,
+}
+
+impl Core {
+    fn new(params: BTreeMap<u32, Value>) -> Self {
+        Core {
+            params,
+            model: None,
+            outputs: Row::default(),
+            backup: None,
+            start_time: 0.0,
+            stop_time: None,
+        }
+    }
+
+    /// The time of the model, or the start time before it is built.
+    fn time(&self) -> f64 {
+        self.model.as_ref().map_or(self.start_time, Model::time)
+    }
 }
 
 /// What fmi3DoStep reports on success.
@@ -271,10 +177,9 @@ pub struct Instance {
     /// The importer's logger.
     pub log: Logger,
     token: String,
-    /// The scene (None for a load FMU).
-    scene: Option<Scene>,
-    /// A load FMU (`resources/load.toml`): outputs are functions of time.
-    field: Option<crate::load::field::LoadField>,
+    kind: Kind,
+    /// Lower bound of the input pressures: −ambient (Pa).
+    min_pressure: f64,
     table: Table,
     intermediate: Option<Intermediate>,
     early_return_allowed: bool,
@@ -335,13 +240,7 @@ impl Instance {
             }
         }
         let inputs = vec![0.0; scene.zones.len()];
-        let core = Core {
-            params: start_parameters(&table),
-            model: None,
-            outputs: None,
-            start_time: 0.0,
-            stop_time: None,
-        };
+        let core = Core::new(start_parameters(&table));
         log.log(
             Category::Events,
             &format!(
@@ -361,8 +260,8 @@ impl Instance {
             name: setup.name,
             log,
             token,
-            scene: Some(scene),
-            field: None,
+            min_pressure: -scene.scene.ambient(),
+            kind: Kind::Solver(Box::new(scene)),
             table,
             intermediate: setup.intermediate,
             early_return_allowed: setup.early_return_allowed,
@@ -384,8 +283,7 @@ impl Instance {
                 path.display()
             ));
         }
-        let field = crate::load::field::LoadField::parse(&text)
-            .map_err(|e| format!("{}: {e}", path.display()))?;
+        let field = LoadField::parse(&text).map_err(|e| format!("{}: {e}", path.display()))?;
         let table = Table::for_load(&field);
         table.check()?;
         log.log(
@@ -403,30 +301,35 @@ impl Instance {
             name: setup.name,
             log,
             token,
-            scene: None,
-            field: Some(field),
+            kind: Kind::Load(field),
+            min_pressure: 0.0,
             table,
             // A load FMU has no inputs to refresh: it never calls back.
             intermediate: None,
             early_return_allowed: setup.early_return_allowed,
             mode: Cell::new(Mode::Instantiated),
             inputs: RefCell::new(vec![]),
-            core: RefCell::new(Core {
-                params: BTreeMap::new(),
-                model: None,
-                outputs: None,
-                start_time: 0.0,
-                stop_time: None,
-            }),
+            core: RefCell::new(Core::new(BTreeMap::new())),
         })
     }
 
-    /// The output row of a load FMU at `t`: pressures, then impulses.
-    fn field_row(&self, t: f64) -> Vec<f64> {
-        let f = self.field.as_ref().expect("load FMU");
-        let mut r = f.pressures(t);
-        r.extend(f.zones.iter().map(|z| z.impulse(t)));
-        r
+    /// The output row of the model in `core` (built), with the fragment columns when
+    /// `fragments` is set.
+    fn row<'a>(&self, core: &'a mut Core, fragments: bool) -> Res<&'a [f64]> {
+        let Core { model, outputs, .. } = core;
+        match (model, &self.kind) {
+            (Some(Model::Solver(s)), _) => Ok(outputs.get(&s.world, fragments)),
+            (Some(Model::Load { time }), Kind::Load(f)) => {
+                if outputs.complete().is_none() {
+                    // Pressures, then impulses.
+                    let mut r = f.pressures(*time);
+                    r.extend(f.zones.iter().map(|z| z.impulse(*time)));
+                    *outputs = Row::from_values(r);
+                }
+                Ok(outputs.complete().unwrap_or(&[]))
+            }
+            _ => Err(Failure::error("internal: no model built")),
+        }
     }
 
     /// Whether this looks like a live instance (the shell checks pointers with it).
@@ -466,16 +369,7 @@ impl Instance {
 
     /// Checks that `call` (named `f` in messages) is allowed in the current mode.
     pub fn check(&self, call: Call) -> Res<()> {
-        let mode = self.mode.get();
-        if allowed(call).contains(&mode) {
-            Ok(())
-        } else {
-            let modes: Vec<String> = allowed(call).iter().map(|m| format!("{m:?}")).collect();
-            Err(Failure::error(format!(
-                "not allowed in {mode:?} (allowed in: {})",
-                modes.join(", ")
-            )))
-        }
+        mode::check(call, self.mode.get())
     }
 
     fn core(&self) -> Res<RefMut<'_, Core>> {
@@ -524,9 +418,12 @@ impl Instance {
         let mut core = self.core()?;
         core.start_time = start_time;
         core.stop_time = stop_time;
-        if let Some(m) = &mut core.model {
-            m.world.time = start_time;
+        match &mut core.model {
+            Some(Model::Solver(s)) => s.world.time = start_time,
+            Some(Model::Load { time }) => *time = start_time,
+            None => {}
         }
+        core.outputs.invalidate();
         self.mode.set(Mode::InitializationMode);
         Ok(())
     }
@@ -551,13 +448,7 @@ impl Instance {
     pub fn reset(&self) -> Res<()> {
         self.check(Call::Reset)?;
         let mut core = self.core()?;
-        *core = Core {
-            params: start_parameters(&self.table),
-            model: None,
-            outputs: None,
-            start_time: 0.0,
-            stop_time: None,
-        };
+        *core = Core::new(start_parameters(&self.table));
         let n = self.inputs.borrow().len();
         *self.inputs.borrow_mut() = vec![0.0; n];
         self.log.reset();
@@ -567,10 +458,10 @@ impl Instance {
 
     /// The scene with the importer's parameter values, validated.
     fn scene_with_parameters(&self, params: &BTreeMap<u32, Value>) -> Res<Scene> {
-        let mut s = self
-            .scene
-            .clone()
-            .ok_or_else(|| Failure::error("internal: no scene"))?;
+        let Kind::Solver(scene) = &self.kind else {
+            return Err(Failure::error("internal: no scene"));
+        };
+        let mut s = (**scene).clone();
         let mut changed = Vec::new();
         for (vr, val) in params {
             let Some(v) = self.table.get(*vr) else {
@@ -613,28 +504,17 @@ impl Instance {
         if core.model.is_some() {
             return Ok(());
         }
-        if self.field.is_some() {
-            let mut world = World::empty(3, 1.0);
-            world.time = core.start_time;
-            core.outputs = Some(self.field_row(world.time));
-            core.model = Some(Model {
-                world,
-                stepper: Stepper::new(),
+        core.outputs.invalidate();
+        if let Kind::Load(_) = self.kind {
+            core.model = Some(Model::Load {
+                time: core.start_time,
             });
             return Ok(());
         }
         let scene = self.scene_with_parameters(&core.params)?;
         let (mut world, _) = build::build(&scene).map_err(|e| Failure::error(e.to_string()))?;
-        let names: Vec<String> = world.outputs().into_iter().map(|(n, _)| n).collect();
-        let expected = self.table.row_names();
-        if names != expected {
-            return Err(Failure::error(format!(
-                "internal: the world's output row {names:?} differs from the FMU's variable table {expected:?}"
-            )));
-        }
         world.time = core.start_time;
         self.apply_inputs(&mut world, &self.inputs.borrow())?;
-        core.outputs = Some(row(&world));
         self.log.log(
             Category::Events,
             &format!(
@@ -648,15 +528,16 @@ impl Instance {
                 world.step_size()
             ),
         );
-        core.model = Some(Model {
+        core.backup = None;
+        core.model = Some(Model::Solver(Box::new(Solver {
             world,
             stepper: Stepper::new(),
-        });
+        })));
         Ok(())
     }
 
     fn apply_inputs(&self, world: &mut World, inputs: &[f64]) -> Res<()> {
-        let Some(scene) = &self.scene else {
+        let Kind::Solver(scene) = &self.kind else {
             return Ok(());
         };
         for (z, p) in scene.zones.iter().zip(inputs) {
@@ -667,78 +548,104 @@ impl Instance {
         Ok(())
     }
 
-    /// fmi3GetFloat64: `out` holds the values of `vrs` one after the other (arrays flattened).
+    /// The values of output variables `vars` (all outputs) into `put`, after building the
+    /// model if it is not built yet (outputs read in initialization mode).
+    fn read_outputs(&self, vars: &[&Var], mut put: impl FnMut(usize, f64)) -> Res<()> {
+        let mut core = self.core()?;
+        self.load(&mut core)?;
+        let t = core.time();
+        let fragments = vars.iter().any(|v| match v.binding {
+            Binding::Output { column } => outputs::SCALARS.get(column).is_some_and(|s| s.fragments),
+            _ => false,
+        });
+        let row = self.row(&mut core, fragments)?;
+        for (k, v) in vars.iter().enumerate() {
+            let Binding::Output { column } = v.binding else {
+                continue;
+            };
+            let x = row[column];
+            if !x.is_finite() {
+                return Err(Failure::error(format!(
+                    "internal: output {} is not finite ({x}) at t = {t:e} s; refusing to hand it out",
+                    v.name
+                )));
+            }
+            put(k, x);
+        }
+        Ok(())
+    }
+
+    /// Checks `nValues` of a get or set call: this FMU has scalar variables only, one value
+    /// per value reference. A mismatch is refused (fmi3Error, the instance stays usable).
+    fn check_n_values(vrs: usize, values: usize) -> Res<()> {
+        if vrs == values {
+            Ok(())
+        } else {
+            Err(Failure::refused(format!(
+                "nValues = {values} but the {vrs} value references hold {vrs} values (every variable of this FMU is a scalar); nothing was read or written and the instance stays usable"
+            )))
+        }
+    }
+
+    /// fmi3GetFloat64: `out[k]` is the value of `vrs[k]`.
     pub fn get_f64(&self, vrs: &[u32], out: &mut [f64]) -> Res<()> {
         self.check(Call::Get)?;
         let vars: Vec<&Var> = vrs
             .iter()
             .map(|vr| self.var(*vr, Type::Float64))
             .collect::<Res<_>>()?;
-        let need: usize = vars.iter().map(|v| v.len).sum();
-        if need != out.len() {
-            return Err(Failure::error(format!(
-                "nValues = {} but the value references hold {need} values",
-                out.len()
-            )));
+        Self::check_n_values(vars.len(), out.len())?;
+        let outs: Vec<&Var> = vars
+            .iter()
+            .copied()
+            .filter(|v| v.causality == Causality::Output)
+            .collect();
+        if !outs.is_empty() {
+            let at: Vec<usize> = (0..vars.len())
+                .filter(|&k| vars[k].causality == Causality::Output)
+                .collect();
+            self.read_outputs(&outs, |k, x| out[at[k]] = x)?;
         }
-        let mut core = self.core()?;
-        if vars.iter().any(|v| v.causality == Causality::Output) {
-            // Outputs asked for in initialization mode: build the scene now.
-            self.load(&mut core)?;
-        }
-        let mut k = 0;
-        for v in vars {
+        let core = self.core()?;
+        for (v, o) in vars.iter().zip(out.iter_mut()) {
             match v.binding {
-                Binding::Time => {
-                    out[k] = core
-                        .model
-                        .as_ref()
-                        .map_or(core.start_time, |m| m.world.time)
-                }
-                Binding::Pressure { zone } => out[k] = self.inputs.borrow()[zone],
-                Binding::Output { column } => {
-                    let row = core
-                        .outputs
-                        .as_ref()
-                        .ok_or_else(|| Failure::error("internal: no outputs computed"))?;
-                    for j in 0..v.len {
-                        let x = row[column + j];
-                        if !x.is_finite() {
-                            return Err(Failure::error(format!(
-                                "internal: output {} is not finite ({x}) at t = {:e} s; refusing to hand it out",
-                                v.name,
-                                core.model.as_ref().map_or(core.start_time, |m| m.world.time)
-                            )));
-                        }
-                        out[k + j] = x;
-                    }
-                }
+                Binding::Time => *o = core.time(),
+                Binding::Pressure { zone } => *o = self.inputs.borrow()[zone],
+                Binding::Output { .. } => {}
                 _ => match core.params.get(&v.vr) {
-                    Some(Value::F64(x)) => out[k] = *x,
+                    Some(Value::F64(x)) => *o = *x,
                     _ => return Err(Failure::error(format!("internal: no value for {}", v.name))),
                 },
             }
-            k += v.len;
         }
         Ok(())
     }
 
-    /// fmi3GetUInt64.
+    /// fmi3GetUInt64: `fragments.minParticles` and the four count outputs.
     pub fn get_u64(&self, vrs: &[u32], out: &mut [u64]) -> Res<()> {
         self.check(Call::Get)?;
         let vars: Vec<&Var> = vrs
             .iter()
             .map(|vr| self.var(*vr, Type::UInt64))
             .collect::<Res<_>>()?;
-        if vars.len() != out.len() {
-            return Err(Failure::error(format!(
-                "nValues = {} but the value references hold {} values",
-                out.len(),
-                vars.len()
-            )));
+        Self::check_n_values(vars.len(), out.len())?;
+        let outs: Vec<&Var> = vars
+            .iter()
+            .copied()
+            .filter(|v| v.causality == Causality::Output)
+            .collect();
+        if !outs.is_empty() {
+            let at: Vec<usize> = (0..vars.len())
+                .filter(|&k| vars[k].causality == Causality::Output)
+                .collect();
+            // Counts are stored exactly in the f64 row (they are far below 2^53).
+            self.read_outputs(&outs, |k, x| out[at[k]] = x as u64)?;
         }
         let core = self.core()?;
         for (v, o) in vars.iter().zip(out.iter_mut()) {
+            if v.causality == Causality::Output {
+                continue;
+            }
             match core.params.get(&v.vr) {
                 Some(Value::U64(n)) => *o = *n,
                 _ => return Err(Failure::error(format!("internal: no value for {}", v.name))),
@@ -775,24 +682,21 @@ impl Instance {
             .iter()
             .map(|vr| self.var(*vr, Type::Float64))
             .collect::<Res<_>>()?;
-        if vars.iter().any(|v| v.array) || vars.len() != values.len() {
-            return Err(Failure::error(format!(
-                "nValues = {} but the value references hold {} values",
-                values.len(),
-                vars.len()
-            )));
-        }
+        Self::check_n_values(vars.len(), values.len())?;
         for (v, x) in vars.iter().zip(values) {
             self.settable(v)?;
             match v.causality {
-                Causality::Input if !(x.is_finite() && *x >= 0.0) => {
-                    return Err(Failure::error(format!("{}: the pressure must be finite and ≥ 0 Pa, got {x}; the input keeps its value", v.name)))
+                Causality::Input if !(x.is_finite() && *x >= self.min_pressure) => {
+                    return Err(Failure::refused(format!(
+                        "{}: {x} Pa refused: an input pressure is a gauge pressure, finite and >= -ambient = {} Pa; the input keeps its previous value and the instance stays usable",
+                        v.name, self.min_pressure
+                    )))
                 }
                 Causality::Parameter => {
                     let below = v.min.is_some_and(|m| *x < m);
                     let above = v.max.is_some_and(|m| *x > m);
                     if !x.is_finite() || below || above {
-                        return Err(Failure::error(format!(
+                        return Err(Failure::refused(format!(
                             "{}: {x} is outside its range [{}, {}]; the parameter keeps its value",
                             v.name,
                             v.min.map_or("-inf".into(), |m| m.to_string()),
@@ -816,7 +720,7 @@ impl Instance {
             }
             // A world built early (outputs read in initialization mode) is rebuilt.
             core.model = None;
-            core.outputs = None;
+            core.outputs.invalidate();
         }
         let mut inputs = self
             .inputs
@@ -837,13 +741,7 @@ impl Instance {
             .iter()
             .map(|vr| self.var(*vr, Type::UInt64))
             .collect::<Res<_>>()?;
-        if vars.len() != values.len() {
-            return Err(Failure::error(format!(
-                "nValues = {} but the value references hold {} values",
-                values.len(),
-                vars.len()
-            )));
-        }
+        Self::check_n_values(vars.len(), values.len())?;
         for v in &vars {
             self.settable(v)?;
         }
@@ -852,7 +750,7 @@ impl Instance {
             core.params.insert(v.vr, Value::U64(*n));
         }
         core.model = None;
-        core.outputs = None;
+        core.outputs.invalidate();
         Ok(())
     }
 
@@ -877,13 +775,14 @@ impl Instance {
     /// the world is restored and fmi3Discard returned.
     pub fn do_step(&self, t: f64, h: f64) -> Res<StepOutcome> {
         self.check(Call::DoStep)?;
-        let mut core = self.core()?;
+        let mut guard = self.core()?;
+        let core = &mut *guard;
         let stop = core.stop_time;
         let model = core
             .model
             .as_mut()
             .ok_or_else(|| Failure::error("internal: no model in step mode"))?;
-        let now = model.world.time;
+        let now = model.time();
         if !(h.is_finite() && h > 0.0) {
             return Err(Failure::error(format!(
                 "communicationStepSize must be finite and > 0, got {h}"
@@ -902,65 +801,72 @@ impl Instance {
                 )));
             }
         }
-        if self.field.is_some() {
-            // The importer's communication point is the time base: outputs at t + h exactly.
-            model.world.time = t + h;
-            let t_new = model.world.time;
-            core.outputs = Some(self.field_row(t_new));
-            return Ok(StepOutcome {
-                early_return: false,
-                last_successful_time: t_new,
-            });
+        core.outputs.invalidate();
+        let (world, stepper) = match model {
+            Model::Load { time } => {
+                // The importer's communication point is the time base: outputs at t + h exactly.
+                *time = t + h;
+                return Ok(StepOutcome {
+                    early_return: false,
+                    last_successful_time: t + h,
+                });
+            }
+            Model::Solver(s) => {
+                let Solver { world, stepper } = &mut **s;
+                (world, stepper)
+            }
+        };
+        self.apply_inputs(world, &self.inputs.borrow())?;
+        // The rollback copy, into the buffers of the previous one.
+        match &mut core.backup {
+            Some(b) => b.clone_from(world),
+            None => core.backup = Some(world.clone()),
         }
-        let inputs = self.inputs.borrow().clone();
-        self.apply_inputs(&mut model.world, &inputs)?;
-        let backup = model.world.clone();
         let t_end = now + h;
         let (mut aborted, mut early) = (false, false);
         let mut calls = 0u64;
-        let result = model
-            .stepper
-            .advance_with(&mut model.world, h, |world, tc| {
-                let Some(cb) = &self.intermediate else {
-                    return true;
-                };
-                calls += 1;
-                self.mode.set(Mode::IntermediateUpdateMode);
-                let (requested, at) = cb.call(tc, self.early_return_allowed);
-                if self.mode.get() == Mode::Error {
-                    aborted = true;
-                    return false;
-                }
-                self.mode.set(Mode::StepMode);
-                let ok = match self.inputs.try_borrow() {
-                    Ok(p) => self.apply_inputs(world, &p).is_ok(),
-                    Err(_) => false,
-                };
-                if !ok {
-                    aborted = true;
-                    return false;
-                }
-                if requested && self.early_return_allowed && at < t_end {
-                    early = true;
-                    return false;
-                }
-                true
-            });
+        let result = stepper.advance_with(world, h, |world, tc| {
+            let Some(cb) = &self.intermediate else {
+                return true;
+            };
+            calls += 1;
+            self.mode.set(Mode::IntermediateUpdateMode);
+            let (requested, at) = cb.call(tc, self.early_return_allowed);
+            if self.mode.get() == Mode::Error {
+                aborted = true;
+                return false;
+            }
+            self.mode.set(Mode::StepMode);
+            let ok = match self.inputs.try_borrow() {
+                Ok(p) => self.apply_inputs(world, &p).is_ok(),
+                Err(_) => false,
+            };
+            if !ok {
+                aborted = true;
+                return false;
+            }
+            if requested && self.early_return_allowed && at < t_end {
+                early = true;
+                return false;
+            }
+            true
+        });
+        if aborted || result.is_err() {
+            let backup = core.backup.as_ref().expect("taken above");
+            world.clone_from(backup);
+        }
         if aborted {
-            model.world = backup;
             return Err(Failure::error(format!(
                 "the step from t = {t} s was abandoned: a call inside the intermediate-update callback at subcycle {calls} failed; the state is that of t = {t} s"
             )));
         }
         if let Err(e) = result {
-            model.world = backup;
             return Err(Failure::discard(format!(
                 "{e}; the step from t = {t} s over h = {h} s is discarded and the FMU is back at t = {t} s (retry with a smaller step, or lower solver.dtSafety)"
             )));
         }
-        let reached = model.world.time;
-        let substeps = model.world.last_substeps;
-        core.outputs = Some(row(&core.model.as_ref().expect("present").world));
+        let reached = world.time;
+        let substeps = world.last_substeps;
         if early {
             self.log.log(Category::Events, &format!("early return at t = {reached} s after {substeps} subcycles (requested by the importer)"));
         }
@@ -980,12 +886,17 @@ impl Instance {
     pub fn snapshot(&self) -> Res<Snapshot> {
         self.check(Call::GetFmuState)?;
         let core = self.core()?;
+        let (world, time) = match &core.model {
+            Some(Model::Solver(s)) => (Some(s.world.clone()), None),
+            Some(Model::Load { time }) => (None, Some(*time)),
+            None => (None, None),
+        };
         Ok(Snapshot {
             mode: self.mode.get(),
             params: core.params.clone(),
             inputs: self.inputs.borrow().clone(),
-            world: core.model.as_ref().map(|m| m.world.clone()),
-            outputs: core.outputs.clone(),
+            world,
+            load_time: time,
             start_time: core.start_time,
             stop_time: core.stop_time,
         })
@@ -994,22 +905,31 @@ impl Instance {
     /// Restores a state (fmi3SetFMUState).
     pub fn restore(&self, s: &Snapshot) -> Res<()> {
         self.check(Call::SetFmuState)?;
-        if s.inputs.len() != self.inputs.borrow().len()
-            || s.outputs
-                .as_ref()
-                .is_some_and(|o| o.len() != self.table.row_len)
-        {
+        let load = matches!(self.kind, Kind::Load(_));
+        let fits = match &s.world {
+            Some(w) => {
+                !load
+                    && outputs::row_len(w.dim, w.monitors.len(), w.zones.len())
+                        == self.table.row_len
+            }
+            None => load || s.load_time.is_none(),
+        };
+        if s.inputs.len() != self.inputs.borrow().len() || !fits {
             return Err(Failure::error(
                 "the FMU state does not belong to this scene",
             ));
         }
         let mut core = self.core()?;
         core.params = s.params.clone();
-        core.model = s.world.clone().map(|world| Model {
-            world,
-            stepper: Stepper::new(),
-        });
-        core.outputs = s.outputs.clone();
+        core.model = match (&s.world, s.load_time) {
+            (Some(world), _) => Some(Model::Solver(Box::new(Solver {
+                world: world.clone(),
+                stepper: Stepper::new(),
+            }))),
+            (None, Some(time)) => Some(Model::Load { time }),
+            (None, None) => None,
+        };
+        core.outputs.invalidate();
         core.start_time = s.start_time;
         core.stop_time = s.stop_time;
         *self.inputs.borrow_mut() = s.inputs.clone();
@@ -1046,9 +966,4 @@ fn value_f64(v: Value) -> f64 {
         Value::F64(x) => x,
         Value::U64(n) => n as f64,
     }
-}
-
-/// The output row of `world`, values only.
-fn row(world: &World) -> Vec<f64> {
-    world.outputs().into_iter().map(|(_, v)| v).collect()
 }

@@ -8,7 +8,7 @@
 //! category list given with `loggingOn = true` restricts the debug output to the categories
 //! named.
 
-use fmi_sys::fmi3::{
+use super::sys::{
     fmi3InstanceEnvironment, fmi3LogMessageCallback, fmi3Status, fmi3Status_fmi3Discard,
     fmi3Status_fmi3Error, fmi3Status_fmi3Fatal, fmi3Status_fmi3OK, fmi3Status_fmi3Warning,
 };

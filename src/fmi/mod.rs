@@ -18,6 +18,8 @@
 pub mod api;
 pub mod instance;
 pub mod logging;
+pub mod mode;
 pub mod state;
+pub mod sys;
 pub mod token;
 pub mod variables;

@@ -1,5 +1,5 @@
 //! FMU states: a [`Snapshot`] holds everything an instance needs to carry on from a point
-//! (mode, parameters, inputs, the world, the cached outputs, start and stop times); an
+//! (mode, parameters, inputs, the world or a load FMU's time, start and stop times); an
 //! [`FmuState`] is the `fmi3FMUState` the importer holds.
 //!
 //! Serialized form: `DEMFEMst` (8 bytes), format version (u32 LE), the instantiation token
@@ -11,7 +11,7 @@
 //! ([`crate::checkpoint`]) use the same framing. The world's caches, which serde does not
 //! store, are rebuilt after deserialization, so a restored world steps bit-equally.
 
-use super::instance::{Mode, Value};
+use super::mode::Mode;
 use crate::world::World;
 use bincode::Options;
 use serde::{Deserialize, Serialize};
@@ -21,8 +21,9 @@ use std::collections::BTreeMap;
 /// Magic bytes of a serialized state.
 pub const MAGIC: &[u8; 8] = b"DEMFEMst";
 /// Version of the serialized layout.
-/// 2: payload checksum added.
-pub const FORMAT: u32 = 2;
+/// 2: payload checksum added. 3: no cached output row (outputs are computed when read); a
+/// load FMU's time instead of an empty world.
+pub const FORMAT: u32 = 3;
 
 /// Everything an instance needs to carry on.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -35,8 +36,8 @@ pub struct Snapshot {
     pub inputs: Vec<f64>,
     /// The world, once built.
     pub world: Option<World>,
-    /// The cached output row.
-    pub outputs: Option<Vec<f64>>,
+    /// The time of a load FMU, once initialized (its only state; outputs are recomputed).
+    pub load_time: Option<f64>,
     /// startTime of fmi3EnterInitializationMode.
     pub start_time: f64,
     /// stopTime, when defined.
@@ -46,8 +47,21 @@ pub struct Snapshot {
 impl Snapshot {
     /// Simulation time of the state (s).
     pub fn time(&self) -> f64 {
-        self.world.as_ref().map_or(self.start_time, |w| w.time)
+        self.world
+            .as_ref()
+            .map(|w| w.time)
+            .or(self.load_time)
+            .unwrap_or(self.start_time)
     }
+}
+
+/// A parameter value.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Value {
+    /// Float64 parameter.
+    F64(f64),
+    /// UInt64 parameter.
+    U64(u64),
 }
 
 /// Magic number of a live state.

@@ -11,8 +11,8 @@
 //! | 1–3    | `solver.dtSafety`, `solver.switchRatio`, `fragments.minParticles`          |
 //! | 10…    | `material.<name>.{trescaStrength,tensileStrength,shearStrength}`, 3 per material, for the strengths the material sets |
 //! | 1000…  | `load.<zone>.pressure`, one per zone                                       |
-//! | 2000…  | the 17 scalar outputs, in [`World::outputs`](crate::World::outputs) order   |
-//! | 2100…  | `monitor.<name>.displacement`, one array of the scene's dimension each      |
+//! | 2000…  | the 17 scalar outputs of [`crate::outputs::SCALARS`], in order (4 counts are UInt64) |
+//! | 2100…  | `monitor.<name>.displacement.x|y|z`, monitor m axis a at 2100 + 3 m + a     |
 //! | 3000…  | `load.<zone>.normalDisplacement`, `load.<zone>.normalVelocity`, 2 per zone   |
 //!
 //! Parameters have variability `fixed`: the scene (with them applied) is built when the
@@ -20,6 +20,7 @@
 //! safety factor consistently (bonds and stable steps derive from them), so they are settable
 //! in Instantiated and InitializationMode only, which is what `fixed` means in FMI 3.0.
 
+use crate::outputs;
 use crate::scene::Scene;
 
 /// Value reference of `time`.
@@ -36,10 +37,16 @@ pub const VR_MATERIALS: u32 = 10;
 pub const VR_INPUTS: u32 = 1000;
 /// First scalar output (column k of the output row: 2000 + k).
 pub const VR_OUTPUTS: u32 = 2000;
-/// First monitor array (monitor m: 2100 + m).
+/// First monitor output (monitor m, axis a: 2100 + 3 m + a, also in 2D).
 pub const VR_MONITORS: u32 = 2100;
 /// First zone output (zone i: `normalDisplacement` 3000 + 2i, `normalVelocity` 3001 + 2i).
 pub const VR_ZONE_OUTPUTS: u32 = 3000;
+
+/// Declared minimum of `solver.dtSafety` and `solver.switchRatio`, fractions in (0, 1]: FMI 3.0
+/// has no exclusive bound (`min` is inclusive), so a small positive one stands for "> 0" (a
+/// scene's own smaller value lowers it to that value). 10⁻³ of the stable step would need a
+/// thousand times the subcycles, far beyond any use.
+pub const MIN_FRACTION: f64 = 1e-3;
 
 /// Causality of a variable (the subset this FMU uses).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -50,7 +57,8 @@ pub enum Causality {
     Parameter,
     /// An input (continuous, held over a step unless refreshed by intermediate update).
     Input,
-    /// An output (continuous, computed once per communication step).
+    /// An output (continuous, or discrete for the counts; computed when read, once per
+    /// communication step).
     Output,
 }
 
@@ -63,81 +71,7 @@ pub enum Type {
     UInt64,
 }
 
-/// Physical kind of a `Float64` variable: its declared type in modelDescription.xml, which
-/// carries the quantity and the unit.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
-pub enum Quantity {
-    /// s.
-    Time,
-    /// Pa (load).
-    Pressure,
-    /// Pa (strength).
-    Stress,
-    /// m.
-    Length,
-    /// m/s.
-    Velocity,
-    /// kg.
-    Mass,
-    /// J.
-    Energy,
-    /// 1, a part of a whole in [0, 1].
-    Fraction,
-    /// 1, a ratio of two like quantities.
-    Ratio,
-    /// 1, a number of things.
-    Count,
-    /// Pa·s.
-    Impulse,
-}
-
-impl Quantity {
-    /// All of them, in declaration order.
-    pub const ALL: [Quantity; 11] = [
-        Quantity::Time,
-        Quantity::Pressure,
-        Quantity::Stress,
-        Quantity::Length,
-        Quantity::Velocity,
-        Quantity::Mass,
-        Quantity::Energy,
-        Quantity::Fraction,
-        Quantity::Ratio,
-        Quantity::Count,
-        Quantity::Impulse,
-    ];
-
-    /// Name of the declared type (and of the quantity).
-    pub fn type_name(self) -> &'static str {
-        match self {
-            Quantity::Time => "Time",
-            Quantity::Pressure => "Pressure",
-            Quantity::Stress => "Stress",
-            Quantity::Length => "Length",
-            Quantity::Velocity => "Velocity",
-            Quantity::Mass => "Mass",
-            Quantity::Energy => "Energy",
-            Quantity::Fraction => "Fraction",
-            Quantity::Ratio => "Ratio",
-            Quantity::Count => "Count",
-            Quantity::Impulse => "Impulse",
-        }
-    }
-
-    /// SI unit.
-    pub fn unit(self) -> &'static str {
-        match self {
-            Quantity::Time => "s",
-            Quantity::Pressure | Quantity::Stress => "Pa",
-            Quantity::Length => "m",
-            Quantity::Velocity => "m/s",
-            Quantity::Mass => "kg",
-            Quantity::Energy => "J",
-            Quantity::Fraction | Quantity::Ratio | Quantity::Count => "1",
-            Quantity::Impulse => "Pa.s",
-        }
-    }
-}
+pub use crate::outputs::Quantity;
 
 /// Exponents of the SI base units (kg, m, s) of a unit name used by [`Quantity::unit`].
 pub fn base_unit(unit: &str) -> [i32; 3] {
@@ -225,9 +159,9 @@ pub enum Binding {
         /// Index into `scene.zones` (and `World::zones`).
         zone: usize,
     },
-    /// Columns `column .. column + len` of [`World::outputs`](crate::World::outputs).
+    /// Column `column` of the output row ([`crate::outputs`]).
     Output {
-        /// First column.
+        /// Column.
         column: usize,
     },
 }
@@ -253,149 +187,9 @@ pub struct Var {
     pub min: Option<f64>,
     /// Declared maximum.
     pub max: Option<f64>,
-    /// Number of values: 1, or the dimension of an array variable.
-    pub len: usize,
-    /// An array variable (`<Dimension>`), even when `len` is 1.
-    pub array: bool,
     /// What it is bound to.
     pub binding: Binding,
-    /// Its column name in [`World::outputs`](crate::World::outputs) when that differs from
-    /// `name` (a zone output of a zone whose name needs quoting); None otherwise.
-    pub raw: Option<String>,
 }
-
-/// Name, quantity, min, max and description of an output.
-pub type OutputSpec = (
-    &'static str,
-    Quantity,
-    Option<f64>,
-    Option<f64>,
-    &'static str,
-);
-
-/// The scalar outputs, in the order of [`World::outputs`](crate::World::outputs) (the FMU's
-/// output order).
-pub const SCALAR_OUTPUTS: [OutputSpec; 17] = [
-    (
-        "damage.convertedFraction",
-        Quantity::Fraction,
-        Some(0.0),
-        Some(1.0),
-        "Volume fraction of the adaptive structure now modelled by discrete elements",
-    ),
-    (
-        "damage.brokenBondFraction",
-        Quantity::Fraction,
-        Some(0.0),
-        Some(1.0),
-        "Fraction of the initial particle bonds that are broken",
-    ),
-    (
-        "damage.maxTrescaRatio",
-        Quantity::Ratio,
-        Some(0.0),
-        None,
-        "Largest Tresca stress over Tresca strength among the intact elements",
-    ),
-    (
-        "fragments.count",
-        Quantity::Count,
-        Some(0.0),
-        None,
-        "Detached pieces of at least fragments.minParticles particles",
-    ),
-    (
-        "fragments.largestMass",
-        Quantity::Mass,
-        Some(0.0),
-        None,
-        "Mass of the largest counted fragment",
-    ),
-    (
-        "fragments.ejectedMass",
-        Quantity::Mass,
-        Some(0.0),
-        None,
-        "Mass of all detached pieces, whatever their size",
-    ),
-    (
-        "fragments.maxSpeed",
-        Quantity::Velocity,
-        Some(0.0),
-        None,
-        "Largest centre-of-mass speed of the counted fragments",
-    ),
-    (
-        "fragments.kineticEnergy",
-        Quantity::Energy,
-        Some(0.0),
-        None,
-        "Kinetic energy of the counted fragments",
-    ),
-    (
-        "energy.kinetic",
-        Quantity::Energy,
-        Some(0.0),
-        None,
-        "Kinetic energy of the whole model",
-    ),
-    (
-        "energy.strain",
-        Quantity::Energy,
-        Some(0.0),
-        None,
-        "Stored elastic energy: elements, bonds and contact springs",
-    ),
-    (
-        "energy.externalWork",
-        Quantity::Energy,
-        None,
-        None,
-        "Work done by the loads since the start",
-    ),
-    (
-        "energy.dissipated",
-        Quantity::Energy,
-        None,
-        None,
-        "Energy dissipated by damping, bulk viscosity, friction, broken bonds and conversions",
-    ),
-    (
-        "energy.balanceError",
-        Quantity::Ratio,
-        None,
-        None,
-        "Relative energy balance error (kinetic + stored + dissipated - input) / input",
-    ),
-    (
-        "solver.substeps",
-        Quantity::Count,
-        Some(0.0),
-        None,
-        "Subcycles taken in the last communication step",
-    ),
-    (
-        "solver.dt",
-        Quantity::Time,
-        Some(0.0),
-        None,
-        "Length of the last subcycle",
-    ),
-    (
-        "solver.particles",
-        Quantity::Count,
-        Some(0.0),
-        None,
-        "Active particles",
-    ),
-    (
-        "solver.elements",
-        Quantity::Count,
-        Some(0.0),
-        None,
-        "Active finite elements",
-    ),
-];
 
 /// The variable table of one scene.
 #[derive(Clone, Debug, PartialEq)]
@@ -407,17 +201,29 @@ pub struct Table {
 }
 
 /// A name element in the structured naming convention: the name itself when it is an
-/// identifier, else quoted (`'…'`, with `'` and `\` escaped).
-fn element(name: &str) -> String {
-    let ident = name
+/// identifier, else quoted (`'…'`, with `'` and `\` escaped). The convention's q-names allow
+/// printable ASCII only, so every other character (`é`, `ü`, a control character) becomes `_`;
+/// the descriptions keep the original name.
+pub fn element(name: &str) -> String {
+    let clean: String = name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_graphic() || c == ' ' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    let ident = clean
         .chars()
         .next()
         .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
-        && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+        && clean.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
     if ident {
-        name.to_string()
+        clean
     } else {
-        format!("'{}'", name.replace('\\', "\\\\").replace('\'', "\\'"))
+        format!("'{}'", clean.replace('\\', "\\\\").replace('\'', "\\'"))
     }
 }
 
@@ -434,10 +240,7 @@ impl Var {
             start: None,
             min: None,
             max: None,
-            len: 1,
-            array: false,
             binding: Binding::Time,
-            raw: None,
         }
     }
 }
@@ -457,10 +260,7 @@ impl Table {
                 start: Some(start),
                 min,
                 max,
-                len: 1,
-                array: false,
                 binding,
-                raw: None,
             };
         vars.push(param(
             VR_DT_SAFETY,
@@ -469,7 +269,7 @@ impl Table {
             Type::Float64,
             Some(Quantity::Ratio),
             scene.solver.dt_safety,
-            Some(0.0),
+            Some(MIN_FRACTION.min(scene.solver.dt_safety)),
             Some(1.0),
             Binding::DtSafety,
         ));
@@ -481,7 +281,7 @@ impl Table {
             Type::Float64,
             Some(Quantity::Ratio),
             scene.solver.switch_ratio,
-            Some(0.0),
+            Some(MIN_FRACTION.min(scene.solver.switch_ratio)),
             Some(1.0),
             Binding::SwitchRatio,
         ));
@@ -516,105 +316,87 @@ impl Table {
                 }
             }
         }
+        let ambient = scene.scene.ambient();
         for (i, z) in scene.zones.iter().enumerate() {
             vars.push(Var {
                 vr: VR_INPUTS + i as u32,
                 name: format!("load.{}.pressure", element(&z.name)),
                 description: format!(
-                    "Pressure on the faces of load zone {} (body {}), >= 0",
+                    "Gauge pressure on the faces of load zone {} (body {}), >= -{ambient} Pa (suction down to vacuum)",
                     z.name, z.body
                 ),
                 causality: Causality::Input,
                 ty: Type::Float64,
                 quantity: Some(Quantity::Pressure),
                 start: Some(0.0),
-                min: Some(0.0),
+                min: Some(-ambient),
                 max: None,
-                len: 1,
-                array: false,
                 binding: Binding::Pressure { zone: i },
-                raw: None,
             });
         }
-        for (k, (name, q, min, max, d)) in SCALAR_OUTPUTS.iter().enumerate() {
+        for (k, s) in outputs::SCALARS.iter().enumerate() {
+            let count = s.kind == outputs::Kind::Count;
             vars.push(Var {
                 vr: VR_OUTPUTS + k as u32,
-                name: name.to_string(),
-                description: d.to_string(),
+                name: s.name.to_string(),
+                description: s.description.to_string(),
                 causality: Causality::Output,
-                ty: Type::Float64,
-                quantity: Some(*q),
+                ty: if count { Type::UInt64 } else { Type::Float64 },
+                quantity: (!count).then_some(s.quantity),
                 start: None,
-                min: *min,
-                max: *max,
-                len: 1,
-                array: false,
+                min: s.min,
+                max: s.max,
                 binding: Binding::Output { column: k },
-                raw: None,
             });
         }
         let dim = scene.scene.dimension;
         for (m, mon) in scene.monitors.iter().enumerate() {
-            vars.push(Var {
-                vr: VR_MONITORS + m as u32,
-                name: format!("monitor.{}.displacement", element(&mon.name)),
-                description: format!(
-                    "Displacement of monitor point {} at {:?} ({} components)",
-                    mon.name, mon.point, dim
-                ),
-                causality: Causality::Output,
-                ty: Type::Float64,
-                quantity: Some(Quantity::Length),
-                start: None,
-                min: None,
-                max: None,
-                len: dim,
-                array: true,
-                binding: Binding::Output {
-                    column: SCALAR_OUTPUTS.len() + m * dim,
-                },
-                raw: None,
-            });
+            for a in 0..dim {
+                vars.push(Var {
+                    vr: VR_MONITORS + 3 * m as u32 + a as u32,
+                    name: outputs::monitor_output(&element(&mon.name), a),
+                    description: format!(
+                        "Displacement along {} of monitor point {} at {:?}",
+                        outputs::AXES[a],
+                        mon.name,
+                        mon.point
+                    ),
+                    causality: Causality::Output,
+                    ty: Type::Float64,
+                    quantity: Some(Quantity::Length),
+                    start: None,
+                    min: None,
+                    max: None,
+                    binding: Binding::Output {
+                        column: outputs::SCALARS.len() + m * dim + a,
+                    },
+                });
+            }
         }
-        let zone0 = SCALAR_OUTPUTS.len() + scene.monitors.len() * dim;
+        let zone0 = outputs::SCALARS.len() + scene.monitors.len() * dim;
         for (i, z) in scene.zones.iter().enumerate() {
-            for (k, (what, q, d)) in [
-                (
-                    "normalDisplacement",
-                    Quantity::Length,
-                    "Mean normal displacement",
-                ),
-                ("normalVelocity", Quantity::Velocity, "Mean normal velocity"),
-            ]
-            .into_iter()
-            .enumerate()
-            {
-                let name = format!("load.{}.{what}", element(&z.name));
-                let raw = format!("load.{}.{what}", z.name);
+            for (k, (_, q, d)) in outputs::ZONE_OUTPUTS.iter().enumerate() {
                 vars.push(Var {
                     vr: VR_ZONE_OUTPUTS + 2 * i as u32 + k as u32,
+                    name: outputs::zone_output(&element(&z.name), k),
                     description: format!(
                         "{d} of the faces of load zone {}, area-weighted, positive along the outward normal (two-way coupling)",
                         z.name
                     ),
                     causality: Causality::Output,
                     ty: Type::Float64,
-                    quantity: Some(q),
+                    quantity: Some(*q),
                     start: None,
                     min: None,
                     max: None,
-                    len: 1,
-                    array: false,
                     binding: Binding::Output {
                         column: zone0 + 2 * i + k,
                     },
-                    raw: (raw != name).then_some(raw),
-                    name,
                 });
             }
         }
         vars.sort_by_key(|v| v.vr);
-        let row_len = zone0 + 2 * scene.zones.len();
+        let row_len = outputs::row_len(dim, scene.monitors.len(), scene.zones.len());
         Table { vars, row_len }
     }
 
@@ -643,7 +425,6 @@ impl Table {
             .enumerate()
             {
                 let name = format!("load.{}.{what}", element(&z.name));
-                let raw = format!("load.{}.{what}", z.name);
                 vars.push(Var {
                     vr: vr + i as u32,
                     description: format!("{d} {} ({} terms)", z.name, z.terms.len()),
@@ -653,10 +434,7 @@ impl Table {
                     start: None,
                     min: Some(0.0),
                     max: None,
-                    len: 1,
-                    array: false,
                     binding: Binding::Output { column: k * n + i },
-                    raw: (raw != name).then_some(raw),
                     name,
                 });
             }
@@ -671,6 +449,14 @@ impl Table {
     /// Checks that the value-reference blocks did not overflow into each other (more than 330
     /// materials or 1000 zones).
     pub fn check(&self) -> Result<(), String> {
+        let mut names: Vec<&str> = self.vars.iter().map(|v| v.name.as_str()).collect();
+        names.sort_unstable();
+        if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
+            return Err(format!(
+                "two variables would be called {}: rename a material, zone or monitor (names that differ only in non-ASCII characters map to the same FMU name)",
+                w[0]
+            ));
+        }
         match self.vars.windows(2).find(|w| w[0].vr == w[1].vr) {
             Some(w) => Err(format!(
                 "{} and {} would share value reference {}: the scene has too many materials or load zones for the FMU's value-reference blocks",
@@ -696,31 +482,6 @@ impl Table {
     /// The variable called `name`.
     pub fn by_name(&self, name: &str) -> Option<&Var> {
         self.vars.iter().find(|v| v.name == name)
-    }
-
-    /// The output column names the table expects from
-    /// [`World::outputs`](crate::World::outputs), in order.
-    pub fn row_names(&self) -> Vec<String> {
-        let mut names = vec![String::new(); self.row_len];
-        for v in self
-            .vars
-            .iter()
-            .filter(|v| v.causality == Causality::Output)
-        {
-            let Binding::Output { column } = v.binding else {
-                continue;
-            };
-            if v.array {
-                // World::outputs flattens arrays as name[1..len] with the raw monitor name.
-                let raw = v.name.trim_end_matches(".displacement");
-                for k in 0..v.len {
-                    names[column + k] = format!("{raw}.displacement[{}]", k + 1);
-                }
-            } else {
-                names[column] = v.raw.clone().unwrap_or_else(|| v.name.clone());
-            }
-        }
-        names
     }
 
     /// The quantities the variables use, in declaration order.

@@ -77,6 +77,20 @@ pub struct Header {
     /// and the neighbour grid wraps; positions are not wrapped.
     #[serde(default)]
     pub periodic_box: Option<PeriodicBox>,
+    /// Ambient (absolute) pressure around the structure (Pa); default 101325. Load inputs are
+    /// gauge pressures and may go down to −ambient (vacuum).
+    #[serde(default)]
+    pub ambient_pressure: Option<f64>,
+}
+
+impl Header {
+    /// Standard atmosphere (Pa), the ambient pressure of a scene that states none.
+    pub const STANDARD_AMBIENT: f64 = 101_325.0;
+
+    /// The ambient pressure (Pa).
+    pub fn ambient(&self) -> f64 {
+        self.ambient_pressure.unwrap_or(Self::STANDARD_AMBIENT)
+    }
 }
 
 /// `[scene] periodic_box = { min = [...], max = [...] }`.
@@ -584,6 +598,9 @@ impl Scene {
         positive(self, "scene.thickness", h.thickness)?;
         positive(self, "scene.end_time", h.end_time)?;
         positive(self, "scene.output_interval", h.output_interval)?;
+        if let Some(p) = h.ambient_pressure {
+            positive(self, "scene.ambient_pressure", p)?;
+        }
         if let Some(v) = h.vtk_interval {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(self.err(

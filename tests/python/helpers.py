@@ -143,6 +143,8 @@ class Slave:
         )
         self.outs = [v.valueReference for v in output_vars(self.md)]
         self.n_out = output_size(self.md)
+        # Counts are UInt64 outputs; outputs() reads each type with its getter.
+        self.out_types = [v.type for v in output_vars(self.md)]
         self.inputs = [v.valueReference for v in self.md.modelVariables if v.causality == "input"]
 
     def log_text(self) -> str:
@@ -153,7 +155,13 @@ class Slave:
         self.fmu.exitInitializationMode()
 
     def outputs(self) -> np.ndarray:
-        return np.array(self.fmu.getFloat64(self.outs, self.n_out))
+        """Every output, in declaration order (UInt64 counts as floats)."""
+        out = np.zeros(len(self.outs))
+        for ty, get in (("Float64", self.fmu.getFloat64), ("UInt64", self.fmu.getUInt64)):
+            at = [k for k, t in enumerate(self.out_types) if t == ty]
+            if at:
+                out[at] = get([self.outs[k] for k in at])
+        return out
 
     def get(self, name: str) -> float:
         return self.fmu.getFloat64([self.vr[name]])[0]
