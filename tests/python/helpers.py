@@ -124,6 +124,7 @@ class Slave:
         self.md = read_model_description(str(fmu))
         self.dir = extract(str(fmu))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.types = {v.name: v.type for v in self.md.modelVariables}
         self.log: list[tuple[int, str, str]] = []
         self.fmu = FMU3Slave(
             guid=self.md.guid,
@@ -164,6 +165,9 @@ class Slave:
         return out
 
     def get(self, name: str) -> float:
+        """One variable's value (a UInt64 count read with getUInt64)."""
+        if self.types[name] == "UInt64":
+            return float(self.fmu.getUInt64([self.vr[name]])[0])
         return self.fmu.getFloat64([self.vr[name]])[0]
 
     def set_pressures(self, p: float):

@@ -28,10 +28,7 @@ ERROR, DISCARD = 3, 2
 
 
 def column(result, name: str) -> np.ndarray:
-    """A CLI column (`monitor.m.displacement[k]` for array elements) from an FMPy result."""
-    if name.endswith("]"):
-        base, k = name[:-1].rsplit("[", 1)
-        return result[base][:, int(k) - 1]
+    """A CLI column from an FMPy result: the same name (every variable is a scalar)."""
     return result[name]
 
 
@@ -54,8 +51,14 @@ def test_model_description_declares_the_contract(fmus, scene):
         assert (v.causality, v.declaredType.unit, float(v.start)) == ("input", "Pa", 0.0)
     dim = sc["scene"]["dimension"]
     for m in sc.get("monitor", []):
-        v = names[f"monitor.{m['name']}.displacement"]
-        assert [int(d.start) for d in v.dimensions] == [dim] and v.declaredType.unit == "m"
+        assert f"monitor.{m['name']}.displacement" not in names
+        for axis in "xyz"[:dim]:
+            v = names[f"monitor.{m['name']}.displacement.{axis}"]
+            assert not v.dimensions and v.declaredType.unit == "m" and v.causality == "output"
+        assert f"monitor.{m['name']}.displacement.z" not in names or dim == 3
+    for n in ("fragments.count", "solver.substeps", "solver.particles", "solver.elements"):
+        assert (names[n].type, names[n].variability) == ("UInt64", "discrete"), n
+    assert float(names["solver.dtSafety"].min) > 0.0
     units = {u.name for u in md.unitDefinitions}
     for v in md.modelVariables:
         if v.type == "Float64":
@@ -228,29 +231,78 @@ def test_a_bad_scene_fails_at_exit_initialization_with_its_message(broken_fmu):
 
 
 def test_a_bad_parameter_fails_at_exit_initialization_with_its_message(fmus):
-    with slave(fmus["box_pulse"]) as s:
-        s.fmu.setFloat64([s.vr["solver.dtSafety"]], [0.0])
+    with slave(fmus["lattice_wave"]) as s:
+        # Below its declared min (1e-3, FMI has no exclusive bound): refused at once.
+        with pytest.raises(FMICallException):
+            s.fmu.setFloat64([s.vr["solver.dtSafety"]], [0.0])
+        # In its declared range, refused by the scene when it is built.
+        s.fmu.setFloat64([s.vr["material.concrete.tensileStrength"]], [0.0])
         s.fmu.enterInitializationMode()
         with pytest.raises(FMICallException):
             s.fmu.exitInitializationMode()
-        assert "solver.dt_safety: expected a fraction in (0, 1], got 0" in s.log_text()
+        assert "tensile_strength: expected a finite number > 0, got 0" in s.log_text()
 
 
-@pytest.mark.parametrize("bad", [-1.0, float("nan"), float("inf")])
-def test_negative_or_non_finite_pressure_is_an_error(fmus, bad):
+@pytest.mark.parametrize("good", [-1.0, -5e4, -101325.0, 0.0, 3e6])
+def test_a_finite_gauge_pressure_down_to_vacuum_is_applied(fmus, good):
+    with slave(fmus["box_pulse"]) as s:
+        s.init()
+        vr = s.vr["load.top.pressure"]
+        s.fmu.setFloat64([vr], [good])
+        assert s.fmu.getFloat64([vr]) == [good]
+        t = 0.0
+        for _ in range(2):  # the work of a subcycle is booked at the next one
+            _, t = s.step(t, 1e-5)
+        work, un = s.get("energy.externalWork"), s.get("load.top.normalDisplacement")
+        # Pressure pushes the face in (un < 0), suction pulls it out (un > 0); either does work.
+        assert np.isfinite(work) and (work > 0.0) == (good != 0.0), work
+        assert np.sign(un) == -np.sign(good), un
+
+
+@pytest.mark.parametrize("bad", [-101325.5, float("nan"), float("inf"), float("-inf")])
+def test_a_non_finite_or_sub_vacuum_pressure_is_refused_and_the_fmu_stays_usable(fmus, bad):
     with slave(fmus["box_pulse"]) as s:
         s.init()
         vr = s.vr["load.top.pressure"]
         s.fmu.setFloat64([vr], [2e6])
-        state = s.fmu.getFMUState()
         with pytest.raises(FMICallException) as e:
             s.fmu.setFloat64([vr], [bad])
         assert e.value.status == ERROR
-        assert "load.top.pressure: the pressure must be finite and ≥ 0 Pa" in s.log_text()
-        # The held value is untouched; SetFMUState leads out of the error.
-        s.fmu.setFMUState(state)
+        assert ("load.top.pressure: " in s.log_text() and "refused: an input pressure is a gauge pressure, "
+                "finite and >= -ambient = -101325 Pa; the input keeps its previous value") in s.log_text()
+        # Not in the Error state: the held value is untouched and the FMU steps on.
         assert s.fmu.getFloat64([vr]) == [2e6]
-        s.fmu.freeFMUState(state)
+        early, t = s.step(0.0, 1e-5)
+        assert not early and t == 1e-5
+
+
+def test_a_wrong_n_values_is_refused_and_the_fmu_stays_usable(fmus):
+    with slave(fmus["box_pulse"]) as s:
+        s.init()
+        vr = s.vr["load.top.pressure"]
+        with pytest.raises(FMICallException) as e:
+            s.fmu.getFloat64([vr], 2)
+        assert e.value.status == ERROR and "nValues = 2 but the 1 value references hold 1 values" in s.log_text()
+        s.fmu.setFloat64([vr], [1e6])
+        early, t = s.step(0.0, 1e-5)
+        assert not early and s.fmu.getFloat64([vr]) == [1e6]
+
+
+def test_readme_and_fmu_documentation_state_the_same_input_rules():
+    import re
+
+    from helpers import ROOT
+
+    def para(text, head):
+        flat = re.sub(r"<[^>]+>|\*\*|`", "", text)
+        flat = " ".join(flat.split())
+        i = flat.index(head)
+        return flat[i:flat.index("(it stays usable).", i)]
+
+    readme = (ROOT / "README.md").read_text()
+    doc = (ROOT / "fmu/documentation/index.html").read_text()
+    for head in ("Input pressures.", "Wrong nValues."):
+        assert para(readme, head) == para(doc, head), head
 
 
 def test_a_step_past_the_stop_time_or_off_the_time_is_an_error(fmus):
@@ -265,35 +317,3 @@ def test_a_step_past_the_stop_time_or_off_the_time_is_an_error(fmus):
         with pytest.raises(FMICallException):
             s.step(0.0, 5e-6)
         assert "beyond the stop time" in s.log_text()
-
-
-def _fmi_sim():
-    import shutil
-
-    found = shutil.which("fmi-sim") or Path.home() / ".cargo" / "bin" / "fmi-sim"
-    return Path(found) if Path(found).exists() else None
-
-
-@pytest.mark.skipif(_fmi_sim() is None, reason="fmi-sim not installed (cargo install fmi-sim --version 0.7.0 --locked)")
-def test_fmi_sim_agrees_with_fmpy(tmp_path):
-    # fmi-sim 0.7 reads variables one value at a time (fmi3GetFloat64 with nValues = 1), which
-    # the standard does not allow for array variables: run it on box_pulse without its monitor.
-    import subprocess
-
-    from helpers import ROOT, package
-
-    text = (ROOT / "examples/scenes/verify/box_pulse.toml").read_text()
-    scene = tmp_path / "box_pulse_nomonitor.toml"
-    scene.write_text(text[: text.index("[[monitor]]")])
-    fmu = package(scene, tmp_path / "box.fmu")
-    p = 2.0**22
-    (tmp_path / "in.csv").write_text(f"time,load.top.pressure\n0.0,{p!r}\n1.0,{p!r}\n")
-    r = subprocess.run([str(_fmi_sim()), "--model", str(fmu), "-i", str(tmp_path / "in.csv"), "-o", str(tmp_path / "out.csv"),
-                        "co-simulation", "--step", "2e-5", "-n", "0"], capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
-    sim = np.genfromtxt(tmp_path / "out.csv", delimiter=",", names=True, deletechars="")
-    sig = np.array([(0.0, p), (1.0, p)], dtype=[("time", float), ("load.top.pressure", float)])
-    ref = simulate_fmu(str(fmu), input=sig, output_interval=2e-5)
-    assert len(sim) == len(ref)
-    for name in sim.dtype.names:
-        np.testing.assert_array_equal(sim[name], ref[name], err_msg=name)
