@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 CARGO ?= cargo
 SCENE ?= examples/scenes/wall.toml
 
-.PHONY: demo test lint rust-test python-test fmi-sim validate bench bench-lammps lammps venv study sweep figures cases-fmu fuzz leak soak
+.PHONY: demo test lint rust-test python-test fmi-sim linux-2.17 validate bench bench-lammps lammps venv study sweep figures cases-fmu fuzz leak soak
 
 # Main job: package the default scene as an FMU, drive it with FMPy through a blast pressure
 # history, print the damage and fragment metrics and save a plot (out/fmpy_blast/).
@@ -25,9 +25,16 @@ rust-test:
 	$(CARGO) build --release
 	$(CARGO) test --release
 
-python-test: venv fmi-sim
+python-test: venv fmi-sim linux-2.17
 	$(CARGO) build --release
 	FMI_SIM=$(FMI_SIM) $(PY) -m pytest tests/python -q
+
+# The x86_64-linux FMU binary for glibc >= 2.17 (`demfem package --platforms x86_64-linux`
+# ships it): cargo-zigbuild with zig, both from PyPI into the venv; only the host's Rust std
+# is needed. tests/python/test_importers.py checks its symbols and glibc versions.
+linux-2.17: venv
+	$(PY) -m pip install -q ziglang==0.17.0 cargo-zigbuild==0.24.0
+	PATH=$(CURDIR)/$(VENV)/bin:$$PATH $(CARGO) zigbuild --release --lib --target x86_64-unknown-linux-gnu.2.17
 
 # fmi-sim (the rust-fmi project's simulator), a second FMI 3.0 importer for tests/python/
 # test_importers.py, installed into .tools/ (not on PATH). It is a test tool: its fmi-sys

@@ -33,34 +33,125 @@ use std::path::{Path, PathBuf};
 /// The model identifier (and name of the binary in `binaries/<platform>/`).
 pub const MODEL_IDENTIFIER: &str = "demfem";
 
-/// Name of the cdylib cargo builds.
-pub const CDYLIB: &str = "libdemfem.so";
+/// An FMI 3.0 platform this FMU can carry a binary for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Platform {
+    /// `x86_64-linux` (glibc; release binaries target glibc 2.17).
+    X86_64Linux,
+    /// `aarch64-linux`.
+    Aarch64Linux,
+    /// `x86_64-windows`.
+    X86_64Windows,
+    /// `x86_64-darwin`.
+    X86_64Darwin,
+    /// `aarch64-darwin`.
+    Aarch64Darwin,
+}
 
-/// Platform folder of the FMI 3.0 archive for the platform this crate is built for.
-pub fn platform() -> &'static str {
-    if cfg!(all(target_arch = "x86_64", target_os = "linux")) {
-        "x86_64-linux"
-    } else if cfg!(all(target_arch = "aarch64", target_os = "linux")) {
-        "aarch64-linux"
+impl Platform {
+    /// Every platform of DESIGN.md's FMI layer.
+    pub const ALL: [Platform; 5] = [
+        Platform::X86_64Linux,
+        Platform::Aarch64Linux,
+        Platform::X86_64Windows,
+        Platform::X86_64Darwin,
+        Platform::Aarch64Darwin,
+    ];
+
+    /// The platform folder under `binaries/` (FMI 3.0 §2.5.1.1).
+    pub fn folder(self) -> &'static str {
+        match self {
+            Platform::X86_64Linux => "x86_64-linux",
+            Platform::Aarch64Linux => "aarch64-linux",
+            Platform::X86_64Windows => "x86_64-windows",
+            Platform::X86_64Darwin => "x86_64-darwin",
+            Platform::Aarch64Darwin => "aarch64-darwin",
+        }
+    }
+
+    /// The platform of a folder name.
+    pub fn from_folder(name: &str) -> Option<Platform> {
+        Platform::ALL.into_iter().find(|p| p.folder() == name)
+    }
+
+    /// The Rust target triple the binary is built for.
+    pub fn rust_target(self) -> &'static str {
+        match self {
+            Platform::X86_64Linux => "x86_64-unknown-linux-gnu",
+            Platform::Aarch64Linux => "aarch64-unknown-linux-gnu",
+            Platform::X86_64Windows => "x86_64-pc-windows-gnu",
+            Platform::X86_64Darwin => "x86_64-apple-darwin",
+            Platform::Aarch64Darwin => "aarch64-apple-darwin",
+        }
+    }
+
+    /// The file cargo writes for the cdylib on this platform.
+    pub fn cdylib_name(self) -> &'static str {
+        match self {
+            Platform::X86_64Linux | Platform::Aarch64Linux => "libdemfem.so",
+            Platform::X86_64Windows => "demfem.dll",
+            Platform::X86_64Darwin | Platform::Aarch64Darwin => "libdemfem.dylib",
+        }
+    }
+
+    /// The binary's path in the archive: `binaries/<folder>/<modelIdentifier>.<so|dll|dylib>`.
+    pub fn archive_path(self) -> String {
+        let ext = match self {
+            Platform::X86_64Linux | Platform::Aarch64Linux => "so",
+            Platform::X86_64Windows => "dll",
+            Platform::X86_64Darwin | Platform::Aarch64Darwin => "dylib",
+        };
+        format!("binaries/{}/{MODEL_IDENTIFIER}.{ext}", self.folder())
+    }
+}
+
+/// The platform this crate is built for; None on any other target (never mislabelled as one
+/// of the five).
+pub fn host_platform() -> Option<Platform> {
+    if cfg!(all(
+        target_arch = "x86_64",
+        target_os = "linux",
+        target_env = "gnu"
+    )) {
+        Some(Platform::X86_64Linux)
+    } else if cfg!(all(
+        target_arch = "aarch64",
+        target_os = "linux",
+        target_env = "gnu"
+    )) {
+        Some(Platform::Aarch64Linux)
+    } else if cfg!(all(target_arch = "x86_64", target_os = "windows")) {
+        Some(Platform::X86_64Windows)
     } else if cfg!(all(target_arch = "x86_64", target_os = "macos")) {
-        "x86_64-darwin"
+        Some(Platform::X86_64Darwin)
     } else if cfg!(all(target_arch = "aarch64", target_os = "macos")) {
-        "aarch64-darwin"
+        Some(Platform::Aarch64Darwin)
     } else {
-        "x86_64-windows"
+        None
     }
 }
 
-/// Extension of shared libraries on this platform.
-fn library_extension() -> &'static str {
-    if cfg!(target_os = "macos") {
-        "dylib"
-    } else if cfg!(target_os = "windows") {
-        "dll"
-    } else {
-        "so"
-    }
+/// The host platform, or an error naming the target when it is none of the five.
+pub fn host() -> Result<Platform> {
+    host_platform().ok_or_else(|| Error::Input {
+        name: "platform".into(),
+        message: format!(
+            "this demfem is built for {}-{}, which is not one of the FMI platforms {}: package with --platforms and binaries built for those",
+            std::env::consts::ARCH,
+            std::env::consts::OS,
+            Platform::ALL.map(|p| p.folder()).join(", ")
+        ),
+    })
 }
+
+/// Name of the cdylib cargo builds for the host.
+pub const CDYLIB: &str = if cfg!(target_os = "windows") {
+    "demfem.dll"
+} else if cfg!(target_os = "macos") {
+    "libdemfem.dylib"
+} else {
+    "libdemfem.so"
+};
 
 const INDEX_HTML: &str = include_str!("../fmu/documentation/index.html");
 const STYLE_CSS: &str = include_str!("../fmu/documentation/style.css");
@@ -550,6 +641,76 @@ pub fn find_cdylib() -> Result<PathBuf> {
         })
 }
 
+/// The cdylib built for `platform`: `$DEMFEM_CDYLIB_<FOLDER>` (e.g.
+/// `DEMFEM_CDYLIB_X86_64_WINDOWS`), else `target/<triple>/release/<lib>` next to the target
+/// folder of the running executable (where `cargo build --target <triple>` and
+/// `cargo zigbuild --target x86_64-unknown-linux-gnu.2.17` put it), else for the host
+/// platform [`find_cdylib`].
+pub fn find_cdylib_for(platform: Platform) -> Result<PathBuf> {
+    let var = format!(
+        "DEMFEM_CDYLIB_{}",
+        platform.folder().replace('-', "_").to_uppercase()
+    );
+    if let Some(p) = std::env::var_os(&var) {
+        let p = PathBuf::from(p);
+        return if p.is_file() {
+            Ok(p)
+        } else {
+            Err(Error::Input {
+                name: var,
+                message: format!("{} is not a file", p.display()),
+            })
+        };
+    }
+    let exe = std::env::current_exe().map_err(|e| Error::io("current executable", e))?;
+    // target/release/demfem or target/release/deps/<test> → target/
+    let target = exe
+        .ancestors()
+        .find(|a| a.file_name().is_some_and(|n| n == "release"))
+        .and_then(Path::parent)
+        .map(Path::to_path_buf);
+    if let Some(t) = &target {
+        let p = t
+            .join(platform.rust_target())
+            .join("release")
+            .join(platform.cdylib_name());
+        if p.is_file() {
+            return Ok(p);
+        }
+    }
+    if host_platform() == Some(platform) {
+        return find_cdylib();
+    }
+    Err(Error::Input {
+        name: format!("{} binary", platform.folder()),
+        message: format!(
+            "no {} under {}/{}/release/ and {var} is not set: build it with `cargo build --release --lib --target {}`",
+            platform.cdylib_name(),
+            target.map_or("target".into(), |t| t.display().to_string()),
+            platform.rust_target(),
+            platform.rust_target()
+        ),
+    })
+}
+
+/// Parses `--platforms x86_64-linux,aarch64-linux,…` (`all` for the five).
+pub fn parse_platforms(list: &str) -> Result<Vec<Platform>> {
+    if list.trim() == "all" {
+        return Ok(Platform::ALL.to_vec());
+    }
+    list.split(',')
+        .map(|s| {
+            Platform::from_folder(s.trim()).ok_or_else(|| Error::Input {
+                name: "--platforms".into(),
+                message: format!(
+                    "unknown platform {s:?}; expected some of {} or all",
+                    Platform::ALL.map(|p| p.folder()).join(", ")
+                ),
+            })
+        })
+        .collect()
+}
+
 /// What [`package`] wrote.
 #[derive(Clone, Debug)]
 pub struct Packaged {
@@ -567,14 +728,22 @@ pub struct Packaged {
 
 /// Packages the scene file `scene_path` as the FMU `out` with the cdylib `cdylib`.
 pub fn package(scene_path: &Path, out: &Path, cdylib: &Path) -> Result<Packaged> {
+    package_for(scene_path, out, &[(host()?, cdylib.to_path_buf())])
+}
+
+/// Packages the scene file `scene_path` as the FMU `out` with one binary per platform.
+pub fn package_for(
+    scene_path: &Path,
+    out: &Path,
+    binaries: &[(Platform, PathBuf)],
+) -> Result<Packaged> {
     let text = std::fs::read_to_string(scene_path).map_err(|e| Error::io(scene_path, e))?;
     let scene = Scene::parse(&text, scene_path)?;
     let res = resources(&scene, &text)?;
     let token = crate::fmi::token::token(&res.scene_text);
     let xml = model_description(&scene, &token)?;
     let table = Table::new(&scene);
-    let binary = std::fs::read(cdylib).map_err(|e| Error::io(cdylib, e))?;
-    let mut files = archive_head(&xml, binary);
+    let mut files = archive_head(&xml, binaries)?;
     files.push((
         "resources/scene.toml".into(),
         res.scene_text.clone().into_bytes(),
@@ -666,8 +835,7 @@ pub fn package_load(field: &LoadField, out: &Path, cdylib: &Path) -> Result<Pack
     let token = crate::fmi::token::token(&text);
     let xml = load_model_description(field, &token)?;
     let table = Table::for_load(field);
-    let binary = std::fs::read(cdylib).map_err(|e| Error::io(cdylib, e))?;
-    let mut files = archive_head(&xml, binary);
+    let mut files = archive_head(&xml, &[(host()?, cdylib.to_path_buf())])?;
     files.push(("resources/load.toml".into(), text.into_bytes(), 0o644));
     files.extend(documentation());
     finish(out, files, token, xml, table.vars.len())
@@ -687,21 +855,32 @@ fn documentation() -> Vec<(String, Vec<u8>, u32)> {
 
 /// The first entries of every FMU archive: modelDescription.xml and the platform binary
 /// (archive path, bytes, Unix mode).
-fn archive_head(xml: &str, binary: Vec<u8>) -> Vec<(String, Vec<u8>, u32)> {
-    vec![
-        (
-            "modelDescription.xml".into(),
-            xml.as_bytes().to_vec(),
-            0o644,
-        ),
-        (
-            format!(
-                "binaries/{}/{MODEL_IDENTIFIER}.{}",
-                platform(),
-                library_extension()
-            ),
-            binary,
-            0o755,
-        ),
-    ]
+fn archive_head(
+    xml: &str,
+    binaries: &[(Platform, PathBuf)],
+) -> Result<Vec<(String, Vec<u8>, u32)>> {
+    if binaries.is_empty() {
+        return Err(Error::Input {
+            name: "FMU binaries".into(),
+            message: "no platform binary given".into(),
+        });
+    }
+    let mut files = vec![(
+        "modelDescription.xml".into(),
+        xml.as_bytes().to_vec(),
+        0o644,
+    )];
+    let mut seen = Vec::new();
+    for (p, path) in binaries {
+        if seen.contains(p) {
+            return Err(Error::Input {
+                name: "FMU binaries".into(),
+                message: format!("two binaries for {}", p.folder()),
+            });
+        }
+        seen.push(*p);
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        files.push((p.archive_path(), bytes, 0o755));
+    }
+    Ok(files)
 }

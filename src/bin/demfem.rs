@@ -112,6 +112,11 @@ enum Command {
         /// The cdylib to ship (default: $DEMFEM_CDYLIB, else libdemfem.so next to this program).
         #[arg(long)]
         cdylib: Option<PathBuf>,
+        /// Ship binaries for these FMI platforms (comma-separated folders such as
+        /// x86_64-linux,x86_64-windows, or all), each from target/<triple>/release/ or
+        /// $DEMFEM_CDYLIB_<FOLDER>; default: the host's only.
+        #[arg(long)]
+        platforms: Option<String>,
     },
 }
 
@@ -231,9 +236,23 @@ fn main() -> ExitCode {
             scene,
             output,
             cdylib,
+            platforms,
         } => {
-            let cdylib = match cdylib.map_or_else(demfem::package::find_cdylib, Ok) {
-                Ok(p) => p,
+            let binaries = match platforms {
+                Some(list) => demfem::package::parse_platforms(&list).and_then(|ps| {
+                    ps.into_iter()
+                        .map(|p| Ok((p, demfem::package::find_cdylib_for(p)?)))
+                        .collect()
+                }),
+                None => demfem::package::host().and_then(|h| {
+                    Ok(vec![(
+                        h,
+                        cdylib.map_or_else(demfem::package::find_cdylib, Ok)?,
+                    )])
+                }),
+            };
+            let binaries: Vec<_> = match binaries {
+                Ok(b) => b,
                 Err(e) => {
                     eprintln!("error: {e}");
                     return ExitCode::from(2);
@@ -249,7 +268,7 @@ fn main() -> ExitCode {
                     }
                 },
             };
-            match demfem::package::package(&scene, &output, &cdylib) {
+            match demfem::package::package_for(&scene, &output, &binaries) {
                 Ok(p) => {
                     println!(
                         "{} -> {} ({} variables, token {})",

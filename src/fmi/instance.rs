@@ -819,7 +819,7 @@ impl Instance {
         self.apply_inputs(world, &self.inputs.borrow())?;
         // The rollback copy, into the buffers of the previous one.
         match &mut core.backup {
-            Some(b) => b.clone_from(world),
+            Some(b) => super::rollback::copy(b, world),
             None => core.backup = Some(world.clone()),
         }
         let t_end = now + h;
@@ -852,8 +852,9 @@ impl Instance {
             true
         });
         if aborted || result.is_err() {
-            let backup = core.backup.as_ref().expect("taken above");
-            world.clone_from(backup);
+            if let Some(b) = &core.backup {
+                super::rollback::copy(world, b);
+            }
         }
         if aborted {
             return Err(Failure::error(format!(

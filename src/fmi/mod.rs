@@ -19,6 +19,7 @@ pub mod api;
 pub mod instance;
 pub mod logging;
 pub mod mode;
+pub mod rollback;
 pub mod state;
 pub mod sys;
 pub mod token;

@@ -1,0 +1,114 @@
+"""The FMU in other importers and on its platforms.
+
+- Every example verification scene through FMPy's simulate_fmu, through fmi-sim (the rust-fmi
+  project's simulator, `make fmi-sim` installs it into .tools/; this test never skips: without
+  it, it fails and says how to get it) and through `demfem run`: the same outputs bit for bit.
+  (The Reference-FMUs' fmusim is not run: it is not in any package registry reachable here.)
+- The archive's binaries: every one exports the 75 fmi3 functions, and the x86_64-linux one,
+  built with cargo-zigbuild for glibc 2.17 (`make linux-2.17`), needs no newer glibc symbol.
+"""
+
+import os
+import re
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description, simulate_fmu
+
+from helpers import (
+    DEMFEM,
+    FMI3_FUNCTIONS,
+    ROOT,
+    VERIFY_SCENES,
+    package,
+    run_cli,
+    with_constant_histories,
+)
+
+SCENES = [s.stem for s in VERIFY_SCENES]
+# A power of two: the CLI's history average over a subcycle is exactly it (see test_fmu.py).
+P = 2.0**22
+FMI_SIM = Path(os.environ.get("FMI_SIM", ROOT / ".tools" / "bin" / "fmi-sim"))
+LINUX_217 = ROOT / "target" / "x86_64-unknown-linux-gnu" / "release" / "libdemfem.so"
+
+
+def _inputs(md) -> list[str]:
+    return [v.name for v in md.modelVariables if v.causality == "input"]
+
+
+@pytest.mark.parametrize("scene", SCENES)
+def test_fmpy_fmi_sim_and_the_cli_agree_bit_for_bit(scene, tmp_path):
+    assert FMI_SIM.exists(), f"{FMI_SIM} is missing: run `make fmi-sim` (cargo install fmi-sim into .tools/)"
+    path = with_constant_histories(VERIFY_SCENES[SCENES.index(scene)], P, tmp_path / f"{scene}.toml")
+    fmu = package(path, tmp_path / f"{scene}.fmu")
+    md = read_model_description(str(fmu))
+    step = float(md.defaultExperiment.stepSize)
+    stop = float(md.defaultExperiment.stopTime)
+    inputs = _inputs(md)
+    cli = run_cli(path, tmp_path / "out")
+    sig = None
+    if inputs:
+        sig = np.array([(0.0,) + (P,) * len(inputs), (1.0,) + (P,) * len(inputs)],
+                       dtype=[("time", float)] + [(n, float) for n in inputs])
+    ref = simulate_fmu(str(fmu), input=sig, output_interval=step)
+    cmd = [str(FMI_SIM), "--model", str(fmu), "-o", str(tmp_path / "sim.csv")]
+    if inputs:
+        (tmp_path / "in.csv").write_text(
+            ",".join(["time"] + inputs) + "\n" + f"0.0{f',{P!r}' * len(inputs)}\n1.0{f',{P!r}' * len(inputs)}\n")
+        cmd += ["-i", str(tmp_path / "in.csv")]
+    cmd += ["co-simulation", "--step", repr(step), "-n", "0"]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    sim = np.genfromtxt(tmp_path / "sim.csv", delimiter=",", names=True, deletechars="")
+    assert len(ref) == len(cli) == round(stop / step) + 1
+    np.testing.assert_array_equal(ref["time"], cli["time"])
+    outputs = [v.name for v in md.modelVariables if v.causality == "output"]
+    assert set(outputs) <= set(cli.dtype.names), "every FMU output is a series.csv column of that name"
+    for name in outputs:
+        np.testing.assert_array_equal(ref[name], cli[name], err_msg=f"FMPy vs CLI: {name}")
+    # fmi-sim writes the output points it reached; on the common grid they must equal FMPy's.
+    assert len(sim) >= len(ref) - 1, (len(sim), len(ref))
+    k = np.searchsorted(ref["time"], sim["time"])
+    on_grid = (k < len(ref)) & (np.abs(ref["time"][np.minimum(k, len(ref) - 1)] - sim["time"]) <= 1e-12 * stop)
+    assert on_grid.sum() >= len(ref) - 1
+    for name in outputs:
+        if name in sim.dtype.names:
+            np.testing.assert_array_equal(sim[name][on_grid], ref[name][k[on_grid]], err_msg=f"fmi-sim vs FMPy: {name}")
+    assert [n for n in outputs if n not in sim.dtype.names] == [], "fmi-sim wrote every output"
+
+
+def _glibc_max(lib: Path) -> tuple[int, int]:
+    out = subprocess.run(["objdump", "-T", str(lib)], capture_output=True, text=True, check=True).stdout
+    versions = {tuple(int(x) for x in m.split(".")) for m in re.findall(r"GLIBC_(\d+\.\d+)", out)}
+    return max(versions)
+
+
+def test_every_binary_exports_the_75_functions_and_linux_needs_glibc_2_17(tmp_path):
+    assert LINUX_217.exists(), f"{LINUX_217} is missing: run `make linux-2.17` (cargo zigbuild for glibc 2.17)"
+    fmu = tmp_path / "bar.fmu"
+    r = subprocess.run([str(DEMFEM), "package", str(VERIFY_SCENES[0]), "-o", str(fmu), "--platforms", "x86_64-linux"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    d = Path(extract(str(fmu), str(tmp_path / "x")))
+    binaries = sorted((d / "binaries").glob("*/*"))
+    assert [b.relative_to(d).as_posix() for b in binaries] == ["binaries/x86_64-linux/demfem.so"]
+    assert binaries[0].read_bytes() == LINUX_217.read_bytes(), "--platforms takes the zigbuild binary"
+    for b in binaries:
+        nm = subprocess.run(["nm", "-D", "--defined-only", str(b)], capture_output=True, text=True, check=True).stdout
+        exported = set(re.findall(r" T (fmi3\w+)$", nm, flags=re.M))
+        assert len(FMI3_FUNCTIONS) == 75 and sorted(set(FMI3_FUNCTIONS) - exported) == [], b
+    assert _glibc_max(binaries[0]) <= (2, 17), _glibc_max(binaries[0])
+    # And it runs: the glibc-2.17 binary gives the host build's results bit for bit.
+    host = package(VERIFY_SCENES[0], tmp_path / "host.fmu")
+    a = simulate_fmu(str(fmu), output_interval=2e-6, stop_time=2e-5)
+    b = simulate_fmu(str(host), output_interval=2e-6, stop_time=2e-5)
+    for name in a.dtype.names:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+
+
+def test_an_unknown_platform_is_refused(tmp_path):
+    r = subprocess.run([str(DEMFEM), "package", str(VERIFY_SCENES[0]), "-o", str(tmp_path / "x.fmu"),
+                        "--platforms", "riscv64-linux"], capture_output=True, text=True)
+    assert r.returncode != 0 and "unknown platform \"riscv64-linux\"" in r.stderr, r.stderr
