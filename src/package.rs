@@ -7,6 +7,7 @@
 //! resources/scene.toml                  the scene, mesh paths rewritten to resources/meshes/
 //! resources/meshes/…                    only the Gmsh files the scene references
 //! documentation/index.html, style.css   from fmu/documentation/ (every archive)
+//! documentation/licenses/index.html     the linked crates' licenses (every archive)
 //! documentation/variables.html          this scene's variables
 //! ```
 //!
@@ -32,37 +33,131 @@ use std::path::{Path, PathBuf};
 /// The model identifier (and name of the binary in `binaries/<platform>/`).
 pub const MODEL_IDENTIFIER: &str = "demfem";
 
-/// Name of the cdylib cargo builds.
-pub const CDYLIB: &str = "libdemfem.so";
+/// An FMI 3.0 platform this FMU can carry a binary for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Platform {
+    /// `x86_64-linux` (glibc; release binaries target glibc 2.17).
+    X86_64Linux,
+    /// `aarch64-linux`.
+    Aarch64Linux,
+    /// `x86_64-windows`.
+    X86_64Windows,
+    /// `x86_64-darwin`.
+    X86_64Darwin,
+    /// `aarch64-darwin`.
+    Aarch64Darwin,
+}
 
-/// Platform folder of the FMI 3.0 archive for the platform this crate is built for.
-pub fn platform() -> &'static str {
-    if cfg!(all(target_arch = "x86_64", target_os = "linux")) {
-        "x86_64-linux"
-    } else if cfg!(all(target_arch = "aarch64", target_os = "linux")) {
-        "aarch64-linux"
+impl Platform {
+    /// Every platform of DESIGN.md's FMI layer.
+    pub const ALL: [Platform; 5] = [
+        Platform::X86_64Linux,
+        Platform::Aarch64Linux,
+        Platform::X86_64Windows,
+        Platform::X86_64Darwin,
+        Platform::Aarch64Darwin,
+    ];
+
+    /// The platform folder under `binaries/` (FMI 3.0 §2.5.1.1).
+    pub fn folder(self) -> &'static str {
+        match self {
+            Platform::X86_64Linux => "x86_64-linux",
+            Platform::Aarch64Linux => "aarch64-linux",
+            Platform::X86_64Windows => "x86_64-windows",
+            Platform::X86_64Darwin => "x86_64-darwin",
+            Platform::Aarch64Darwin => "aarch64-darwin",
+        }
+    }
+
+    /// The platform of a folder name.
+    pub fn from_folder(name: &str) -> Option<Platform> {
+        Platform::ALL.into_iter().find(|p| p.folder() == name)
+    }
+
+    /// The Rust target triple the binary is built for.
+    pub fn rust_target(self) -> &'static str {
+        match self {
+            Platform::X86_64Linux => "x86_64-unknown-linux-gnu",
+            Platform::Aarch64Linux => "aarch64-unknown-linux-gnu",
+            Platform::X86_64Windows => "x86_64-pc-windows-gnu",
+            Platform::X86_64Darwin => "x86_64-apple-darwin",
+            Platform::Aarch64Darwin => "aarch64-apple-darwin",
+        }
+    }
+
+    /// The file cargo writes for the cdylib on this platform.
+    pub fn cdylib_name(self) -> &'static str {
+        match self {
+            Platform::X86_64Linux | Platform::Aarch64Linux => "libdemfem.so",
+            Platform::X86_64Windows => "demfem.dll",
+            Platform::X86_64Darwin | Platform::Aarch64Darwin => "libdemfem.dylib",
+        }
+    }
+
+    /// The binary's path in the archive: `binaries/<folder>/<modelIdentifier>.<so|dll|dylib>`.
+    pub fn archive_path(self) -> String {
+        let ext = match self {
+            Platform::X86_64Linux | Platform::Aarch64Linux => "so",
+            Platform::X86_64Windows => "dll",
+            Platform::X86_64Darwin | Platform::Aarch64Darwin => "dylib",
+        };
+        format!("binaries/{}/{MODEL_IDENTIFIER}.{ext}", self.folder())
+    }
+}
+
+/// The platform this crate is built for; None on any other target (never mislabelled as one
+/// of the five).
+pub fn host_platform() -> Option<Platform> {
+    if cfg!(all(
+        target_arch = "x86_64",
+        target_os = "linux",
+        target_env = "gnu"
+    )) {
+        Some(Platform::X86_64Linux)
+    } else if cfg!(all(
+        target_arch = "aarch64",
+        target_os = "linux",
+        target_env = "gnu"
+    )) {
+        Some(Platform::Aarch64Linux)
+    } else if cfg!(all(target_arch = "x86_64", target_os = "windows")) {
+        Some(Platform::X86_64Windows)
     } else if cfg!(all(target_arch = "x86_64", target_os = "macos")) {
-        "x86_64-darwin"
+        Some(Platform::X86_64Darwin)
     } else if cfg!(all(target_arch = "aarch64", target_os = "macos")) {
-        "aarch64-darwin"
+        Some(Platform::Aarch64Darwin)
     } else {
-        "x86_64-windows"
+        None
     }
 }
 
-/// Extension of shared libraries on this platform.
-fn library_extension() -> &'static str {
-    if cfg!(target_os = "macos") {
-        "dylib"
-    } else if cfg!(target_os = "windows") {
-        "dll"
-    } else {
-        "so"
-    }
+/// The host platform, or an error naming the target when it is none of the five.
+pub fn host() -> Result<Platform> {
+    host_platform().ok_or_else(|| Error::Input {
+        name: "platform".into(),
+        message: format!(
+            "this demfem is built for {}-{}, which is not one of the FMI platforms {}: package with --platforms and binaries built for those",
+            std::env::consts::ARCH,
+            std::env::consts::OS,
+            Platform::ALL.map(|p| p.folder()).join(", ")
+        ),
+    })
 }
+
+/// Name of the cdylib cargo builds for the host.
+pub const CDYLIB: &str = if cfg!(target_os = "windows") {
+    "demfem.dll"
+} else if cfg!(target_os = "macos") {
+    "libdemfem.dylib"
+} else {
+    "libdemfem.so"
+};
 
 const INDEX_HTML: &str = include_str!("../fmu/documentation/index.html");
 const STYLE_CSS: &str = include_str!("../fmu/documentation/style.css");
+/// The licenses of the crates linked into the binary (generated by tools/gen_licenses.py from
+/// `cargo metadata`; a test checks it is current).
+const LICENSES_HTML: &str = include_str!("../fmu/documentation/licenses/index.html");
 
 /// The scene as it goes into `resources/`: its text (mesh paths rewritten) and the mesh files
 /// to copy, as (path under `resources/`, source file).
@@ -173,9 +268,6 @@ fn float_var(v: &Var) -> fs::FmiFloat64 {
     f.declared_type = v.quantity.map(|q| q.type_name().to_string());
     f.min = v.min;
     f.max = v.max;
-    if v.array {
-        f.dimensions = vec![fs::Dimension::Fixed(v.len as u64)];
-    }
     if v.causality == Causality::Input {
         // Inputs may be refreshed inside a step, from the intermediate-update callback.
         f.intermediate_update = Some(true);
@@ -184,22 +276,41 @@ fn float_var(v: &Var) -> fs::FmiFloat64 {
 }
 
 fn uint_var(v: &Var) -> fs::FmiUInt64 {
+    let (causality, variability, initial) = match v.causality {
+        // Counts change only at communication points.
+        Causality::Output => (
+            fs::Causality::Output,
+            fs::Variability::Discrete,
+            fs::Initial::Calculated,
+        ),
+        _ => (
+            fs::Causality::Parameter,
+            fs::Variability::Fixed,
+            fs::Initial::Exact,
+        ),
+    };
     let mut u = fs::FmiUInt64::new(
         v.name.clone(),
         v.vr,
         Some(v.description.clone()),
-        fs::Causality::Parameter,
-        fs::Variability::Fixed,
+        causality,
+        variability,
         v.start.map(|s| vec![s as u64]),
-        Some(fs::Initial::Exact),
+        Some(initial),
     );
     u.min = v.min.map(|m| m as u64);
     u.max = v.max.map(|m| m as u64);
     u
 }
 
-fn unit(name: &str) -> fs::Fmi3Unit {
+fn unit(name: &str, quantities: &[Quantity]) -> fs::Fmi3Unit {
     let [kg, m, s] = base_unit(name);
+    let mut display: Vec<(&str, f64)> = quantities
+        .iter()
+        .filter(|q| q.unit() == name)
+        .filter_map(|q| q.display_unit())
+        .collect();
+    display.dedup();
     let nz = |e: i32| (e != 0).then_some(e);
     fs::Fmi3Unit {
         name: name.to_string(),
@@ -209,7 +320,14 @@ fn unit(name: &str) -> fs::Fmi3Unit {
             s: nz(s),
             ..Default::default()
         }),
-        display_unit: vec![],
+        display_unit: display
+            .into_iter()
+            .map(|(name, factor)| fs::DisplayUnit {
+                name: name.into(),
+                factor: Some(factor),
+                ..Default::default()
+            })
+            .collect(),
         annotations: None,
     }
 }
@@ -233,6 +351,39 @@ pub fn model_description(scene: &Scene, token: &str) -> Result<String> {
         intermediate: true,
     };
     write_model_description(&table, &about, token)
+}
+
+/// `author` of every modelDescription.xml.
+pub const AUTHOR: &str = "the demfem developers";
+
+/// `generationDateAndTime`: `$SOURCE_DATE_EPOCH` (reproducible builds) when set, else now, in
+/// UTC as xs:dateTime (`2026-12-21T14:00:00Z`).
+pub fn generation_date_and_time() -> String {
+    let secs = std::env::var("SOURCE_DATE_EPOCH")
+        .ok()
+        .and_then(|s| s.trim().parse::<i64>().ok())
+        .unwrap_or_else(|| {
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_secs() as i64)
+        });
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        rem / 60 % 60,
+        rem % 60
+    )
 }
 
 /// What distinguishes one FMU's modelDescription.xml besides its variables.
@@ -261,6 +412,7 @@ fn write_model_description(table: &Table, about: &Md, token: &str) -> Result<Str
                 name: q.type_name().to_string(),
                 quantity: Some(q.type_name().to_string()),
                 unit: Some(q.unit().to_string()),
+                display_unit: q.display_unit().map(|(d, _)| d.to_string()),
                 ..Default::default()
             })
         })
@@ -303,7 +455,9 @@ fn write_model_description(table: &Table, about: &Md, token: &str) -> Result<Str
         description: Some(about.description.clone()),
         version: Some(version.into()),
         license: Some("MIT".into()),
+        author: Some(AUTHOR.into()),
         generation_tool: Some(format!("demfem {version}")),
+        generation_date_and_time: Some(generation_date_and_time()),
         variable_naming_convention: Some("structured".into()),
         co_simulation: Some(fs::Fmi3CoSimulation {
             model_identifier: MODEL_IDENTIFIER.into(),
@@ -317,14 +471,15 @@ fn write_model_description(table: &Table, about: &Md, token: &str) -> Result<Str
             can_handle_variable_communication_step_size: Some(true),
             max_output_derivative_order: Some(0),
             provides_intermediate_update: Some(about.intermediate),
-            might_return_early_from_do_step: Some(false),
+            // It returns early exactly when the importer asks from intermediate update.
+            might_return_early_from_do_step: Some(about.intermediate),
             can_return_early_after_intermediate_update: Some(about.intermediate),
             has_event_mode: Some(false),
             provides_evaluate_discrete_states: Some(false),
             ..Default::default()
         }),
         unit_definitions: Some(fs::UnitDefinitions {
-            units: units.into_iter().map(unit).collect(),
+            units: units.into_iter().map(|u| unit(u, &quantities)).collect(),
         }),
         type_definitions: Some(fs::TypeDefinitions {
             type_definitions: types,
@@ -424,16 +579,10 @@ fn variables_html(scene: &Scene, table: &Table) -> String {
     for v in &table.vars {
         let unit = v.quantity.map_or("", Quantity::unit);
         let start = v.start.map_or(String::new(), |s| s.to_string());
-        let dims = if v.array {
-            format!("[{}]", v.len)
-        } else {
-            String::new()
-        };
         rows.push_str(&format!(
-            "<tr><td>{}</td><td><code>{}{}</code></td><td>{:?}</td><td>{:?}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
+            "<tr><td>{}</td><td><code>{}</code></td><td>{:?}</td><td>{:?}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
             v.vr,
             esc(&v.name),
-            dims,
             v.causality,
             v.ty,
             unit,
@@ -492,6 +641,76 @@ pub fn find_cdylib() -> Result<PathBuf> {
         })
 }
 
+/// The cdylib built for `platform`: `$DEMFEM_CDYLIB_<FOLDER>` (e.g.
+/// `DEMFEM_CDYLIB_X86_64_WINDOWS`), else `target/<triple>/release/<lib>` next to the target
+/// folder of the running executable (where `cargo build --target <triple>` and
+/// `cargo zigbuild --target x86_64-unknown-linux-gnu.2.17` put it), else for the host
+/// platform [`find_cdylib`].
+pub fn find_cdylib_for(platform: Platform) -> Result<PathBuf> {
+    let var = format!(
+        "DEMFEM_CDYLIB_{}",
+        platform.folder().replace('-', "_").to_uppercase()
+    );
+    if let Some(p) = std::env::var_os(&var) {
+        let p = PathBuf::from(p);
+        return if p.is_file() {
+            Ok(p)
+        } else {
+            Err(Error::Input {
+                name: var,
+                message: format!("{} is not a file", p.display()),
+            })
+        };
+    }
+    let exe = std::env::current_exe().map_err(|e| Error::io("current executable", e))?;
+    // target/release/demfem or target/release/deps/<test> → target/
+    let target = exe
+        .ancestors()
+        .find(|a| a.file_name().is_some_and(|n| n == "release"))
+        .and_then(Path::parent)
+        .map(Path::to_path_buf);
+    if let Some(t) = &target {
+        let p = t
+            .join(platform.rust_target())
+            .join("release")
+            .join(platform.cdylib_name());
+        if p.is_file() {
+            return Ok(p);
+        }
+    }
+    if host_platform() == Some(platform) {
+        return find_cdylib();
+    }
+    Err(Error::Input {
+        name: format!("{} binary", platform.folder()),
+        message: format!(
+            "no {} under {}/{}/release/ and {var} is not set: build it with `cargo build --release --lib --target {}`",
+            platform.cdylib_name(),
+            target.map_or("target".into(), |t| t.display().to_string()),
+            platform.rust_target(),
+            platform.rust_target()
+        ),
+    })
+}
+
+/// Parses `--platforms x86_64-linux,aarch64-linux,…` (`all` for the five).
+pub fn parse_platforms(list: &str) -> Result<Vec<Platform>> {
+    if list.trim() == "all" {
+        return Ok(Platform::ALL.to_vec());
+    }
+    list.split(',')
+        .map(|s| {
+            Platform::from_folder(s.trim()).ok_or_else(|| Error::Input {
+                name: "--platforms".into(),
+                message: format!(
+                    "unknown platform {s:?}; expected some of {} or all",
+                    Platform::ALL.map(|p| p.folder()).join(", ")
+                ),
+            })
+        })
+        .collect()
+}
+
 /// What [`package`] wrote.
 #[derive(Clone, Debug)]
 pub struct Packaged {
@@ -509,14 +728,22 @@ pub struct Packaged {
 
 /// Packages the scene file `scene_path` as the FMU `out` with the cdylib `cdylib`.
 pub fn package(scene_path: &Path, out: &Path, cdylib: &Path) -> Result<Packaged> {
+    package_for(scene_path, out, &[(host()?, cdylib.to_path_buf())])
+}
+
+/// Packages the scene file `scene_path` as the FMU `out` with one binary per platform.
+pub fn package_for(
+    scene_path: &Path,
+    out: &Path,
+    binaries: &[(Platform, PathBuf)],
+) -> Result<Packaged> {
     let text = std::fs::read_to_string(scene_path).map_err(|e| Error::io(scene_path, e))?;
     let scene = Scene::parse(&text, scene_path)?;
     let res = resources(&scene, &text)?;
     let token = crate::fmi::token::token(&res.scene_text);
     let xml = model_description(&scene, &token)?;
     let table = Table::new(&scene);
-    let binary = std::fs::read(cdylib).map_err(|e| Error::io(cdylib, e))?;
-    let mut files = archive_head(&xml, binary);
+    let mut files = archive_head(&xml, binaries)?;
     files.push((
         "resources/scene.toml".into(),
         res.scene_text.clone().into_bytes(),
@@ -529,16 +756,7 @@ pub fn package(scene_path: &Path, out: &Path, cdylib: &Path) -> Result<Packaged>
             0o644,
         ));
     }
-    files.push((
-        "documentation/index.html".into(),
-        INDEX_HTML.as_bytes().to_vec(),
-        0o644,
-    ));
-    files.push((
-        "documentation/style.css".into(),
-        STYLE_CSS.as_bytes().to_vec(),
-        0o644,
-    ));
+    files.extend(documentation());
     files.push((
         "documentation/variables.html".into(),
         variables_html(&scene, &table).into_bytes(),
@@ -617,41 +835,52 @@ pub fn package_load(field: &LoadField, out: &Path, cdylib: &Path) -> Result<Pack
     let token = crate::fmi::token::token(&text);
     let xml = load_model_description(field, &token)?;
     let table = Table::for_load(field);
-    let binary = std::fs::read(cdylib).map_err(|e| Error::io(cdylib, e))?;
-    let mut files = archive_head(&xml, binary);
-    files.extend([
-        ("resources/load.toml".into(), text.into_bytes(), 0o644),
-        (
-            "documentation/index.html".into(),
-            INDEX_HTML.as_bytes().to_vec(),
-            0o644,
-        ),
-        (
-            "documentation/style.css".into(),
-            STYLE_CSS.as_bytes().to_vec(),
-            0o644,
-        ),
-    ]);
+    let mut files = archive_head(&xml, &[(host()?, cdylib.to_path_buf())])?;
+    files.push(("resources/load.toml".into(), text.into_bytes(), 0o644));
+    files.extend(documentation());
     finish(out, files, token, xml, table.vars.len())
+}
+
+/// The documentation every FMU archive carries (archive path, bytes, Unix mode).
+fn documentation() -> Vec<(String, Vec<u8>, u32)> {
+    [
+        ("documentation/index.html", INDEX_HTML),
+        ("documentation/style.css", STYLE_CSS),
+        ("documentation/licenses/index.html", LICENSES_HTML),
+    ]
+    .into_iter()
+    .map(|(p, s)| (p.to_string(), s.as_bytes().to_vec(), 0o644))
+    .collect()
 }
 
 /// The first entries of every FMU archive: modelDescription.xml and the platform binary
 /// (archive path, bytes, Unix mode).
-fn archive_head(xml: &str, binary: Vec<u8>) -> Vec<(String, Vec<u8>, u32)> {
-    vec![
-        (
-            "modelDescription.xml".into(),
-            xml.as_bytes().to_vec(),
-            0o644,
-        ),
-        (
-            format!(
-                "binaries/{}/{MODEL_IDENTIFIER}.{}",
-                platform(),
-                library_extension()
-            ),
-            binary,
-            0o755,
-        ),
-    ]
+fn archive_head(
+    xml: &str,
+    binaries: &[(Platform, PathBuf)],
+) -> Result<Vec<(String, Vec<u8>, u32)>> {
+    if binaries.is_empty() {
+        return Err(Error::Input {
+            name: "FMU binaries".into(),
+            message: "no platform binary given".into(),
+        });
+    }
+    let mut files = vec![(
+        "modelDescription.xml".into(),
+        xml.as_bytes().to_vec(),
+        0o644,
+    )];
+    let mut seen = Vec::new();
+    for (p, path) in binaries {
+        if seen.contains(p) {
+            return Err(Error::Input {
+                name: "FMU binaries".into(),
+                message: format!("two binaries for {}", p.folder()),
+            });
+        }
+        seen.push(*p);
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        files.push((p.archive_path(), bytes, 0o755));
+    }
+    Ok(files)
 }

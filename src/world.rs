@@ -92,7 +92,7 @@ pub enum Target {
     Particle(usize),
 }
 
-/// A monitor point (FMU output `monitor.<name>.displacement`).
+/// A monitor point (FMU outputs `monitor.<name>.displacement.x|y|z`).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Monitor {
     /// Name.
@@ -270,13 +270,14 @@ impl World {
         self.fem.as_ref().map_or(0, |f| f.active_elements())
     }
 
-    /// Sets the held pressure of zone `name`; refuses unknown zones and negative or non-finite
+    /// Sets the held (gauge) pressure of zone `name`; refuses unknown zones and non-finite
     /// values.
     pub fn set_pressure(&mut self, name: &str, p: f64) -> crate::Result<()> {
-        if !(p.is_finite() && p >= 0.0) {
+        // Gauge pressure: suction (p < 0) is real; the FMU bounds it below by −ambient.
+        if !p.is_finite() {
             return Err(crate::Error::Input {
                 name: format!("load.{name}.pressure"),
-                message: format!("pressure must be finite and ≥ 0 Pa, got {p}"),
+                message: format!("pressure must be finite, got {p}"),
             });
         }
         match self.zones.iter_mut().find(|z| z.name == name) {

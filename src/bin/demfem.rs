@@ -96,6 +96,11 @@ enum Command {
         /// The cdylib to ship (default: $DEMFEM_CDYLIB, else libdemfem.so next to this program).
         #[arg(long)]
         cdylib: Option<PathBuf>,
+        /// Ship binaries for these FMI platforms (comma-separated folders such as
+        /// x86_64-linux,x86_64-windows, or all), each from target/<triple>/release/ or
+        /// $DEMFEM_CDYLIB_<FOLDER>; default: the host's only.
+        #[arg(long)]
+        platforms: Option<String>,
     },
 }
 
@@ -140,7 +145,8 @@ fn main() -> ExitCode {
             scene,
             output,
             cdylib,
-        } => package(&scene, output, cdylib),
+            platforms,
+        } => package(&scene, output, cdylib, platforms),
         Command::PackageLoad {
             scene,
             charge,
@@ -270,10 +276,26 @@ fn bench(threads: usize, size: usize, steps: usize, repeats: usize) -> Outcome {
 }
 
 /// `demfem package`.
-fn package(scene: &Path, output: Option<PathBuf>, cdylib: Option<PathBuf>) -> Outcome {
-    let cdylib = cdylib
-        .map_or_else(demfem::package::find_cdylib, Ok)
-        .map_err(|e| e.to_string())?;
+fn package(
+    scene: &Path,
+    output: Option<PathBuf>,
+    cdylib: Option<PathBuf>,
+    platforms: Option<String>,
+) -> Outcome {
+    let binaries = match platforms {
+        Some(list) => demfem::package::parse_platforms(&list).and_then(|ps| {
+            ps.into_iter()
+                .map(|p| Ok((p, demfem::package::find_cdylib_for(p)?)))
+                .collect()
+        }),
+        None => demfem::package::host().and_then(|h| {
+            Ok(vec![(
+                h,
+                cdylib.map_or_else(demfem::package::find_cdylib, Ok)?,
+            )])
+        }),
+    }
+    .map_err(|e| e.to_string())?;
     let output = match output {
         Some(o) => o,
         None => {
@@ -281,7 +303,7 @@ fn package(scene: &Path, output: Option<PathBuf>, cdylib: Option<PathBuf>) -> Ou
             PathBuf::from("fmu/build").join(format!("{}.fmu", sc.scene.name))
         }
     };
-    let p = demfem::package::package(scene, &output, &cdylib).map_err(|e| e.to_string())?;
+    let p = demfem::package::package_for(scene, &output, &binaries).map_err(|e| e.to_string())?;
     println!(
         "{} -> {} ({} variables, token {})",
         scene.display(),
