@@ -154,7 +154,7 @@ point = [0.5, 0.0]
 def bar_error(rows, x=0.5):
     c = math.sqrt(BAR_E / BAR_RHO)
     t = [r["time"] for r in rows]
-    q = [r["monitor.mid.displacement[1]"] for r in rows]
+    q = [r["monitor.mid.displacement.x"] for r in rows]
     ref = [cos_bell_impulse(BAR_PEAK, BAR_WIDTH, s - x / c) / (BAR_RHO * c) for s in t]
     return rel_l2(t, q, ref)
 
@@ -229,7 +229,7 @@ point = [{x!r}, {y!r}]
 def lattice_error(rows, x):
     c = math.sqrt(LAT_E / LAT_RHO)
     t = [r["time"] for r in rows]
-    q = [r["monitor.mid.displacement[1]"] for r in rows]
+    q = [r["monitor.mid.displacement.x"] for r in rows]
     ref = [cos_bell_impulse(LAT_PEAK, LAT_WIDTH, s - x / c) / (LAT_RHO * c) for s in t]
     return rel_l2(t, q, ref)
 
@@ -324,7 +324,7 @@ def wall_scene(method, r):
 
 def wall_series(rows):
     t = [r["time"] for r in rows]
-    u = [(r["monitor.wall_mid.displacement[1]"], r["monitor.wall_mid.displacement[2]"]) for r in rows]
+    u = [(r["monitor.wall_mid.displacement.x"], r["monitor.wall_mid.displacement.y"]) for r in rows]
     return t, u
 
 

@@ -99,11 +99,9 @@ def test_master_without_intermediate_update_equals_fmpy_driving_the_structure(ch
     sig = np.zeros(len(lr), dtype=[("time", float), ("load.top.pressure", float)])
     sig["time"], sig["load.top.pressure"] = res.column("time"), lr["load.top.pressure"]
     direct = simulate_fmu(str(slab_fmu), stop_time=stop, output_interval=h, input=sig)
-    for name in ("damage.maxTrescaRatio", "energy.externalWork", "monitor.mid.displacement",
+    for name in ("damage.maxTrescaRatio", "energy.externalWork", "monitor.mid.displacement.y",
                  "load.top.normalDisplacement", "load.top.normalVelocity"):
-        a = direct[name] if direct[name].ndim == 1 else direct[name][:, 1]
-        col = name if name in res.columns else f"{name}[2]"
-        b = res.column(col)
+        a, b = direct[name], res.column(name)
         # Bit-equal; the last step excepted, whose length FMPy computes from its snapped
         # stop time (an ulp apart): there round-off, 1e-12.
         bad = np.nonzero(a[:-1] != b[:-1])[0]

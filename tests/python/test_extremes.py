@@ -55,10 +55,9 @@ def test_nan_or_negative_pressure_mid_run_is_refused_and_the_run_goes_on(fmus, b
         with pytest.raises(FMICallException) as e:
             s.set_pressures(bad)
         assert e.value.status == ERROR
-        assert "the pressure must be finite and ≥ 0 Pa" in s.log_text()
-        # The refusal puts the instance in the error state; SetFMUState leads out of it with the
-        # outputs of before, and the run goes on with a valid pressure.
-        s.fmu.setFMUState(state)
+        assert "refused: an input pressure is a gauge pressure, finite and >= -ambient" in s.log_text()
+        # The refusal leaves the instance in step mode with the outputs of before (no
+        # SetFMUState needed), and the run goes on with a valid pressure.
         s.fmu.freeFMUState(state)
         assert np.array_equal(s.outputs(), before) and finite(s)
         s.set_pressures(5e6)

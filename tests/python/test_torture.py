@@ -56,8 +56,8 @@ ALLOWED = {
     "deserialize": {I, INIT, STEP, TERM, ERR},
 }
 
-PRESSURES_GOOD = [0.0, 1e3, 1e5, 2e6, 1e12, 5e-324]
-PRESSURES_BAD = [-1.0, -1e12, float("nan"), float("inf"), float("-inf")]
+PRESSURES_GOOD = [0.0, 1e3, 1e5, 2e6, 1e12, 5e-324, -1.0, -101325.0]
+PRESSURES_BAD = [-101325.5, -1e12, float("nan"), float("inf"), float("-inf")]
 STEPS_GOOD = [1e-300, 1e-15, 1e-12, 1e-9, 3.7e-7, 1e-6, 2.5e-6, 1e-5, 3.3e-5]
 STEPS_BAD = [0.0, -1e-6, float("nan"), float("inf")]
 
@@ -116,12 +116,16 @@ def run_sequence(fmu: Path, seed: int, reference: np.ndarray) -> dict:
             pool = [k for k in ALLOWED if mode in ALLOWED[k]] if rng.random() < 0.8 else list(ALLOWED) + ["get_bad"]
             op = rng.choices(pool, weights=[weight.get(k, 1) for k in pool])[0]
             new_mode = mode
+            # A legal call whose value is refused (bad pressure, out-of-range parameter, wrong
+            # nValues) returns fmi3Error but leaves the instance in its mode (README).
+            refused = False
             if op == "set_input" and s.inputs:
                 good = rng.random() < 0.85
                 p = rng.choice(PRESSURES_GOOD if good else PRESSURES_BAD)
                 st, _ = status_of(s.fmu.setFloat64, s.inputs, [p] * len(s.inputs))
                 ok = legal(op) and good
                 expect(op, st, {OK} if ok else {ERROR}, f"setFloat64(pressure = {p})")
+                refused = legal(op) and not good
             elif op == "set_param" and param_vr is not None:
                 good = rng.random() < 0.8
                 x = rng.choice([0.5, 0.9, 1.0]) if good else rng.choice([0.0, 1.5, -1.0, float("nan")])
@@ -130,6 +134,7 @@ def run_sequence(fmu: Path, seed: int, reference: np.ndarray) -> dict:
                 # (0): accepted, refused when the scene is built.
                 in_range = math.isfinite(x) and lo <= x <= hi
                 expect(op, st, {OK} if (legal(op) and in_range) else {ERROR}, f"setFloat64(solver.dtSafety = {x})")
+                refused = legal(op) and not in_range
                 if st == OK:
                     dt_safety = x
             elif op == "get":
@@ -146,7 +151,9 @@ def run_sequence(fmu: Path, seed: int, reference: np.ndarray) -> dict:
                 if bad == "vr":
                     st, _ = status_of(s.fmu.getFloat64, [987654321])
                 else:
-                    st, _ = status_of(s.fmu.getFloat64, s.outs, s.n_out + 1)
+                    f64 = [vr for vr, ty in zip(s.outs, s.out_types) if ty == "Float64"]
+                    st, _ = status_of(s.fmu.getFloat64, f64, len(f64) + 1)
+                    refused = mode in ALLOWED["get"]
                 expect(op, st, {ERROR}, f"getFloat64 with a bad {bad}")
             elif op == "enter_init":
                 stop = STOP if rng.random() < 0.8 else None
@@ -221,8 +228,8 @@ def run_sequence(fmu: Path, seed: int, reference: np.ndarray) -> dict:
                     if st == OK:
                         assert s.fmu.serializeFMUState(h2) == blob, f"seed {seed}: serialize ∘ deserialize = identity"
                         states.append((h2, m, tt, sp, dts))
-            # Every fmi3Error moves the instance to the Error mode.
-            mode = ERR if last_st[0] == ERROR else new_mode
+            # Every other fmi3Error moves the instance to the Error mode.
+            mode = ERR if (last_st[0] == ERROR and not refused) else new_mode
         for h, *_ in states:
             st, _ = status_of(s.fmu.freeFMUState, h)
             assert st == OK
