@@ -317,3 +317,13 @@ def test_a_step_past_the_stop_time_or_off_the_time_is_an_error(fmus):
         with pytest.raises(FMICallException):
             s.step(0.0, 5e-6)
         assert "beyond the stop time" in s.log_text()
+
+
+def test_the_license_list_is_current_with_cargo_metadata():
+    import subprocess
+    import sys
+
+    from helpers import ROOT
+
+    r = subprocess.run([sys.executable, str(ROOT / "tools/gen_licenses.py"), "--check"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
