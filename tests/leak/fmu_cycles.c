@@ -122,8 +122,11 @@ int main(int argc, char **argv) {
     deser_t deserialize = (deser_t)sym(lib, "fmi3DeserializeFMUState");
 
     const uint32_t vr_in = 1000, vr_time = 0;
+    /* The 13 Float64 scalar outputs (2003, 2013, 2015, 2016 are UInt64 counts). */
     uint32_t vr_out[17];
-    for (int i = 0; i < 17; i++) vr_out[i] = 2000 + i;
+    int n_out = 0;
+    for (int i = 0; i < 17; i++)
+        if (i != 3 && i != 13 && i != 15 && i != 16) vr_out[n_out++] = 2000 + i;
     double out[17], last_out[17] = {0};
     long rss0 = 0;
     for (long c = 0; c < cycles; c++) {
@@ -152,12 +155,12 @@ int main(int argc, char **argv) {
             if (s == steps / 2) CHECK(get_state(in, &st), 0);
             /* One long cycle (a soak of the FMU): the RSS along the steps. */
             if (cycles == 1 && every > 0 && (s + 1) % every == 0) {
-                CHECK(get(in, vr_out, 17, out, 17), 0);
+                CHECK(get(in, vr_out, n_out, out, n_out), 0);
                 printf("step %ld t %.6e subcycles %g balance %.3e rss_kb %ld\n", s + 1, tc,
                        out[13], out[12], rss_kb());
             }
         }
-        CHECK(get(in, vr_out, 17, out, 17), 0);
+        CHECK(get(in, vr_out, n_out, out, n_out), 0);
         /* Serialize the state, read it back into a second one, restore, and refuse bad bytes. */
         size_t sz = 0;
         if (st) {
@@ -185,7 +188,7 @@ int main(int argc, char **argv) {
         double tnow; /* outputs are not readable after the reset: one more Error path */
         CHECK(get(in, &vr_time, 1, &tnow, 1), has_input ? 3 : 0);
         free_instance(in);
-        for (int i = 0; i < 17; i++) {
+        for (int i = 0; i < n_out; i++) {
             if (out[i] != out[i]) {
                 fprintf(stderr, "cycle %ld: output %d is NaN\n", c, i);
                 return 1;
