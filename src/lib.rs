@@ -10,6 +10,7 @@
 #![deny(unsafe_code)]
 
 pub mod dem;
+pub mod energy_guard;
 pub mod error;
 pub mod fem;
 pub mod load;

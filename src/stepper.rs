@@ -442,55 +442,6 @@ impl Stepper {
                 }
             }
         }
-        let e = &world.energy;
-        let scale = e.scale();
-        let err = e.balance_error();
-        if !err.is_finite() {
-            return Err(Error::Unstable {
-                time: world.time,
-                entity: "energy".into(),
-                quantity: "non-finite energy".into(),
-            });
-        }
-        // The balance's shadow kinetic energy is indefinite beyond ωΔt = 2, so a linear blow-up
-        // keeps it balanced: also bound the physical energy. Its averaged-velocity ripple is at
-        // most (ωΔt)²/4 ≤ 0.81 of the content at the cut-off (dt_safety 0.9), so 2× the largest
-        // input so far never trips a stable run and catches an exponential growth within a few
-        // steps. (Not the current input: under a step load the work flows back out each
-        // period, and the bar's dispersive ringing then outlasts it.)
-        let input = e.input_peak.max((e.external + e.initial).abs());
-        let physical = e.kinetic + e.strain.abs() + e.dissipated();
-        let guarded = world.settings.energy_guard.is_finite();
-        if guarded
-            && world.steps > 10
-            && input > world.settings.energy_floor
-            && physical > 2.0 * input
-        {
-            return Err(Error::Unstable {
-                time: world.time,
-                entity: "energy".into(),
-                quantity: format!(
-                    "kinetic + stored + dissipated energy {physical:.4e} J exceeds twice the input {input:.4e} J: the state is growing"
-                ),
-            });
-        }
-        if world.steps > 10
-            && scale > world.settings.energy_floor
-            && err.abs() > world.settings.energy_guard
-        {
-            return Err(Error::Unstable {
-                time: world.time,
-                entity: "energy".into(),
-                quantity: format!(
-                    "energy balance error {err:.3e} beyond the bound {:.3e} (kinetic {:.4e} J, stored {:.4e} J, dissipated {:.4e} J, input {:.4e} J)",
-                    world.settings.energy_guard,
-                    e.kinetic,
-                    e.strain,
-                    e.dissipated(),
-                    e.external + e.initial
-                ),
-            });
-        }
-        Ok(())
+        crate::energy_guard::check(world)
     }
 }

@@ -1215,3 +1215,40 @@ fn value_reference_blocks_refuse_to_overflow() {
     assert!(demfem::package::model_description(&scene, "{x}").is_err());
     assert!(table_of(&example("box_pulse")).check().is_ok());
 }
+
+/// Issue 22.1: the energy guards follow the physics, not the step count. A pressure held by the
+/// importer at 0 until 20 µs, then ramped (1 µs communication steps, as FMPy would set it at
+/// each left point) to 100 MPa, stays on through the bar's transit: every step is fmi3OK (a
+/// stable linear bar balances to round-off) and the balance output stays at round-off
+/// (VERIFICATION.md §1.6: the shadow balance is exact for linear undamped systems; the bulk
+/// viscosity's work is booked; 1e-6 leaves 10 orders of margin over 1e-16 and is 5e4 below the
+/// guard's 0.05 that stopped this run before).
+#[test]
+fn a_late_ramp_through_the_fmu_is_not_a_false_stop() {
+    let text = example("bar_wave");
+    let table = table_of(&text);
+    let (res, tok) = resources_with("late_ramp", &text);
+    let fmu = Fmu::new(&res, &tok);
+    fmu.init();
+    // Scalar outputs come first, in SCALAR_OUTPUTS order.
+    let balance = table
+        .vars
+        .iter()
+        .filter(|v| v.causality == Causality::Output)
+        .position(|v| v.name == "energy.balanceError")
+        .expect("balance output");
+    let h = 1e-6;
+    for k in 0..150 {
+        let t = k as f64 * h;
+        let p = (100e6 * (t - 20e-6) / 40e-6).clamp(0.0, 100e6);
+        assert_eq!(fmu.set(&[VR_INPUTS], &[p]), OK);
+        let (s, _, _) = fmu.step(t, h);
+        assert_eq!(s, OK, "step {k} at t = {t:e} s: {}", fmu.log_text());
+        let out = fmu.outputs(&table);
+        assert!(
+            out[balance].abs() < 1e-6,
+            "step {k}: balance {}",
+            out[balance]
+        );
+    }
+}
