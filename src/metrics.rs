@@ -1,11 +1,23 @@
 //! Damage and fragment metrics, computed once per output (communication) step. Fragments are
 //! the connected components of particles over intact bonds (union-find with path halving and
 //! union by size); a body's main piece is its component holding a support, or its largest one
-//! when the body has no support; every other component is detached, and counts as a fragment
-//! when it has at least `min_particles` particles. Finite elements are main bodies.
+//! when the body has no support; every other component is detached. The intact finite
+//! elements form pieces too (components over shared nodes): one holding a supported node is
+//! main. A main piece without any support (the largest piece of an unsupported body, a mesh
+//! component torn off its supports) is detached as well when it moves away as a whole: its
+//! centre-of-mass kinetic energy is at least half its kinetic energy ([`RIGID_SHARE`]).
+//!
+//! Every detached piece, whatever its size, counts in `fragments.ejectedMass`, `maxSpeed`
+//! (its centre-of-mass speed) and `kineticEnergy`; `min_particles` filters only
+//! `fragments.count` and `fragments.largestMass` (a mesh piece always counts as a fragment).
 
 use crate::dem::Dem;
 use nalgebra::Vector3;
+
+/// Share of a piece's kinetic energy in its centre-of-mass motion from which an unsupported
+/// main piece counts as moving away (detached) rather than vibrating in place: ½: the
+/// translation carries at least as much as everything else (vibration, spin) together.
+pub const RIGID_SHARE: f64 = 0.5;
 
 /// Disjoint sets over `0..n`.
 #[derive(Clone, Debug)]
@@ -62,6 +74,22 @@ pub struct Piece {
     pub body: u32,
     /// A main piece: holds a support, or is the largest piece of an unsupported body.
     pub main: bool,
+    /// Holds a support (a fixed particle, or one tied to the mesh).
+    pub held: bool,
+}
+
+impl Piece {
+    /// Whether the piece moves away as a whole: centre-of-mass kinetic energy ≥
+    /// [`RIGID_SHARE`] of its kinetic energy, and some motion.
+    pub fn moves_rigidly(&self) -> bool {
+        let translation = 0.5 * self.mass * self.velocity.norm_squared();
+        translation > 0.0 && translation >= RIGID_SHARE * self.kinetic
+    }
+
+    /// Whether the piece counts as detached in the fragment metrics.
+    pub fn detached(&self) -> bool {
+        !self.main || (!self.held && self.moves_rigidly())
+    }
 }
 
 /// Fragment metrics (DESIGN.md outputs `fragments.*`).
@@ -73,9 +101,9 @@ pub struct FragmentMetrics {
     pub largest_mass: f64,
     /// Mass of all detached pieces, whatever their size (kg).
     pub ejected_mass: f64,
-    /// Largest centre-of-mass speed over the counted fragments (m/s).
+    /// Largest centre-of-mass speed over all detached pieces (m/s).
     pub max_speed: f64,
-    /// Kinetic energy of the counted fragments (J).
+    /// Kinetic energy of all detached pieces (J).
     pub kinetic_energy: f64,
 }
 
@@ -118,6 +146,7 @@ pub fn pieces(dem: &Dem, attached: Option<&[bool]>) -> Vec<Piece> {
                 kinetic: 0.0,
                 body: dem.body[i],
                 main: false,
+                held: false,
             });
             momentum.push(Vector3::zeros());
             supported.push(false);
@@ -134,6 +163,7 @@ pub fn pieces(dem: &Dem, attached: Option<&[bool]>) -> Vec<Piece> {
     for (k, p) in out.iter_mut().enumerate() {
         p.velocity = momentum[k] / p.mass;
         p.main = supported[k];
+        p.held = supported[k];
     }
     // Unsupported bodies: their largest piece is the main one (ties: the first).
     let bodies: std::collections::BTreeSet<u32> = out.iter().map(|p| p.body).collect();
@@ -154,17 +184,144 @@ pub fn pieces(dem: &Dem, attached: Option<&[bool]>) -> Vec<Piece> {
     out
 }
 
-/// Fragment metrics of the current state.
-pub fn fragments(dem: &Dem, attached: Option<&[bool]>, min_particles: usize) -> FragmentMetrics {
+/// Fragment metrics of the pieces `ps` (DEM or mesh pieces).
+pub fn metrics_of(ps: &[Piece], min_particles: usize) -> FragmentMetrics {
     let mut m = FragmentMetrics::default();
-    for p in pieces(dem, attached).iter().filter(|p| !p.main) {
+    for p in ps.iter().filter(|p| p.detached()) {
         m.ejected_mass += p.mass;
+        m.max_speed = m.max_speed.max(p.velocity.norm());
+        m.kinetic_energy += p.kinetic;
         if p.particles >= min_particles {
             m.count += 1;
             m.largest_mass = m.largest_mass.max(p.mass);
-            m.max_speed = m.max_speed.max(p.velocity.norm());
-            m.kinetic_energy += p.kinetic;
         }
     }
     m
+}
+
+/// Fragment metrics of the particles.
+pub fn fragments(dem: &Dem, attached: Option<&[bool]>, min_particles: usize) -> FragmentMetrics {
+    metrics_of(&pieces(dem, attached), min_particles)
+}
+
+/// The pieces of a whole world: connected components of its mesh nodes (over intact
+/// elements) and particles (over intact bonds), joined where the bridge ties a particle to an
+/// element (penalty tie or slave), in order of their smallest node, then particle. A piece
+/// holding a supported node or a fixed particle is main and held; the largest piece of a body
+/// with no such piece is main, not held. A mesh piece counts its nodes as `particles`.
+pub fn world_pieces(world: &crate::world::World) -> Vec<Piece> {
+    let nn = world.fem.as_ref().map_or(0, |f| f.x0.len());
+    let np = world.dem.as_ref().map_or(0, |d| d.len());
+    let mut uf = UnionFind::new(nn + np);
+    let mut used = vec![false; nn + np];
+    let mut body = vec![u32::MAX; nn + np];
+    if let Some(f) = &world.fem {
+        let npe = f.dim + 1;
+        for e in f.elems.iter().filter(|e| e.active) {
+            let nodes = &e.nodes[..npe];
+            for &a in nodes {
+                used[a as usize] = true;
+                body[a as usize] = e.body;
+                uf.union(nodes[0] as usize, a as usize);
+            }
+        }
+    }
+    if let Some(d) = &world.dem {
+        used[nn..].copy_from_slice(&d.active);
+        body[nn..].copy_from_slice(&d.body);
+        for b in &d.bonds {
+            let (i, j) = (b.i as usize, b.j as usize);
+            if !b.broken && d.active[i] && d.active[j] {
+                uf.union(nn + i, nn + j);
+            }
+        }
+        if let (Some(c), Some(f)) = (&world.coupling, &world.fem) {
+            let tied = c
+                .ties
+                .iter()
+                .map(|t| (t.p, t.elem))
+                .chain(c.slaves.iter().copied());
+            for (p, e) in tied {
+                let el = &f.elems[e as usize];
+                if d.active[p as usize] {
+                    uf.union(nn + p as usize, el.nodes[0] as usize);
+                }
+            }
+        }
+    }
+    let mut index = vec![u32::MAX; nn + np];
+    let mut out: Vec<Piece> = Vec::new();
+    let mut momentum: Vec<Vector3<f64>> = Vec::new();
+    for k in (0..nn + np).filter(|&k| used[k]) {
+        // (mass, velocity, kinetic energy, support, counts as a particle)
+        let (m, v, ke, support) = if k < nn {
+            let f = world.fem.as_ref().expect("nodes");
+            let fixed = f.fixed[k] || f.fixed_dof.get(k).is_some_and(|d| d.iter().any(|&x| x));
+            (
+                f.mass[k],
+                f.v[k],
+                0.5 * f.mass[k] * f.v[k].norm_squared(),
+                fixed,
+            )
+        } else {
+            let d = world.dem.as_ref().expect("particles");
+            let i = k - nn;
+            if d.slave[i] {
+                // A slave's mass is carried by the nodes; its bonds join pieces above.
+                continue;
+            }
+            let ke = 0.5 * d.mass[i] * d.v[i].norm_squared()
+                + 0.5 * d.inertia[i] * d.w[i].norm_squared();
+            (d.mass[i], d.v[i], ke, d.fixed[i])
+        };
+        let r = uf.find(k);
+        if index[r] == u32::MAX {
+            index[r] = out.len() as u32;
+            out.push(Piece {
+                particles: 0,
+                mass: 0.0,
+                velocity: Vector3::zeros(),
+                kinetic: 0.0,
+                body: body[k],
+                main: false,
+                held: false,
+            });
+            momentum.push(Vector3::zeros());
+        }
+        let j = index[r] as usize;
+        let p = &mut out[j];
+        p.particles += 1;
+        p.mass += m;
+        p.kinetic += ke;
+        momentum[j] += m * v;
+        p.held |= support;
+    }
+    for (j, p) in out.iter_mut().enumerate() {
+        if p.mass > 0.0 {
+            p.velocity = momentum[j] / p.mass;
+        }
+        p.main = p.held;
+    }
+    let bodies: std::collections::BTreeSet<u32> = out.iter().map(|p| p.body).collect();
+    for b in bodies {
+        if out.iter().any(|p| p.body == b && p.main) {
+            continue;
+        }
+        let mut best: Option<usize> = None;
+        for (k, p) in out.iter().enumerate() {
+            if p.body == b && best.is_none_or(|m| p.mass > out[m].mass) {
+                best = Some(k);
+            }
+        }
+        if let Some(k) = best {
+            out[k].main = true;
+        }
+    }
+    out
+}
+
+/// The fragment metrics of a world (`fragments.*` outputs): [`metrics_of`] its
+/// [`world_pieces`].
+pub fn world_fragments(world: &crate::world::World) -> FragmentMetrics {
+    metrics_of(&world_pieces(world), world.settings.min_particles)
 }

@@ -506,14 +506,7 @@ impl World {
     /// that of the FMU's output variables).
     pub fn outputs(&self) -> Outputs {
         let e = &self.energy;
-        let fr = self
-            .dem
-            .as_ref()
-            .map(|d| {
-                let attached = self.coupling.as_ref().map(|c| c.attached(d.len()));
-                crate::metrics::fragments(d, attached.as_deref(), self.settings.min_particles)
-            })
-            .unwrap_or_default();
+        let fr = crate::metrics::world_fragments(self);
         let mut o: Outputs = vec![
             ("damage.convertedFraction".into(), self.converted_fraction()),
             (

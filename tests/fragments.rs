@@ -89,6 +89,7 @@ fn expect_piece(d: &Dem, ids: impl Iterator<Item = usize>, main: bool) -> Piece 
         kinetic: 0.0,
         body: u32::MAX,
         main,
+        held: false,
     };
     let mut mom = Vector3::zeros();
     for i in ids {
@@ -105,16 +106,24 @@ fn expect_piece(d: &Dem, ids: impl Iterator<Item = usize>, main: bool) -> Piece 
     p
 }
 
-/// Fragment metrics from a list of pieces, as the contract defines them.
+/// Fragment metrics from a list of pieces, as the contract defines them (issue 22.4): every
+/// detached piece — not main, or main without a support and moving away as a whole —
+/// counts in the ejected mass, the largest speed and the kinetic energy whatever its size;
+/// `min_particles` filters the count and the largest mass only.
 fn expect_metrics(ps: &[Piece], min_particles: usize) -> FragmentMetrics {
     let mut m = FragmentMetrics::default();
-    for p in ps.iter().filter(|p| !p.main) {
+    for p in ps.iter() {
+        let translation = 0.5 * p.mass * p.velocity.norm_squared();
+        let away = !p.held && translation > 0.0 && translation >= 0.5 * p.kinetic;
+        if p.main && !away {
+            continue;
+        }
         m.ejected_mass += p.mass;
+        m.max_speed = m.max_speed.max(p.velocity.norm());
+        m.kinetic_energy += p.kinetic;
         if p.particles >= min_particles {
             m.count += 1;
             m.largest_mass = m.largest_mass.max(p.mass);
-            m.max_speed = m.max_speed.max(p.velocity.norm());
-            m.kinetic_energy += p.kinetic;
         }
     }
     m
@@ -550,7 +559,7 @@ fn d_largest_piece_ties_go_to_the_first() {
 
 #[test]
 fn d_ejected_mass_counts_singletons_count_uses_min_particles() {
-    // Pieces: [0], [1, 2], [3], [4 .. 9] (main), [10], [11, 12, 13].
+    // Pieces: [0], [1, 2], [3], [4 .. 9] (main), [10], [11, 12, 13]; all moving along x.
     let mut d = dem(2);
     add_chain(&mut d, 14, Vector3::zeros(), 0, |i| 0.5 + i as f64 * 0.125);
     for c in [0, 2, 3, 9, 10] {
@@ -559,6 +568,8 @@ fn d_ejected_mass_counts_singletons_count_uses_min_particles() {
     for i in 0..d.len() {
         d.v[i] = Vector3::new(0.25 * i as f64, 0.0, 0.0);
     }
+    // (1) The main piece held by a support (particle 5 fixed): the five others are detached.
+    d.fixed[5] = true;
     let ps = pieces(&d, None);
     assert_eq!(
         ps.iter().map(|p| p.particles).collect::<Vec<_>>(),
@@ -567,27 +578,41 @@ fn d_ejected_mass_counts_singletons_count_uses_min_particles() {
     assert_eq!(mains(&ps), [false, false, false, true, false, false]);
     let m = |k: usize| ps[k].mass;
     let ejected = m(0) + m(1) + m(2) + m(4) + m(5);
-    let f1 = fragments(&d, None, 1);
-    let f2 = fragments(&d, None, 2);
-    let f3 = fragments(&d, None, 3);
-    let f4 = fragments(&d, None, 4);
-    assert_eq!([f1.count, f2.count, f3.count, f4.count], [5, 2, 1, 0]);
-    for f in [&f1, &f2, &f3, &f4] {
+    let loose = [0, 1, 2, 4, 5];
+    let kinetic: f64 = loose.iter().map(|&k| ps[k].kinetic).sum();
+    let speed = loose
+        .iter()
+        .map(|&k| ps[k].velocity.norm())
+        .fold(0.0, f64::max);
+    let f: Vec<FragmentMetrics> = (1..=4).map(|n| fragments(&d, None, n)).collect();
+    assert_eq!(f.iter().map(|f| f.count).collect::<Vec<_>>(), [5, 2, 1, 0]);
+    for f in &f {
+        // Issue 22.4: min_particles filters the count (and the largest mass) only.
         assert_eq!(f.ejected_mass, ejected, "ejected mass includes singletons");
+        assert_eq!(
+            f.kinetic_energy, kinetic,
+            "kinetic energy of every loose piece"
+        );
+        assert_eq!(f.max_speed, speed, "speed of every loose piece");
     }
-    assert_eq!(f2.largest_mass, m(1).max(m(5)));
-    assert_eq!(f2.kinetic_energy, ps[1].kinetic + ps[5].kinetic);
-    assert_eq!(
-        f2.max_speed,
-        ps[1].velocity.norm().max(ps[5].velocity.norm())
-    );
-    assert_eq!(
-        f4,
-        FragmentMetrics {
-            ejected_mass: ejected,
-            ..Default::default()
-        }
-    );
+    assert_eq!(f[1].largest_mass, m(1).max(m(5)));
+    assert_eq!(f[3].largest_mass, 0.0);
+    // (2) No support: the main piece (the largest of an unsupported body) moves away as a
+    // whole (its translation carries all but a sliver of its kinetic energy): it is debris
+    // too.
+    d.fixed[5] = false;
+    let ps = pieces(&d, None);
+    assert!(ps[3].main && !ps[3].held && ps[3].moves_rigidly());
+    let total: f64 = ps.iter().map(|p| p.mass).sum();
+    let f: Vec<FragmentMetrics> = (1..=4).map(|n| fragments(&d, None, n)).collect();
+    assert_eq!(f.iter().map(|f| f.count).collect::<Vec<_>>(), [6, 3, 2, 1]);
+    assert_eq!(f[0].ejected_mass, total);
+    assert_eq!(f[3].largest_mass, m(3));
+    // (3) At rest, the unsupported main piece is not debris.
+    for i in 0..d.len() {
+        d.v[i] = Vector3::zeros();
+    }
+    assert_eq!(fragments(&d, None, 1).ejected_mass, ejected);
 }
 
 #[test]
@@ -788,6 +813,7 @@ fn e_million_particles_against_bfs() {
             kinetic: 0.0,
             body: u32::MAX,
             main: false,
+            held: false,
         };
         nl
     ];
@@ -804,6 +830,7 @@ fn e_million_particles_against_bfs() {
             0.5 * d.mass[i] * d.v[i].norm_squared() + 0.5 * d.inertia[i] * d.w[i].norm_squared();
         mom[k] += d.mass[i] * d.v[i];
         p.main |= d.fixed[i];
+        p.held |= d.fixed[i];
     }
     for (p, m) in expected.iter_mut().zip(&mom) {
         p.velocity = m / p.mass;
