@@ -357,16 +357,45 @@ fn charge_field_on_zone_faces() {
     let z = &area[0];
     let wsum: f64 = z.terms.iter().map(|t| t.weight).sum();
     assert!((wsum - 1.0).abs() < 1e-12, "area weights sum to 1");
-    // Area rule: the zone impulse is the area average of the facets' impulses.
-    let mut expect = 0.0;
-    let total: f64 = facets.iter().map(|f| f.1.norm()).sum();
-    for (p, a) in &facets {
-        let (h, _, _) = face_history(&charge, p, &(a / a.norm()), RangePolicy::Error).unwrap();
-        expect += a.norm() / total * h.impulse(1.0);
+    // Area rule: the zone impulse is the area average of the K-B impulse over the top face,
+    // here against a composite Gauss–Legendre reference over x ∈ [0, 1.2] (1200 panels of
+    // 8 points: exact to ~1e-12 for this smooth integrand). Tolerance: the quadrature stops
+    // at a relative change of QUAD_TOL = 1e-2 per piece, whose midpoint error is then ~1/3 of
+    // it; 5e-3 on the zone.
+    let gl = [
+        (-0.960_289_856_497_536_2, 0.101_228_536_290_376_26),
+        (-0.796_666_477_413_626_7, 0.222_381_034_453_374_47),
+        (-0.525_532_409_916_329, 0.313_706_645_877_887_3),
+        (-0.183_434_642_495_649_8, 0.362_683_783_378_362),
+        (0.183_434_642_495_649_8, 0.362_683_783_378_362),
+        (0.525_532_409_916_329, 0.313_706_645_877_887_3),
+        (0.796_666_477_413_626_7, 0.222_381_034_453_374_47),
+        (0.960_289_856_497_536_2, 0.101_228_536_290_376_26),
+    ];
+    let mut reference = 0.0;
+    let panels = 1200;
+    let hx = 1.2 / panels as f64;
+    for k in 0..panels {
+        for (xi, wi) in gl {
+            let x = (k as f64 + 0.5 + 0.5 * xi) * hx;
+            let (h, _, _) = face_history(
+                &charge,
+                &Vector3::new(x, 0.12, 0.0),
+                &Vector3::y(),
+                RangePolicy::Error,
+            )
+            .unwrap();
+            reference += 0.5 * wi * hx * h.impulse(1.0);
+        }
     }
-    assert!((z.impulse(1.0) / expect - 1.0).abs() < 1e-12);
-    // Nearest rule: the facet right under the charge (facet centres at 0.02 + 0.04 k), one
-    // term, normal incidence.
+    reference /= 1.2;
+    assert!(
+        (z.impulse(1.0) / reference - 1.0).abs() < 5e-3,
+        "zone impulse {} vs reference {reference}",
+        z.impulse(1.0)
+    );
+    // Nearest rule: the quadrature point nearest to the charge, right under it at x = 0.3
+    // (within the smallest piece, 1/2^k of a 0.04 m face), one term, normal incidence.
     let (near, _) = from_charge(
         &world,
         "slab",
@@ -383,7 +412,7 @@ fn charge_field_on_zone_faces() {
         RangePolicy::Error,
     )
     .unwrap();
-    assert!((near[0].terms[0].history.impulse(1.0) / h.impulse(1.0) - 1.0).abs() < 1e-12);
+    assert!((near[0].terms[0].history.impulse(1.0) / h.impulse(1.0) - 1.0).abs() < 1e-3);
     assert!(
         near[0].impulse(1.0) > z.impulse(1.0),
         "nearest face: the conservative choice"
@@ -569,4 +598,91 @@ fn load_fmu_model_description_declares_its_outputs() {
     assert!(
         xml.contains(r#"unit="Pa.s""#) && xml.contains(r#"providesIntermediateUpdate="false""#)
     );
+}
+
+/// Issue 22.2: near-field loading. A 1 kg free-air charge 0.3 m above the centre of a 4 m ×
+/// 4 m plate (Z = 0.3 m/kg^⅓: faces of the coarse mesh, 1 m × 1 m halves, are three times the
+/// stand-off): the total impulse ∫ i dA on the plate from the load field (zone impulse × zone
+/// area) is within 2 % (the issue's bound) of a fine reference integration, for a coarse and
+/// a fine mesh alike. Reference: polar integration about the foot of the charge, 4000 × 720
+/// midpoint cells over the plate (radial cells 1 mm near the foot; converged to < 1e-4, the
+/// integrand is smooth in r).
+#[test]
+fn near_field_plate_impulse_is_mesh_independent() {
+    let charge = Charge {
+        mass: 1.0,
+        position: Vector3::new(2.0, 2.0, 0.5),
+        burst: Burst::FreeAir,
+    };
+    let i_at = |x: f64, y: f64| {
+        let (h, _, _) = face_history(
+            &charge,
+            &Vector3::new(x, y, 0.2),
+            &Vector3::z(),
+            RangePolicy::Error,
+        )
+        .unwrap();
+        h.impulse(1.0)
+    };
+    // Polar reference over the square [0, 4]²: for each angle, r from 0 to the square's edge.
+    let (na, nr) = (720, 4000);
+    let mut reference = 0.0;
+    for a in 0..na {
+        let th = (a as f64 + 0.5) * std::f64::consts::TAU / na as f64;
+        let (c, s) = (th.cos(), th.sin());
+        let rmax = (2.0 / c.abs().max(1e-300)).min(2.0 / s.abs().max(1e-300));
+        let dr = rmax / nr as f64;
+        for k in 0..nr {
+            let r = (k as f64 + 0.5) * dr;
+            reference += i_at(2.0 + r * c, 2.0 + r * s) * r * dr;
+        }
+    }
+    reference *= std::f64::consts::TAU / na as f64;
+    for cells in [2, 8] {
+        let text = format!(
+            r#"
+[scene]
+name = "plate"
+dimension = 3
+end_time = 1e-3
+output_interval = 1e-4
+[[material]]
+name = "concrete"
+density = 2400.0
+young = 30e9
+poisson = 0.2
+[[body]]
+name = "plate"
+material = "concrete"
+method = "fem"
+mesh = {{ generator = "box", origin = [0.0, 0.0, 0.0], size = [4.0, 4.0, 0.2], cells = [{cells}, {cells}, 1] }}
+[[zone]]
+name = "top"
+body = "plate"
+faces = {{ above = 0.2 }}
+"#
+        );
+        let sc = Scene::parse(&text, Path::new("plate.toml")).unwrap();
+        let (world, _) = demfem::scene::build::build(&sc).unwrap();
+        let area = world.zones[0].area();
+        assert!((area - 16.0).abs() < 1e-9, "zone area {area}");
+        let (z, _) =
+            from_charge(&world, "plate", &charge, ZoneRule::Area, RangePolicy::Error).unwrap();
+        let total = z[0].impulse(1.0) * area;
+        // What the old centroid sampling gave (one point per face), for the record.
+        let centroid: f64 = field::zone_facets(&world, 0)
+            .iter()
+            .map(|(c, a)| i_at(c.x, c.y) * a.norm())
+            .sum();
+        println!(
+            "plate {cells}×{cells}: {} terms, ∫i dA = {total:.5e} N·s (reference {reference:.5e}, {:+.3} %); face centroids {centroid:.5e} ({:+.1} %)",
+            z[0].terms.len(),
+            100.0 * (total / reference - 1.0),
+            100.0 * (centroid / reference - 1.0)
+        );
+        assert!(
+            (total / reference - 1.0).abs() < 0.02,
+            "{cells}×{cells} mesh: {total} vs {reference}"
+        );
+    }
 }

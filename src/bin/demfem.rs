@@ -87,6 +87,12 @@ enum Command {
         /// Clamp out-of-range scaled distances to the fits' limits (with a warning) instead of failing.
         #[arg(long)]
         clamp: bool,
+        /// A zone whose peak over the end time stays below this (Pa) is warned about.
+        #[arg(long, default_value_t = demfem::load::field::PEAK_FLOOR)]
+        min_peak: f64,
+        /// Refuse (exit 2) a load that arrives after the end time or peaks below --min-peak.
+        #[arg(long)]
+        strict: bool,
         /// Also write the field (TOML) here.
         #[arg(long)]
         field: Option<PathBuf>,
@@ -275,6 +281,8 @@ fn main() -> ExitCode {
             zone_rule,
             gauge_rule,
             clamp,
+            min_peak,
+            strict,
             field,
             output,
             cdylib,
@@ -287,6 +295,7 @@ fn main() -> ExitCode {
             &zone_rule,
             &gauge_rule,
             clamp,
+            (min_peak, strict),
             field,
             &output,
             cdylib,
@@ -349,6 +358,7 @@ fn package_load(
     zone_rule: &str,
     gauge_rule: &str,
     clamp: bool,
+    (min_peak, strict): (f64, bool),
     field_out: Option<PathBuf>,
     output: &std::path::Path,
     cdylib: Option<PathBuf>,
@@ -403,6 +413,7 @@ fn package_load(
     for w in &warnings {
         eprintln!("warning: {w}");
     }
+    demfem::load::field::report_weak_load(&f, min_peak, strict)?;
     if let Some(p) = field_out {
         std::fs::write(&p, f.to_toml()?).map_err(|e| format!("{}: {e}", p.display()))?;
     }

@@ -4,13 +4,17 @@
 //! evaluates: its outputs `load.<zone>.pressure` are [`ZoneLoad::pressure`] of time.
 //!
 //! A zone's history is a weighted sum of histories, Σ w_k p_k(t):
-//! - charge, rule [`ZoneRule::Area`] (default): one Friedlander pulse per facet of the zone
-//!   (mesh face or surface particle, at its centroid, with its own distance, angle of
-//!   incidence and arrival time), weighted by its area share. The zone's pressure times its
-//!   area is then the total normal force of the face pressures, the quantity a uniform zone
-//!   pressure can carry exactly (for a plane zone).
-//! - charge, rule [`ZoneRule::Nearest`]: the pulse of the facet closest to the charge, for the
-//!   whole zone (conservative: highest peak, earliest arrival).
+//! - charge, rule [`ZoneRule::Area`] (default): the Kingery–Bulmash field integrated over
+//!   each face of the zone by adaptive quadrature ([`face_points`]): a face is split (segments
+//!   in halves, triangles in four) until every piece is small against its distance to the
+//!   charge and splitting it further changes its impulse by less than [`QUAD_TOL`]; each
+//!   piece gives one Friedlander pulse (its own distance, angle of incidence and arrival time)
+//!   weighted by its area share. The zone's pressure times its area is then the total normal
+//!   force of the face pressures, the quantity a uniform zone pressure can carry exactly (for
+//!   a plane zone), and it does not depend on the mesh: a charge close to a large face is not
+//!   sampled at the face's centroid only. Surface particles are points (their own share).
+//! - charge, rule [`ZoneRule::Nearest`]: the pulse of the quadrature point closest to the
+//!   charge, for the whole zone (conservative: highest peak, earliest arrival).
 //! - gauges, [`GaugeRule::InverseDistance`] (default): the gauges' histories (piecewise linear
 //!   in time between samples, zero outside a gauge's time range) weighted by 1/d² from the
 //!   zone's area centroid, normalised; a gauge within 1e-9 m of the centroid takes it alone.
@@ -77,6 +81,10 @@ pub struct LoadField {
     pub end_time: f64,
     /// Output interval of the default experiment (s).
     pub output_interval: f64,
+    /// Bounding box of the scene's structure at t = 0, [min, max] (m): what a caller checks a
+    /// charge position against (absent in fields written before it existed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bounds: Option<[[f64; 3]; 2]>,
     /// Zones.
     #[serde(rename = "zone")]
     pub zones: Vec<ZoneLoad>,
@@ -108,7 +116,67 @@ impl LoadField {
     pub fn pressures(&self, t: f64) -> Vec<f64> {
         self.zones.iter().map(|z| z.pressure(t)).collect()
     }
+
+    /// What makes this field load nothing worth running, one message per zone, with the
+    /// numbers: a blast that arrives at or after the end time, or a zone peak over
+    /// [0, end time] below `floor` (Pa). The caller shows them as warnings (errors under
+    /// `--strict`).
+    pub fn weak_load_warnings(&self, floor: f64) -> Vec<String> {
+        let mut out = Vec::new();
+        for z in &self.zones {
+            let arrival = z
+                .terms
+                .iter()
+                .filter(|t| t.weight > 0.0)
+                .map(|t| t.history.arrival())
+                .fold(f64::INFINITY, f64::min);
+            if arrival >= self.end_time {
+                out.push(format!(
+                    "load zone {}: the load arrives at {arrival:.4e} s, not before the end time {:.4e} s: the zone sees no pressure",
+                    z.name, self.end_time
+                ));
+                continue;
+            }
+            let peak = z.sampled_peak(self.end_time, 20000);
+            if peak < floor {
+                out.push(format!(
+                    "load zone {}: peak {peak:.4e} Pa (impulse {:.4e} Pa s by {:.4e} s) is below the floor {floor:.4e} Pa",
+                    z.name,
+                    z.impulse(self.end_time),
+                    self.end_time
+                ));
+            }
+        }
+        out
+    }
 }
+
+/// Prints the [`LoadField::weak_load_warnings`] of `field` against `floor` on stderr, or,
+/// under `strict`, returns them as the error (what `demfem package-load --strict` refuses).
+pub fn report_weak_load(field: &LoadField, floor: f64, strict: bool) -> Result<(), String> {
+    if !(floor.is_finite() && floor >= 0.0) {
+        return Err(format!(
+            "--min-peak: expected a pressure ≥ 0 (Pa), got {floor}"
+        ));
+    }
+    let weak = field.weak_load_warnings(floor);
+    if strict && !weak.is_empty() {
+        return Err(format!(
+            "scene {}: {} (--strict)",
+            field.scene,
+            weak.join("; ")
+        ));
+    }
+    for w in &weak {
+        eprintln!("warning: scene {}: {w}", field.scene);
+    }
+    Ok(())
+}
+
+/// Default floor of [`LoadField::weak_load_warnings`] (Pa): 1 kPa, 1 % of the atmosphere —
+/// the side-on overpressure that breaks some windows; a structural load below it is most
+/// likely a charge placed for another scene.
+pub const PEAK_FLOOR: f64 = 1e3;
 
 /// A facet of a zone: centroid (m) and area vector A·n, n the outward normal (m²).
 pub type Facet = (Vector3<f64>, Vector3<f64>);
@@ -154,10 +222,141 @@ pub fn area_centroid(facets: &[Facet]) -> Vector3<f64> {
 /// How a charge's load on a zone's facets becomes the zone's history.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ZoneRule {
-    /// Area-weighted sum of the facets' pulses (force-equivalent).
+    /// Area-weighted sum of the pulses over the zone's faces (force-equivalent).
     Area,
-    /// The pulse of the facet nearest to the charge.
+    /// The pulse of the quadrature point nearest to the charge.
     Nearest,
+}
+
+/// A face of a zone for the quadrature: its vertices (1 for a surface particle, 2 for a 2D
+/// segment, 3 for a 3D triangle) and its area vector A·n (m²).
+pub type Patch = (Vec<Vector3<f64>>, Vector3<f64>);
+
+/// The faces of zone `zi` of a built world in the reference configuration, with their
+/// vertices: mesh faces, then surface particles (points).
+pub fn zone_patches(world: &World, zi: usize) -> Vec<Patch> {
+    let z = &world.zones[zi];
+    let mut out = Vec::with_capacity(z.faces.len() + z.particles.len());
+    if let Some(f) = &world.fem {
+        for (nodes, area) in &z.faces {
+            let v = nodes
+                .iter()
+                .filter(|&&n| n != u32::MAX)
+                .map(|&n| f.x0[n as usize])
+                .collect();
+            out.push((v, *area));
+        }
+    }
+    if let Some(d) = &world.dem {
+        for (i, area) in &z.particles {
+            out.push((vec![d.x_ref[*i as usize]], *area));
+        }
+    }
+    out
+}
+
+/// Relative change of a piece's impulse under one more split below which the quadrature of
+/// [`face_points`] stops (with the size rule [`QUAD_SIZE`]).
+pub const QUAD_TOL: f64 = 1e-2;
+/// A piece is split while it is larger than this fraction of its distance to the charge: the
+/// field varies on the scale of the distance, so pieces small against it are sampled well at
+/// their centroid.
+pub const QUAD_SIZE: f64 = 0.5;
+/// Deepest split of a face (segments: 2^20 pieces at most, triangles: 4^9).
+const QUAD_DEPTH_2D: u32 = 20;
+const QUAD_DEPTH_3D: u32 = 9;
+
+fn centroid(v: &[Vector3<f64>]) -> Vector3<f64> {
+    v.iter().sum::<Vector3<f64>>() / v.len() as f64
+}
+
+fn split(v: &[Vector3<f64>]) -> Vec<Vec<Vector3<f64>>> {
+    match v.len() {
+        2 => {
+            let m = 0.5 * (v[0] + v[1]);
+            vec![vec![v[0], m], vec![m, v[1]]]
+        }
+        3 => {
+            let (a, b, c) = (v[0], v[1], v[2]);
+            let (ab, bc, ca) = (0.5 * (a + b), 0.5 * (b + c), 0.5 * (c + a));
+            vec![
+                vec![a, ab, ca],
+                vec![ab, b, bc],
+                vec![ca, bc, c],
+                vec![ab, bc, ca],
+            ]
+        }
+        _ => vec![v.to_vec()],
+    }
+}
+
+fn size(v: &[Vector3<f64>]) -> f64 {
+    let mut h: f64 = 0.0;
+    for i in 0..v.len() {
+        for j in i + 1..v.len() {
+            h = h.max((v[i] - v[j]).norm());
+        }
+    }
+    h
+}
+
+/// A quadrature point of a face: position (m) and share of the face's area.
+pub type QuadPoint = (Vector3<f64>, f64);
+
+/// Quadrature points of the charge's field over one face: (point, share of the face's area),
+/// shares summing to 1. Adaptive: a piece is split while it is larger than [`QUAD_SIZE`] times
+/// its distance to the charge, or while splitting changes its impulse by more than
+/// [`QUAD_TOL`]; the accepted pieces' children are the points. Errors (policy `Error`) when a
+/// point's scaled distance is out of the fits' range; the first clamp warning otherwise.
+pub fn face_points(
+    charge: &Charge,
+    patch: &Patch,
+    policy: RangePolicy,
+) -> Result<(Vec<QuadPoint>, Option<String>), String> {
+    let (verts, a) = patch;
+    let area = a.norm();
+    let n = if area > 0.0 { a / area } else { *a };
+    let depth_max = if verts.len() == 3 {
+        QUAD_DEPTH_3D
+    } else {
+        QUAD_DEPTH_2D
+    };
+    let mut warning = None;
+    let mut impulse = |c: &Vector3<f64>| -> Result<f64, String> {
+        let (h, _, w) = face_history(charge, c, &n, policy)?;
+        if warning.is_none() {
+            warning = w;
+        }
+        Ok(h.impulse(f64::INFINITY))
+    };
+    let mut out = Vec::new();
+    // Work list of (vertices, share, depth).
+    let mut work = vec![(verts.clone(), 1.0, 0u32)];
+    while let Some((v, share, depth)) = work.pop() {
+        if v.len() < 2 {
+            out.push((centroid(&v), share));
+            continue;
+        }
+        let c = centroid(&v);
+        let kids = split(&v);
+        let ks = share / kids.len() as f64;
+        if depth >= depth_max {
+            out.extend(kids.iter().map(|k| (centroid(k), ks)));
+            continue;
+        }
+        let r = (charge.position - c).norm();
+        let coarse = impulse(&c)?;
+        let mut fine = 0.0;
+        for k in &kids {
+            fine += impulse(&centroid(k))? / kids.len() as f64;
+        }
+        if size(&v) <= QUAD_SIZE * r && (coarse - fine).abs() <= QUAD_TOL * fine.abs() {
+            out.extend(kids.iter().map(|k| (centroid(k), ks)));
+        } else {
+            work.extend(kids.into_iter().map(|k| (k, ks, depth + 1)));
+        }
+    }
+    Ok((out, warning))
 }
 
 /// The load field of a charge on the zones of `world` (built from scene `name`). Returns the
@@ -172,45 +371,44 @@ pub fn from_charge(
     let mut zones = Vec::new();
     let mut warnings = Vec::new();
     for (zi, z) in world.zones.iter().enumerate() {
-        let facets = zone_facets(world, zi);
-        if facets.is_empty() {
+        let patches = zone_patches(world, zi);
+        if patches.is_empty() {
             return Err(format!("scene {name}: load zone {} has no faces", z.name));
         }
-        let total: f64 = facets.iter().map(|f| f.1.norm()).sum();
-        let pick: Vec<&Facet> = match rule {
-            ZoneRule::Area => facets.iter().collect(),
-            ZoneRule::Nearest => {
-                let best = facets
-                    .iter()
-                    .min_by(|a, b| {
-                        (a.0 - charge.position)
-                            .norm()
-                            .total_cmp(&(b.0 - charge.position).norm())
-                    })
-                    .expect("not empty");
-                vec![best]
-            }
-        };
-        let mut terms = Vec::with_capacity(pick.len());
+        let total: f64 = patches.iter().map(|f| f.1.norm()).sum();
+        // (point, normal, weight in the zone)
+        let mut points: Vec<(Vector3<f64>, Vector3<f64>, f64)> = Vec::new();
         let mut warned = None;
-        for (c, a) in pick {
-            let area = a.norm();
-            let n = if area > 0.0 { a / area } else { *a };
-            let (h, _, w) = face_history(charge, c, &n, policy)
-                .map_err(|e| format!("load zone {}: {e}", z.name))?;
+        for p in &patches {
+            let area = p.1.norm();
+            let n = if area > 0.0 { p.1 / area } else { p.1 };
+            let w_face = if total > 0.0 {
+                area / total
+            } else {
+                1.0 / patches.len() as f64
+            };
+            let (pts, w) =
+                face_points(charge, p, policy).map_err(|e| format!("load zone {}: {e}", z.name))?;
             if warned.is_none() {
                 warned = w;
             }
-            let weight = match rule {
-                ZoneRule::Area => {
-                    if total > 0.0 {
-                        area / total
-                    } else {
-                        1.0 / facets.len() as f64
-                    }
-                }
-                ZoneRule::Nearest => 1.0,
-            };
+            points.extend(pts.into_iter().map(|(c, s)| (c, n, s * w_face)));
+        }
+        if rule == ZoneRule::Nearest {
+            let best = *points
+                .iter()
+                .min_by(|a, b| {
+                    (a.0 - charge.position)
+                        .norm()
+                        .total_cmp(&(b.0 - charge.position).norm())
+                })
+                .expect("not empty");
+            points = vec![(best.0, best.1, 1.0)];
+        }
+        let mut terms = Vec::with_capacity(points.len());
+        for (c, n, weight) in points {
+            let (h, _, _) = face_history(charge, &c, &n, policy)
+                .map_err(|e| format!("load zone {}: {e}", z.name))?;
             terms.push(Term { weight, history: h });
         }
         if let Some(w) = warned {
@@ -222,6 +420,25 @@ pub fn from_charge(
         });
     }
     Ok((zones, warnings))
+}
+
+/// Bounding box of a world's nodes and particles at t = 0, [min, max] (m); None when empty.
+pub fn bounds(world: &World) -> Option<[[f64; 3]; 2]> {
+    let pts = world
+        .fem
+        .iter()
+        .flat_map(|f| f.x0.iter())
+        .chain(world.dem.iter().flat_map(|d| d.x_ref.iter()));
+    let mut b: Option<[[f64; 3]; 2]> = None;
+    for p in pts {
+        let q = [p.x, p.y, p.z];
+        let e = b.get_or_insert([q, q]);
+        for k in 0..3 {
+            e[0][k] = e[0][k].min(q[k]);
+            e[1][k] = e[1][k].max(q[k]);
+        }
+    }
+    b
 }
 
 /// One gauge: a point and its samples (t, p), t increasing.
@@ -425,6 +642,7 @@ pub fn for_scene(
             source: what,
             end_time: scene.scene.end_time,
             output_interval: scene.scene.output_interval,
+            bounds: bounds(&world),
             zones,
         },
         warnings,

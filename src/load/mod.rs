@@ -180,6 +180,27 @@ impl History {
         }
     }
 
+    /// The time the pressure first leaves zero (s): the arrival of a pulse, the first nonzero
+    /// point of a table (a table of zeros never arrives: +∞); 0 for a pulse of zero peak
+    /// placed at 0.
+    pub fn arrival(&self) -> f64 {
+        match *self {
+            History::Friedlander { arrival, .. }
+            | History::Triangle { arrival, .. }
+            | History::Step { arrival, .. }
+            | History::CosBell { arrival, .. } => arrival,
+            History::Table { ref points } => {
+                // Linear between points: the pressure leaves zero right after the last zero
+                // point before the first positive one.
+                match points.iter().position(|p| p[1] > 0.0) {
+                    None => f64::INFINITY,
+                    Some(0) => points[0][0],
+                    Some(k) => points[k - 1][0],
+                }
+            }
+        }
+    }
+
     /// Pressure at time `t` (Pa).
     pub fn pressure(&self, t: f64) -> f64 {
         match *self {
