@@ -56,10 +56,16 @@ study: venv
 	$(CARGO) build --release
 	$(PY) examples/study/work_precision.py --plots
 
-# The dam-safety chain over a grid of charges on Dask, on 1 then 2 workers (speed-up).
+# The dam-safety chain over a grid of charges on Dask, on 1 then 2 workers (speed-up): the slab
+# (examples/scenes/slab.toml, the cheapest scene) with charges of 0.1–1 kg TNT 0.6 m above its
+# mid-span and quarter-span, 5 ms each (elastic → damage → breach).
+SWEEP_SCENE ?= examples/scenes/slab.toml
+SWEEP_MASSES ?= 0.1,0.3,0.5,1.0
+SWEEP_POSITIONS ?= 0.6,0.72;0.3,0.72
+SWEEP_STOP ?= 5e-3
 sweep: venv
 	$(CARGO) build --release
-	$(PY) examples/sweep.py --masses 0.25,0.5,1.0,2.0 --positions "0.6,0.72;0.3,0.72" --stop 2e-2 --compare-workers 1,2
+	$(PY) examples/sweep.py $(SWEEP_SCENE) --masses $(SWEEP_MASSES) --positions "$(SWEEP_POSITIONS)" --stop $(SWEEP_STOP) --compare-workers 1,2
 
 # The paper's three cases (wall, tunnel, dam) run with the CLI into out/cases/<case>, then
 # docs/figures/<case>_frames.png and <case>_metrics.png from their output.

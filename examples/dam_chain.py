@@ -2,8 +2,9 @@
 """Dam-safety scenario chain: charge scenario → load model → dam FMU → damage and fragment
 metrics → a downstream indicator → a results table and a plot.
 
-    python examples/dam_chain.py                          # examples/scenes/dam.toml if present, else slab.toml
-    python examples/dam_chain.py SCENE.toml --charge 10 --position 0,30,0 --surface --out out/dam_chain
+    .venv/bin/python examples/dam_chain.py                # dam.toml, 100 kg surface burst on the crest
+    .venv/bin/python examples/dam_chain.py examples/scenes/slab.toml   # 0.5 kg 0.6 m above the slab
+    .venv/bin/python examples/dam_chain.py SCENE.toml --charge 10 --position 0,30,0 --surface --out out/dam_chain
 
 1. Scenario: TNT-equivalent mass, centre, free-air or surface burst.
 2. Load model: `demfem package-load` (Kingery–Bulmash, one pressure history per load zone of
@@ -20,6 +21,8 @@ metrics → a downstream indicator → a results table and a plot.
                  and left the structure;
    - `damage`  : some element converted or some bond broke, below the breach thresholds;
    - `elastic` : nothing converted (max Tresca ratio below the switch ratio).
+   All three count what the blast adds: the fractions and the ejected mass at t = 0 (a
+   scene's `discrete_region`, converted before any load) are subtracted first.
    With the charge at the crest, this is a crest-breach flag. The FMU's metrics are global:
    the ejected mass is not filtered by position, so "near the crest" rests on where the
    charge is, not on where the fragments come from.
@@ -37,8 +40,7 @@ import time as _time
 import tomllib
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import cosim_master as cm  # noqa: E402
+import cosim_master as cm  # the script's folder is on the path (python examples/dam_chain.py)
 
 ROOT = Path(__file__).resolve().parents[1]
 DAM = ROOT / "examples" / "scenes" / "dam.toml"
@@ -48,8 +50,33 @@ SUMMARY = ["damage.convertedFraction", "damage.brokenBondFraction", "fragments.c
            "fragments.ejectedMass", "fragments.maxSpeed", "fragments.kineticEnergy"]
 
 
+# Each shipped scene's default charge (kg TNT), centre (m) and burst: the slab's 0.6 m above
+# its mid-span (free air), the dam's car bomb resting on its crest centre (surface burst,
+# as in the header of dam.toml).
+DEFAULTS = {
+    "slab": (0.5, [0.6, 0.72], False),
+    "dam": (100.0, [0.0, -1.5, 30.0], True),
+}
+
+
 def default_scene() -> Path:
     return DAM if DAM.exists() else SLAB
+
+
+def same_file(a: Path, b: Path) -> bool:
+    """Whether two paths name the same file, whatever their spelling (relative, absolute)."""
+    try:
+        return Path(a).resolve() == Path(b).resolve()
+    except OSError:
+        return False
+
+
+def scene_defaults(scene: Path):
+    """(charge, position, surface burst) for a shipped scene; None for any other scene."""
+    for path in (SLAB, DAM):
+        if same_file(scene, path):
+            return DEFAULTS[path.stem]
+    return None
 
 
 def structure_mass(scene: Path) -> float:
@@ -87,10 +114,18 @@ def checked_mass(scene: Path) -> float:
     return float(m.group(1)) if m else float("nan")
 
 
-def indicator(m: dict, breach_fraction: float, breach_mass: float) -> str:
-    if m["damage.convertedFraction"] >= breach_fraction and m["fragments.ejectedMass"] >= breach_mass:
+def indicator(m: dict, breach_fraction: float, breach_mass: float, initial: dict | None = None) -> str:
+    """The downstream class of the metrics `m` at the end of a run. `initial` holds the
+    metrics at t = 0: what a scene converts before any load (`discrete_region`) or has broken
+    already is not damage; only what the blast adds counts."""
+    base = initial or {}
+    converted = m["damage.convertedFraction"] - base.get("damage.convertedFraction", 0.0)
+    broken = m["damage.brokenBondFraction"] - base.get("damage.brokenBondFraction", 0.0)
+    ejected = m["fragments.ejectedMass"] - base.get("fragments.ejectedMass", 0.0)
+    if converted >= breach_fraction and ejected >= breach_mass:
         return "breach"
-    if m["damage.convertedFraction"] > 0 or m["damage.brokenBondFraction"] > 0:
+    # Fractions are sums of element volumes over a total: their round-off is ~1e-15.
+    if converted > 1e-12 or broken > 1e-12:
         return "damage"
     return "elastic"
 
@@ -108,6 +143,7 @@ def run_scenario(scene: Path, structure_fmu: Path, mass: float, position, surfac
     step = step or float(de.stepSize)
     res = cm.cosimulate(structure_fmu, load, stop, step, intermediate=True)
     last = dict(zip(res.columns, res.rows[-1]))
+    first = dict(zip(res.columns, res.rows[0]))  # the state at t = 0, before any load
     arr = res.array()
     pcols = [i for i, c in enumerate(res.columns) if c.startswith("applied.")]
     row = {
@@ -118,9 +154,12 @@ def run_scenario(scene: Path, structure_fmu: Path, mass: float, position, surfac
         "max_tresca_ratio": float(arr[:, res.columns.index("damage.maxTrescaRatio")].max()),
     }
     row.update({k: last[k] for k in SUMMARY})
+    row["initial_convertedFraction"] = first["damage.convertedFraction"]
+    row["added_convertedFraction"] = last["damage.convertedFraction"] - first["damage.convertedFraction"]
     if breach_mass is None:
         breach_mass = 0.01 * structure_mass(scene)
-    row["indicator"] = indicator(last, breach_fraction, breach_mass) if not math.isnan(breach_mass) else "unknown"
+    row["indicator"] = (indicator(last, breach_fraction, breach_mass, first) if not math.isnan(breach_mass)
+                        else "unknown")
     row["discards"] = res.discards
     row["status"] = "ok" if res.failure is None else "failed"
     row["message"] = res.failure or ""
@@ -173,9 +212,13 @@ def plot(res: "cm.Result", row: dict, path: Path):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("scene", nargs="?", type=Path, default=None, help="scene (default: dam.toml if present, else slab.toml)")
-    ap.add_argument("--charge", type=float, default=0.5, help="TNT-equivalent mass (kg)")
-    ap.add_argument("--position", default=None, help="charge centre X,Y[,Z] (m); default: 0.6 m above the slab's centre")
-    ap.add_argument("--surface", action="store_true", help="hemispherical surface burst")
+    ap.add_argument("--charge", type=float, default=None,
+                    help="TNT-equivalent mass (kg); default: the scene's (slab 0.5, dam 100)")
+    ap.add_argument("--position", default=None,
+                    help="charge centre X,Y[,Z] (m); default: the scene's (slab: 0.6 m above its centre, "
+                         "dam: on its crest centre)")
+    ap.add_argument("--surface", action="store_true", default=None,
+                    help="hemispherical surface burst (default: the scene's; free air for other scenes)")
     ap.add_argument("--stop", type=float, help="stop time (s)")
     ap.add_argument("--step", type=float, help="communication step (s)")
     ap.add_argument("--breach-fraction", type=float, default=0.05)
@@ -184,15 +227,18 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "dam_chain")
     a = ap.parse_args(argv)
     scene = a.scene or default_scene()
-    if a.position is None:
-        if scene != SLAB:
-            ap.error("--position is required for scenes other than slab.toml")
-        pos = [0.6, 0.72]
-    else:
-        pos = [float(x) for x in a.position.split(",")]
+    if not scene.is_file():
+        ap.error(f"scene {scene}: no such file")
+    defaults = scene_defaults(scene)
+    if defaults is None and (a.position is None or a.charge is None):
+        ap.error(f"scene {scene}: --charge and --position are required for scenes other than "
+                 f"{SLAB.name} and {DAM.name}")
+    charge = a.charge if a.charge is not None else defaults[0]
+    pos = [float(x) for x in a.position.split(",")] if a.position is not None else defaults[1]
+    surface = a.surface if a.surface is not None else (defaults[2] if defaults else False)
     a.out.mkdir(parents=True, exist_ok=True)
     structure = cm.package_structure(scene, a.out / f"{scene.stem}.fmu")
-    row, res = run_scenario(scene, structure, a.charge, pos, a.surface, a.out, a.stop, a.step,
+    row, res = run_scenario(scene, structure, charge, pos, surface, a.out, a.stop, a.step,
                             a.breach_fraction, a.breach_mass, a.clamp)
     res.write_csv(a.out / "scenario.csv")
     write_table([row], a.out / "summary.csv")

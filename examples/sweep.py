@@ -2,12 +2,16 @@
 """Sweep the dam-safety chain (examples/dam_chain.py) over a grid of charge masses and
 positions on Dask distributed; one table, one row per scenario, failures recorded.
 
-    python examples/sweep.py                                   # slab/dam, LocalCluster of 2 workers
-    python examples/sweep.py SCENE.toml --masses 0.2,0.5,1 --positions "0.6,0.72;0.3,0.72" --workers 2
-    python examples/sweep.py SCENE.toml --scheduler tcp://host:8786    # an existing cluster
-    python examples/sweep.py --compare-workers 1,2             # same grid on 1 then 2 workers: speed-up
+    .venv/bin/python examples/sweep.py examples/scenes/slab.toml        # the slab's grid, 2 workers
+    .venv/bin/python examples/sweep.py SCENE.toml --masses 0.2,0.5,1 --positions "0.6,0.72;0.3,0.72" --workers 2
+    .venv/bin/python examples/sweep.py SCENE.toml --scheduler tcp://host:8786    # an existing cluster
+    .venv/bin/python examples/sweep.py SCENE.toml --compare-workers 1,2            # same grid on 1 then 2 workers: speed-up
 
-- Grid: every mass × every position (× --surface/--free-air both if --both-bursts).
+- Grid: every mass × every position (× --surface/--free-air both if --both-bursts). It is
+  checked against the scene before anything runs (check_grid): a position with the wrong
+  number of coordinates, outside the scene's bounding box grown by its size, or a scenario
+  out of the Kingery-Bulmash range, arriving after the stop time or peaking below 1 kPa
+  (`demfem package-load --strict`) refuses the sweep with the scene and the positions named.
 - Each scenario is one Dask task: it packages its load FMU, runs the coupled co-simulation
   and returns its summary row (dam_chain.run_scenario) with its wall time. A scenario that
   raises (a bad position, a scaled distance out of range, a crashed FMU) is a row with
@@ -27,14 +31,14 @@ from __future__ import annotations
 import argparse
 import itertools
 import os
+import subprocess
 import sys
 import time as _time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))
-import dam_chain  # noqa: E402
-import cosim_master as cm  # noqa: E402
+import cosim_master as cm  # the script's folder is on the path (python examples/sweep.py)
+import dam_chain
 
 ROOT = HERE.parent
 
@@ -61,6 +65,64 @@ def grid(masses, positions, bursts):
     return list(itertools.product(masses, positions, bursts))
 
 
+class GridError(ValueError):
+    """A grid that does not fit its scene (raised before any scenario runs)."""
+
+
+def check_grid(scene: Path, masses, positions, bursts, workdir: Path, clamp: bool = False,
+               stop: float | None = None) -> None:
+    """Refuses, before the sweep starts, a grid that cannot give a result for `scene`:
+    - a position with the wrong number of coordinates for the scene's dimension;
+    - a position outside the scene's bounding box grown by its largest extent on every side
+      (a charge further from the structure than the structure is large is not a scenario of
+      this scene: most likely the grid of another scene);
+    - a scenario whose scaled distance is out of the Kingery-Bulmash range (without --clamp),
+      or whose blast arrives after the stop time or loads below the floor: `demfem
+      package-load --strict` is run for every (mass, position, burst) here, in the client.
+    Raises GridError naming the scene and every bad position."""
+    import tomllib
+
+    dim = tomllib.loads(scene.read_text())["scene"]["dimension"]
+    workdir.mkdir(parents=True, exist_ok=True)
+    bad = []
+    for p in positions:
+        if len(p) != dim:
+            bad.append(f"position {tuple(p)}: {len(p)} coordinates for a {dim}D scene")
+    if bad:
+        raise GridError(f"scene {scene}: " + "; ".join(bad))
+    bounds = None
+    for k, (m, p, b) in enumerate(grid(masses, positions, bursts)):
+        field = workdir / f"field{k:03d}.toml"
+        args = ["package-load", str(scene), "-o", str(workdir / "preflight.fmu"), "--field", str(field),
+                "--charge", repr(float(m)), "--position", ",".join(repr(float(x)) for x in p), "--strict"]
+        if b:
+            args.append("--surface")
+        if clamp:
+            args.append("--clamp")
+        r = subprocess.run([str(cm.DEMFEM), *args], capture_output=True, text=True)
+        if r.returncode != 0:
+            why = " ".join(line.removeprefix("error: ") for line in r.stderr.strip().splitlines())
+            bad.append(f"{m} kg at {tuple(p)} ({'surface' if b else 'free air'}): {why}")
+            continue
+        f = tomllib.loads(field.read_text())
+        if bounds is None:
+            bounds = f.get("bounds")
+        arrival = min((a for z in f["zone"] for t in z["terms"] for h in t["history"].values()
+                       if (a := h.get("arrival")) is not None), default=0.0)
+        if stop is not None and arrival >= stop:
+            bad.append(f"{m} kg at {tuple(p)}: the blast arrives at {arrival:.4g} s, after the stop time {stop:.4g} s")
+    if bounds is not None:
+        lo, hi = bounds
+        grow = max(h - l for l, h in zip(lo, hi))
+        for p in positions:
+            q = list(p) + [0.0] * (3 - len(p))
+            if any(x < l - grow or x > h + grow for x, l, h in zip(q, lo, hi)):
+                bad.append(f"position {tuple(p)} is outside the scene's bounding box "
+                           f"{tuple(lo[:dim])}–{tuple(hi[:dim])} grown by {grow:.3g} m")
+    if bad:
+        raise GridError(f"scene {scene}: " + "; ".join(bad))
+
+
 def run_sweep(scene: Path, out: Path, masses, positions, bursts=(False,), workers: int = 2,
               scheduler: str | None = None, stop: float | None = None, step: float | None = None,
               clamp: bool = False) -> tuple[list[dict], float]:
@@ -68,6 +130,7 @@ def run_sweep(scene: Path, out: Path, masses, positions, bursts=(False,), worker
     from dask.distributed import Client, LocalCluster
 
     out.mkdir(parents=True, exist_ok=True)
+    check_grid(scene, masses, positions, bursts, out / "preflight", clamp, stop)
     structure = cm.package_structure(scene, out / f"{scene.stem}.fmu")
     cluster = None
     if scheduler:
@@ -139,26 +202,35 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "sweep")
     a = ap.parse_args(argv)
     scene = a.scene or dam_chain.default_scene()
+    if not scene.is_file():
+        ap.error(f"scene {scene}: no such file")
     masses = [float(x) for x in a.masses.split(",")]
     if a.positions:
         positions = [[float(x) for x in p.split(",")] for p in a.positions.split(";")]
-    elif scene == dam_chain.SLAB:
+    elif dam_chain.same_file(scene, dam_chain.SLAB):
         positions = [[0.6, 0.72], [0.3, 0.72]]
+    elif dam_chain.same_file(scene, dam_chain.DAM):
+        positions = [[0.0, -1.5, 31.0], [-15.0, -4.0, 31.0]]  # 1 m above the crest: centre, quarter
     else:
-        ap.error("--positions is required for scenes other than slab.toml")
+        ap.error(f"scene {scene}: --positions is required for scenes other than slab.toml and dam.toml")
     bursts = (False, True) if a.both_bursts else (False,)
     counts = [int(x) for x in a.compare_workers.split(",")] if a.compare_workers else [a.workers]
     walls = {}
     for n in counts:
         out = a.out if len(counts) == 1 else a.out / f"workers{n}"
-        rows, wall = run_sweep(scene, out, masses, positions, bursts, n, a.scheduler, a.stop, a.step, a.clamp)
+        try:
+            rows, wall = run_sweep(scene, out, masses, positions, bursts, n, a.scheduler, a.stop, a.step, a.clamp)
+        except GridError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
         walls[n] = wall
         paths = write(rows, out)
         ok = sum(r["status"] == "ok" for r in rows)
         print(f"{len(rows)} scenarios on {n if not a.scheduler else 'the cluster'} worker(s): {ok} ok, "
               f"{len(rows) - ok} failed, sweep wall {wall:.2f} s -> {', '.join(map(str, paths))}")
-        keys = ["case", "charge_kg", "x", "y", "burst", "status", "indicator", "damage.convertedFraction",
-                "fragments.ejectedMass", "peak_pressure_Pa", "wall_s"]
+        keys = ["case", "charge_kg", "x", "y", "burst", "status", "indicator", "added_convertedFraction",
+                "damage.brokenBondFraction", "fragments.ejectedMass", "fragments.maxSpeed", "peak_pressure_Pa",
+                "wall_s"]
         print(" | ".join(keys))
         for r in rows:
             print(" | ".join(f"{r.get(k, ''):.4g}" if isinstance(r.get(k), float) else str(r.get(k, "")) for k in keys))

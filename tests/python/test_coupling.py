@@ -4,7 +4,6 @@ two-way outputs, and a small Dask sweep (examples/sweep.py)."""
 
 from __future__ import annotations
 
-import sys
 import tomllib
 from pathlib import Path
 
@@ -13,10 +12,8 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
+import cosim_master as cm
 from helpers import ROOT
-
-sys.path.insert(0, str(ROOT / "examples"))
-import cosim_master as cm  # noqa: E402
 
 SLAB = ROOT / "examples" / "scenes" / "slab.toml"
 
@@ -208,23 +205,33 @@ def test_ssd_connection_file_round_trips(charge, slab_fmu, tmp_path):
 
 
 def test_a_small_dask_sweep_records_every_scenario(tmp_path):
-    """2 workers, 3 scenarios, one of them out of the K-B range: three rows in grid order,
-    the failure with its reason; a distributed row equals the same scenario run serially."""
+    """2 workers, 2 scenarios: two rows in grid order; a distributed row equals the same
+    scenario run serially. A grid with a position out of the K-B range, or one far outside the
+    scene, is refused before anything runs, with the scene and the positions named."""
     import dam_chain
     import sweep
 
-    rows, wall = sweep.run_sweep(SLAB, tmp_path, [0.5], [[0.6, 0.72], [0.3, 0.72], [0.6, 40.0]],
+    with pytest.raises(sweep.GridError) as e:
+        sweep.run_sweep(SLAB, tmp_path / "bad", [0.5], [[0.6, 0.72], [0.6, 40.0], [5.0, 0.72]],
+                        workers=2, stop=3e-4, step=2e-5)
+    msg = str(e.value)
+    assert str(SLAB) in msg and "(0.6, 40.0)" in msg and "outside the Kingery-Bulmash" in msg, msg
+    assert "(5.0, 0.72)" in msg and "bounding box" in msg, msg
+    assert "(0.6, 0.72)" not in msg, msg
+    with pytest.raises(sweep.GridError, match="3 coordinates for a 2D scene"):
+        sweep.run_sweep(SLAB, tmp_path / "bad3", [0.5], [[0.6, 0.72, 0.0]], workers=2, stop=3e-4)
+    assert not (tmp_path / "bad" / "slab.fmu").exists(), "refused before packaging"
+
+    rows, wall = sweep.run_sweep(SLAB, tmp_path, [0.5], [[0.6, 0.72], [0.3, 0.72]],
                                  workers=2, stop=3e-4, step=2e-5)
-    assert [r["case"] for r in rows] == [0, 1, 2]
-    assert [r["status"] for r in rows] == ["ok", "ok", "failed"]
-    assert "outside the Kingery-Bulmash" in rows[2]["message"]
-    for r in rows[:2]:
+    assert [r["case"] for r in rows] == [0, 1]
+    assert [r["status"] for r in rows] == ["ok", "ok"]
+    for r in rows:
         assert r["t_reached_s"] == pytest.approx(3e-4) and r["peak_pressure_Pa"] > 1e6
         assert r["indicator"] in ("elastic", "damage", "breach") and r["wall_s"] > 0
-    assert len({r["worker"] for r in rows}) >= 1
     paths = sweep.write(rows, tmp_path)
     text = paths[0].read_text().splitlines()
-    assert len(text) == 4 and text[0].startswith("scene,charge_kg")
+    assert len(text) == 3 and text[0].startswith("scene,charge_kg")
     structure = tmp_path / "slab.fmu"
     serial, _ = dam_chain.run_scenario(SLAB, structure, 0.5, [0.3, 0.72], False, tmp_path / "serial", 3e-4, 2e-5)
     for k in dam_chain.SUMMARY + ["peak_pressure_Pa", "max_tresca_ratio", "indicator"]:

@@ -31,8 +31,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
-from helpers import ROOT, package  # noqa: E402
+from helpers import ROOT, package
 
 OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
 I, INIT, STEP, TERM, ERR = "Instantiated", "InitializationMode", "StepMode", "Terminated", "Error"
