@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 CARGO ?= cargo
 SCENE ?= examples/scenes/wall.toml
 
-.PHONY: demo test lint rust-test python-test validate bench bench-lammps lammps venv study sweep figures cases-fmu fuzz leak soak
+.PHONY: readme-numbers demo test lint rust-test python-test validate bench bench-lammps lammps venv study sweep figures cases-fmu fuzz leak soak
 
 # Main job: package the default scene as an FMU, drive it with FMPy through a blast pressure
 # history, print the damage and fragment metrics and save a plot (out/fmpy_blast/).
@@ -66,6 +66,11 @@ SWEEP_STOP ?= 5e-3
 sweep: venv
 	$(CARGO) build --release
 	$(PY) examples/sweep.py $(SWEEP_SCENE) --masses $(SWEEP_MASSES) --positions "$(SWEEP_POSITIONS)" --stop $(SWEEP_STOP) --compare-workers 1,2
+
+# The README's script-measured tables (between <!-- readme-numbers:NAME --> markers), rewritten.
+readme-numbers: venv
+	$(CARGO) build --release
+	$(PY) examples/readme_numbers.py
 
 # The paper's three cases (wall, tunnel, dam) run with the CLI into out/cases/<case>, then
 # docs/figures/<case>_frames.png and <case>_metrics.png from their output.

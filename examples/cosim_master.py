@@ -347,6 +347,7 @@ def main(argv=None) -> int:
     step = a.step or float(de.stepSize)
     conns = read_ssd(a.connections) if a.connections else None
     if a.ssd:
+        a.ssd.parent.mkdir(parents=True, exist_ok=True)
         c = Component(load, "load"), Component(structure, "structure")
         write_ssd(a.ssd, structure, load, connections_by_name(*c), stop, step)
         for x in c:

@@ -51,11 +51,11 @@ SUMMARY = ["damage.convertedFraction", "damage.brokenBondFraction", "fragments.c
 
 
 # Each shipped scene's default charge (kg TNT), centre (m) and burst: the slab's 0.6 m above
-# its mid-span (free air), the dam's car bomb resting on its crest centre (surface burst,
-# as in the header of dam.toml).
+# its mid-span (free air), the dam's car bomb with its centre 0.5 m above the crest centre
+# (surface burst; see the header of dam.toml for how this compares with the scene's own load).
 DEFAULTS = {
     "slab": (0.5, [0.6, 0.72], False),
-    "dam": (100.0, [0.0, -1.5, 30.0], True),
+    "dam": (100.0, [0.0, -1.5, 30.5], True),
 }
 
 

@@ -286,11 +286,15 @@ def summary(case: str, case_dir: Path) -> str:
 
 
 def main(argv):
-    if len(argv) < 3:
-        print(__doc__)
-        return 2
-    root, figs = Path(argv[1]), Path(argv[2])
-    cases = argv[3:] or list(INSTANTS)
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("runs", type=Path, help="folder of the CLI runs, one sub-folder per case (out/cases)")
+    ap.add_argument("figures", type=Path, help="folder to write <case>_frames.png and <case>_metrics.png into")
+    ap.add_argument("cases", nargs="*", help=f"cases (default: {' '.join(INSTANTS)})")
+    a = ap.parse_args(argv[1:])
+    root, figs = a.runs, a.figures
+    cases = a.cases or list(INSTANTS)
     figs.mkdir(parents=True, exist_ok=True)
     for c in cases:
         d = root / c

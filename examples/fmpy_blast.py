@@ -1,10 +1,11 @@
 #!/usr/bin/env python3
-"""Drive the demfem FMU of a scene with FMPy through a Friedlander blast pressure history:
+"""Drive the demfem FMU of a scene with FMPy through its blast pressure history (the scene's own
+history of its first zone, of whatever kind, or a Friedlander pulse given by options):
 build the FMU (`demfem package`), simulate it with the pressure on every load zone, print the
 damage and fragment metrics over time and save a plot of them.
 
-    python examples/fmpy_blast.py                                  # the wall scene, its own blast
-    python examples/fmpy_blast.py SCENE.toml --peak 600e6 --duration 1e-4 --out out/blast.png
+    .venv/bin/python examples/fmpy_blast.py                        # the wall scene, its own blast
+    .venv/bin/python examples/fmpy_blast.py SCENE.toml --peak 600e6 --duration 1e-4 --out out/blast.png
 
 FMPy holds each input constant over a communication step (it sets it at the left point), so
 the step must be small against the pulse duration: by default it is the scene's output
@@ -38,14 +39,52 @@ def friedlander(t, peak, duration, decay, arrival):
     return np.where((tau >= 0) & (tau <= duration), peak * (1 - s) * np.exp(-decay * s), 0.0)
 
 
-def scene_blast(scene: dict) -> dict:
-    """The blast of the scene's first zone with a Friedlander (or peak/duration) history."""
+def pressure(kind: str, h: dict, t) -> np.ndarray:
+    """p(t) (Pa) of a scene history of `kind` (the shapes of src/load/mod.rs: friedlander,
+    triangle with its rise, step, cos_bell, table)."""
+    t = np.asarray(t, dtype=float)
+    if kind == "friedlander":
+        return friedlander(t, h["peak"], h["duration"], h.get("decay", 0.0), h.get("arrival", 0.0))
+    if kind == "triangle":
+        tau, rise, d = t - h.get("arrival", 0.0), h.get("rise", 0.0), h["duration"]
+        up = np.where(rise > 0, h["peak"] * tau / (rise if rise > 0 else 1.0), h["peak"])
+        down = h["peak"] * (1 - (tau - rise) / d)
+        return np.where(tau < 0, 0.0, np.where(tau < rise, up, np.where(tau <= rise + d, down, 0.0)))
+    if kind == "step":
+        return np.where(t >= h.get("arrival", 0.0), h["value"], 0.0)
+    if kind == "cos_bell":
+        tau, w = t - h.get("arrival", 0.0), h["width"]
+        return np.where((tau >= 0) & (tau <= w), h["peak"] * 0.5 * (1 - np.cos(2 * np.pi * tau / w)), 0.0)
+    if kind == "table":
+        pts = np.asarray(h["points"], dtype=float)
+        inside = (t >= pts[0, 0]) & (t <= pts[-1, 0])
+        return np.where(inside, np.interp(t, pts[:, 0], pts[:, 1]), 0.0)
+    raise ValueError(f"unknown history kind {kind!r}")
+
+
+def breakpoints(kind: str, h: dict, stop: float) -> tuple[float, float, list[float]]:
+    """(start, end, kinks) of a history: where it leaves zero, where it ends, its corners."""
+    a = h.get("arrival", 0.0)
+    if kind == "friedlander":
+        return a, a + h["duration"], [a, a + h["duration"]]
+    if kind == "triangle":
+        r = h.get("rise", 0.0)
+        return a, a + r + h["duration"], [a, a + r, a + r + h["duration"]]
+    if kind == "cos_bell":
+        return a, a + h["width"], [a, a + h["width"]]
+    if kind == "table":
+        ts = [p[0] for p in h["points"]]
+        return ts[0], ts[-1], ts
+    return a, stop, [a]
+
+
+def scene_blast(scene: dict) -> tuple[str, dict]:
+    """The history of the scene's first zone that has one, as (kind, parameters); a
+    Friedlander pulse of 1 MPa over a tenth of the run when no zone has one."""
     for z in scene.get("zone", []):
         for kind, h in z.get("history", {}).items():
-            if "peak" in h:
-                return {"peak": h["peak"], "duration": h.get("duration", h.get("width")),
-                        "decay": h.get("decay", 1.0), "arrival": h.get("arrival", 0.0)}
-    return {"peak": 1e6, "duration": scene["scene"]["end_time"] / 10, "decay": 1.0, "arrival": 0.0}
+            return kind, dict(h)
+    return "friedlander", {"peak": 1e6, "duration": scene["scene"]["end_time"] / 10, "decay": 1.0, "arrival": 0.0}
 
 
 def main(argv=None) -> int:
@@ -78,24 +117,33 @@ def main(argv=None) -> int:
     print(r.stdout, end="")
 
     md = read_model_description(str(fmu))
-    blast = scene_blast(scene)
-    for k in ("peak", "duration", "decay", "arrival"):
-        if getattr(a, k) is not None:
-            blast[k] = getattr(a, k)
+    kind, blast = scene_blast(scene)
+    given = {k: getattr(a, k) for k in ("peak", "duration", "decay", "arrival") if getattr(a, k) is not None}
+    if given:
+        # Options give a Friedlander pulse; what they leave out comes from the scene's history.
+        base = {"peak": blast.get("peak", blast.get("value", 1e6)),
+                "duration": blast.get("duration", blast.get("width", scene["scene"]["end_time"] / 10)),
+                "decay": blast.get("decay", 1.0), "arrival": blast.get("arrival", 0.0)}
+        kind, blast = "friedlander", dict(base, **given)
     stop = a.stop or scene["scene"]["end_time"]
-    step = a.step or min(scene["scene"]["output_interval"], blast["duration"] / 20)
+    start, end, kinks = breakpoints(kind, blast, stop)
+    step = a.step or min(scene["scene"]["output_interval"], max(end - start, 1e-12) / 20)
     inputs = [v.name for v in md.modelVariables if v.causality == "input"]
     if not inputs:
         print(f"note: scene {name} has no load zone; running without input")
-    t = np.concatenate([[0.0], blast["arrival"] + np.linspace(0, blast["duration"], 400), [stop * 1.01]])
-    t = np.unique(t)
+    eps = 1e-9 * max(end - start, step)
+    t = np.concatenate([[0.0], kinks, [k - eps for k in kinks if k - eps > 0],
+                        np.linspace(start, min(end, stop), 400), [stop * 1.01]])
+    t = np.unique(t[t >= 0])
     sig = np.zeros(len(t), dtype=[("time", float)] + [(i, float) for i in inputs])
     sig["time"] = t
+    p = pressure(kind, blast, t)
     for i in inputs:
-        sig[i] = friedlander(t, blast["peak"], blast["duration"], blast["decay"], blast["arrival"])
-    print(f"Friedlander blast on {', '.join(inputs) or '(no zone)'}: peak {blast['peak']:.4g} Pa, "
-          f"duration {blast['duration']:.4g} s, decay {blast['decay']:g}, arrival {blast['arrival']:g} s; "
-          f"communication step {step:.4g} s to {stop:.4g} s")
+        sig[i] = p
+    impulse = float(np.sum(0.5 * (p[1:] + p[:-1]) * np.diff(t)))
+    print(f"{kind} blast on {', '.join(inputs) or '(no zone)'}: "
+          + ", ".join(f"{k} {v:.4g}" for k, v in blast.items() if isinstance(v, (int, float)))
+          + f"; impulse {impulse:.4g} Pa s; communication step {step:.4g} s to {stop:.4g} s")
 
     wall = time.perf_counter()
     res = simulate_fmu(str(fmu), stop_time=stop, output_interval=step, input=sig if inputs else None)
@@ -120,8 +168,7 @@ def main(argv=None) -> int:
     for i in inputs:
         ax[0].plot(tt, res[i] / 1e6 if i in res.dtype.names else np.interp(res["time"], sig["time"], sig[i]) / 1e6,
                    drawstyle="steps-post", label=f"{i} (held)")
-    ax[0].plot(t * 1e3, friedlander(t, blast["peak"], blast["duration"], blast["decay"], blast["arrival"]) / 1e6,
-               "k:", lw=0.8, label="Friedlander")
+    ax[0].plot(t * 1e3, p / 1e6, "k:", lw=0.8, label=kind)
     ax[0].set_ylabel("pressure (MPa)")
     for c in DAMAGE:
         ax[1].plot(tt, res[c], label=c)
@@ -136,7 +183,7 @@ def main(argv=None) -> int:
     for x in ax:
         x.grid(alpha=0.3)
         x.legend(fontsize=8, loc="best")
-    fig.suptitle(f"demfem FMU '{name}' under a Friedlander blast (FMPy)")
+    fig.suptitle(f"demfem FMU '{name}' under a {kind} blast (FMPy)")
     fig.tight_layout()
     out = a.out or ROOT / "out" / "fmpy_blast" / f"{name}.png"
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -210,7 +210,7 @@ def main(argv=None) -> int:
     elif dam_chain.same_file(scene, dam_chain.SLAB):
         positions = [[0.6, 0.72], [0.3, 0.72]]
     elif dam_chain.same_file(scene, dam_chain.DAM):
-        positions = [[0.0, -1.5, 31.0], [-15.0, -4.0, 31.0]]  # 1 m above the crest: centre, quarter
+        positions = [[0.0, -1.5, 30.5], [-5.0, -1.8, 30.5]]  # 0.5 m above the crest: centre, 5 m off
     else:
         ap.error(f"scene {scene}: --positions is required for scenes other than slab.toml and dam.toml")
     bursts = (False, True) if a.both_bursts else (False,)

@@ -356,13 +356,14 @@ def main():
     ap.add_argument("--problems", default="bar,lattice,spall,wall")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--out", default=str(ROOT / "out" / "study"))
-    ap.add_argument("--plots", action="store_true", help="write docs/figures/wp_*.png")
+    ap.add_argument("--plots", action="store_true",
+                    help="write the wp_*.png plots: into docs/figures (the committed ones), or into --out with --quick")
     ap.add_argument("--from-json", help="analyse a results.json of an earlier run instead of running")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if args.from_json:
-        analyse(json.loads(Path(args.from_json).read_text())["results"], out, args.plots)
+        analyse(json.loads(Path(args.from_json).read_text())["results"], out, args.plots, args.quick)
         return 0
     probs = args.problems.split(",")
     results = {}
@@ -411,14 +412,14 @@ def main():
                        fragments=last["fragments.count"], ejected=last["fragments.ejectedMass"],
                        broken=last["damage.brokenBondFraction"], converted=last["damage.convertedFraction"])
 
-    analyse(results, out, args.plots)
+    analyse(results, out, args.plots, args.quick)
 
 
 WALL_METRICS = [("error", "monitor wall_mid, relative L2"), ("err_ejected", "ejected mass, relative"),
                 ("err_fragments", "fragment count, relative"), ("err_broken", "broken-bond fraction, relative")]
 
 
-def analyse(results, out, plots):
+def analyse(results, out, plots, quick=False):
     """Slopes, the wall scene's secondary errors and speed-ups, results.json, tables.md, plots."""
     if "wall" in results:
         ref = next(d for d in results["wall"] if d["method"] == "reference dem")
@@ -480,7 +481,9 @@ def analyse(results, out, plots):
                 lines.append("\n" + txt)
     (out / "tables.md").write_text("\n".join(lines) + "\n")
     if plots:
-        plot(results, slopes, ROOT / "docs" / "figures")
+        # The committed figures (docs/figures/wp_*.png) come from the full study only: a quick
+        # run's plots go next to its results.
+        plot(results, slopes, out if quick else ROOT / "docs" / "figures")
 
 
 def plot(results, slopes, figdir):
