@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="3.0" modelName="dam" instantiationToken="{f8557976-044d-1e77-e775-3b0b488ee840}" description="demfem adaptive DEM/FEM blast solver, scene &quot;dam&quot; (3D, 1 bodies, 1 load zones, 3 monitors): pressures in, damage and fragment metrics out" version="0.1.0" license="MIT" generationTool="demfem 0.1.0" variableNamingConvention="structured">
+<fmiModelDescription fmiVersion="3.0" modelName="dam" instantiationToken="{11a8fd29-6d40-35ed-99f9-c04020620232}" description="demfem adaptive DEM/FEM blast solver, scene &quot;dam&quot; (3D, 1 bodies, 1 load zones, 3 monitors): pressures in, damage and fragment metrics out" version="0.1.0" license="MIT" generationTool="demfem 0.1.0" variableNamingConvention="structured">
   <CoSimulation modelIdentifier="demfem" needsExecutionTool="false" canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivatives="false" providesAdjointDerivatives="false" providesPerElementDependencies="false" canHandleVariableCommunicationStepSize="true" maxOutputDerivativeOrder="0" providesIntermediateUpdate="true" mightReturnEarlyFromDoStep="false" canReturnEarlyAfterIntermediateUpdate="true" hasEventMode="false" providesEvaluateDiscreteStates="false"/>
   <UnitDefinitions>
     <Unit name="1">

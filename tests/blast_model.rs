@@ -686,3 +686,39 @@ faces = {{ above = 0.2 }}
         );
     }
 }
+
+/// Issue 22.3: a load that arrives after the end time, or peaks below the floor, is named with
+/// its numbers. 1 kg 30 m above the slab arrives at ≈ 80 ms (K-B t_a at Z = 30), long after
+/// the slab's 1 ms end; 1 kg 0.6 m above it arrives at ≈ 0.2 ms with a peak of MPa, checked
+/// against floors below and above its peak.
+#[test]
+fn weak_loads_are_named_with_their_numbers() {
+    let scene = slab();
+    let field_of = |mass: f64, y: f64| {
+        let c = Charge {
+            mass,
+            position: Vector3::new(0.6, y, 0.0),
+            burst: Burst::FreeAir,
+        };
+        let src = field::FieldSource::Charge(c, ZoneRule::Area, RangePolicy::Error);
+        field::for_scene(&scene, &src).unwrap().0
+    };
+    let far = field_of(1.0, 30.0);
+    let w = far.weak_load_warnings(field::PEAK_FLOOR);
+    assert_eq!(w.len(), 1, "{w:?}");
+    assert!(
+        w[0].contains("load zone top") && w[0].contains("end time 1.0000e-3"),
+        "{w:?}"
+    );
+    let near = field_of(1.0, 0.72);
+    let peak = near.zones[0].sampled_peak(near.end_time, 20000);
+    assert!(near.weak_load_warnings(field::PEAK_FLOOR).is_empty());
+    let w = near.weak_load_warnings(2.0 * peak);
+    assert_eq!(w.len(), 1);
+    assert!(w[0].contains("below the floor"), "{w:?}");
+    assert!(field::report_weak_load(&far, field::PEAK_FLOOR, true).is_err());
+    assert!(field::report_weak_load(&near, field::PEAK_FLOOR, true).is_ok());
+    // The field records the slab's bounding box for the callers' position checks.
+    let b = near.bounds.expect("bounds");
+    assert_eq!(b, [[0.0, 0.0, 0.0], [1.2, 0.12, 0.0]]);
+}

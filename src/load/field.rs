@@ -323,7 +323,12 @@ pub fn face_points(
     };
     let mut warning = None;
     let mut impulse = |c: &Vector3<f64>| -> Result<f64, String> {
-        let (h, _, w) = face_history(charge, c, &n, policy)?;
+        let (h, _, w) = face_history(charge, c, &n, policy).map_err(|e| {
+            format!(
+                "{e} at the face point ({:.4}, {:.4}, {:.4}) (--clamp uses the fits' limit there)",
+                c.x, c.y, c.z
+            )
+        })?;
         if warning.is_none() {
             warning = w;
         }

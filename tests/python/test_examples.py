@@ -45,3 +45,18 @@ def test_help_exits_0(script):
     r = subprocess.run([sys.executable, str(ROOT / "examples" / script), "--help"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert "usage" in r.stdout.lower()
+
+
+def test_package_load_warns_of_a_late_load_and_refuses_it_under_strict(tmp_path):
+    """Issue 22.3: `package-load slab --charge 1 --position 0.6,30` loads nothing within the
+    slab's 1 ms: a warning with the arrival time and the end time, exit 0; an error, exit 2,
+    under --strict."""
+    from helpers import DEMFEM
+
+    args = [str(DEMFEM), "package-load", str(ROOT / "examples/scenes/slab.toml"), "--charge", "1",
+            "--position", "0.6,30", "-o", str(tmp_path / "l.fmu")]
+    r = subprocess.run(args, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "warning: scene slab: load zone top: the load arrives at" in r.stderr and "1.0000e-3 s" in r.stderr, r.stderr
+    r = subprocess.run(args + ["--strict"], capture_output=True, text=True)
+    assert r.returncode == 2 and "error: scene slab: load zone top" in r.stderr, r.stderr
