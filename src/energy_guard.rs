@@ -84,7 +84,9 @@ pub fn check(world: &World) -> Result<()> {
     let input = e.input_peak.max((e.external + e.initial).abs());
     let physical = e.kinetic + e.strain.abs() + e.dissipated();
     let bound = 2.0 * input + flight;
-    if physical > world.settings.energy_floor && physical > bound {
+    // Nothing booked as input yet (before a load arrives, or a state set by hand without
+    // `prime`, whose initial energy is not on the account): nothing to compare with.
+    if input > world.settings.energy_floor && physical > bound {
         return Err(Error::Unstable {
             time: world.time,
             entity: "energy".into(),
