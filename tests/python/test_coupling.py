@@ -127,6 +127,7 @@ def test_master_with_intermediate_update_equals_the_structure_driven_directly(ch
 
     s = cm.Component(slab_fmu, "direct", intermediate=update)
     holder["s"] = s
+    s_cols = list(s.outputs)
     try:
         s.init(0.0, stop)
         rows = [s.get(s.outputs)]
@@ -140,8 +141,13 @@ def test_master_with_intermediate_update_equals_the_structure_driven_directly(ch
     direct = np.array(rows)
     mine = res.array()[:, 1:1 + direct.shape[1]]
     scale = np.maximum(np.abs(direct).max(axis=0), 1e-300)
+    # The balance error is itself round-off (~1e-16): relative to its own size the two runs'
+    # ulp-level pressure differences (thousands of quadrature terms summed) are O(1), so it is
+    # compared on its absolute scale, 1e-12 (four orders above round-off, 1e10 below the 0.05 guard).
+    b = s_cols.index("energy.balanceError")
+    scale[b] = 1e-3
     err = np.abs(mine - direct).max(axis=0) / scale
-    assert err.max() < 1e-9, dict(zip(res.columns[1:], err))
+    assert err.max() < 1e-9, [(c, e) for c, e in zip(res.columns[1:], err) if e > 1e-9]
     # And it is not the held-input run: refreshing matters for a pulse shorter than the step.
     held = cm.cosimulate(slab_fmu, fmu, stop, h, intermediate=False)
     w = res.columns.index("energy.externalWork")
