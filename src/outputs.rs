@@ -167,7 +167,7 @@ const fn frag(s: Spec) -> Spec {
 
 const ZERO: Option<f64> = Some(0.0);
 
-/// The scalar outputs, in row order (DESIGN.md's public contract).
+/// The scalar outputs, in row order (docs/design.md's public contract).
 pub const SCALARS: [Spec; 17] = [
     real(
         "damage.convertedFraction",
@@ -406,16 +406,9 @@ fn fill_base(world: &World, v: &mut Vec<f64>) {
     }
 }
 
-/// Writes the five fragment columns (union–find over the intact bonds).
+/// Writes the five fragment columns (pieces over intact elements, bonds and ties).
 fn fill_fragments(world: &World, v: &mut [f64]) {
-    let fr = world
-        .dem
-        .as_ref()
-        .map(|d| {
-            let attached = world.coupling.as_ref().map(|c| c.attached(d.len()));
-            crate::metrics::fragments(d, attached.as_deref(), world.settings.min_particles)
-        })
-        .unwrap_or_default();
+    let fr = crate::metrics::world_fragments(world);
     v[FRAGMENTS..FRAGMENTS + 5].copy_from_slice(&[
         fr.count as f64,
         fr.largest_mass,

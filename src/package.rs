@@ -49,7 +49,7 @@ pub enum Platform {
 }
 
 impl Platform {
-    /// Every platform of DESIGN.md's FMI layer.
+    /// Every platform of docs/design.md's FMI layer.
     pub const ALL: [Platform; 5] = [
         Platform::X86_64Linux,
         Platform::Aarch64Linux,

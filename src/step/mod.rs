@@ -21,6 +21,7 @@
 //! The stepper holds only scratch (timers); all state is in [`World`].
 
 pub mod energy;
+pub mod energy_guard;
 pub mod guards;
 pub mod loads;
 pub mod timestep;
