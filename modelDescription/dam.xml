@@ -1,6 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="3.0" modelName="dam" instantiationToken="{11a8fd29-6d40-35ed-99f9-c04020620232}" description="demfem adaptive DEM/FEM blast solver, scene &quot;dam&quot; (3D, 1 bodies, 1 load zones, 3 monitors): pressures in, damage and fragment metrics out" version="0.1.0" license="MIT" generationTool="demfem 0.1.0" variableNamingConvention="structured">
-  <CoSimulation modelIdentifier="demfem" needsExecutionTool="false" canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivatives="false" providesAdjointDerivatives="false" providesPerElementDependencies="false" canHandleVariableCommunicationStepSize="true" maxOutputDerivativeOrder="0" providesIntermediateUpdate="true" mightReturnEarlyFromDoStep="false" canReturnEarlyAfterIntermediateUpdate="true" hasEventMode="false" providesEvaluateDiscreteStates="false"/>
+<fmiModelDescription fmiVersion="3.0" modelName="dam" instantiationToken="{11a8fd29-6d40-35ed-99f9-c04020620232}" description="demfem adaptive DEM/FEM blast solver, scene &quot;dam&quot; (3D, 1 bodies, 1 load zones, 3 monitors): pressures in, damage and fragment metrics out" author="the demfem developers" version="0.1.0" license="MIT" generationTool="demfem 0.1.0" generationDateAndTime="2026-12-21T16:42:27Z" variableNamingConvention="structured">
+  <CoSimulation modelIdentifier="demfem" needsExecutionTool="false" canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivatives="false" providesAdjointDerivatives="false" providesPerElementDependencies="false" canHandleVariableCommunicationStepSize="true" maxOutputDerivativeOrder="0" providesIntermediateUpdate="true" mightReturnEarlyFromDoStep="true" canReturnEarlyAfterIntermediateUpdate="true" hasEventMode="false" providesEvaluateDiscreteStates="false"/>
   <UnitDefinitions>
     <Unit name="1">
       <BaseUnit/>
@@ -10,31 +10,33 @@
     </Unit>
     <Unit name="Pa">
       <BaseUnit kg="1" m="-1" s="-2"/>
+      <DisplayUnit name="MPa" factor="0.000001"/>
     </Unit>
     <Unit name="kg">
       <BaseUnit kg="1"/>
     </Unit>
     <Unit name="m">
       <BaseUnit m="1"/>
+      <DisplayUnit name="mm" factor="1000"/>
     </Unit>
     <Unit name="m/s">
       <BaseUnit m="1" s="-1"/>
     </Unit>
     <Unit name="s">
       <BaseUnit s="1"/>
+      <DisplayUnit name="ms" factor="1000"/>
     </Unit>
   </UnitDefinitions>
   <TypeDefinitions>
-    <Float64Type name="Time" quantity="Time" unit="s"/>
-    <Float64Type name="Pressure" quantity="Pressure" unit="Pa"/>
-    <Float64Type name="Stress" quantity="Stress" unit="Pa"/>
-    <Float64Type name="Length" quantity="Length" unit="m"/>
+    <Float64Type name="Time" quantity="Time" unit="s" displayUnit="ms"/>
+    <Float64Type name="Pressure" quantity="Pressure" unit="Pa" displayUnit="MPa"/>
+    <Float64Type name="Stress" quantity="Stress" unit="Pa" displayUnit="MPa"/>
+    <Float64Type name="Length" quantity="Length" unit="m" displayUnit="mm"/>
     <Float64Type name="Velocity" quantity="Velocity" unit="m/s"/>
     <Float64Type name="Mass" quantity="Mass" unit="kg"/>
     <Float64Type name="Energy" quantity="Energy" unit="J"/>
     <Float64Type name="Fraction" quantity="Fraction" unit="1"/>
     <Float64Type name="Ratio" quantity="Ratio" unit="1"/>
-    <Float64Type name="Count" quantity="Count" unit="1"/>
   </TypeDefinitions>
   <LogCategories>
     <Category name="logEvents" description="Debug: initialization, scene loading, communication steps, early returns, FMU states"/>
@@ -46,17 +48,17 @@
   <DefaultExperiment startTime="0" stopTime="0.01" stepSize="0.00005"/>
   <ModelVariables>
     <Float64 name="time" valueReference="0" description="Simulation time" causality="independent" variability="continuous" declaredType="Time"/>
-    <Float64 name="solver.dtSafety" valueReference="1" description="Fraction of the stable step the solver takes, in (0, 1]" causality="parameter" variability="fixed" declaredType="Ratio" start="0.9" initial="exact" min="0" max="1"/>
-    <Float64 name="solver.switchRatio" valueReference="2" description="Conversion trigger of adaptive bodies: fraction of the Tresca strength, in (0, 1]" causality="parameter" variability="fixed" declaredType="Ratio" start="0.9" initial="exact" min="0" max="1"/>
+    <Float64 name="solver.dtSafety" valueReference="1" description="Fraction of the stable step the solver takes, in (0, 1]" causality="parameter" variability="fixed" declaredType="Ratio" start="0.9" initial="exact" min="0.001" max="1"/>
+    <Float64 name="solver.switchRatio" valueReference="2" description="Conversion trigger of adaptive bodies: fraction of the Tresca strength, in (0, 1]" causality="parameter" variability="fixed" declaredType="Ratio" start="0.9" initial="exact" min="0.001" max="1"/>
     <UInt64 name="fragments.minParticles" valueReference="3" description="Smallest detached piece counted as a fragment, in particles" causality="parameter" variability="fixed" start="2" initial="exact"/>
     <Float64 name="material.concrete.trescaStrength" valueReference="10" description="Tresca strength (conversion trigger and damage.maxTrescaRatio) of material concrete" causality="parameter" variability="fixed" declaredType="Stress" start="25000000" initial="exact" min="0"/>
     <Float64 name="material.concrete.tensileStrength" valueReference="11" description="Tensile strength of the bonds of the particle packing of material concrete" causality="parameter" variability="fixed" declaredType="Stress" start="2500000" initial="exact" min="0"/>
     <Float64 name="material.concrete.shearStrength" valueReference="12" description="Shear strength of the bonds of the particle packing of material concrete" causality="parameter" variability="fixed" declaredType="Stress" start="5000000" initial="exact" min="0"/>
-    <Float64 name="load.crest.pressure" valueReference="1000" description="Pressure on the faces of load zone crest (body dam), &gt;= 0" causality="input" variability="continuous" declaredType="Pressure" intermediateUpdate="true" start="0" min="0"/>
+    <Float64 name="load.crest.pressure" valueReference="1000" description="Gauge pressure on the faces of load zone crest (body dam), &gt;= -101325 Pa (suction down to vacuum)" causality="input" variability="continuous" declaredType="Pressure" intermediateUpdate="true" start="0" min="-101325"/>
     <Float64 name="damage.convertedFraction" valueReference="2000" description="Volume fraction of the adaptive structure now modelled by discrete elements" causality="output" variability="continuous" declaredType="Fraction" initial="calculated" min="0" max="1"/>
     <Float64 name="damage.brokenBondFraction" valueReference="2001" description="Fraction of the initial particle bonds that are broken" causality="output" variability="continuous" declaredType="Fraction" initial="calculated" min="0" max="1"/>
     <Float64 name="damage.maxTrescaRatio" valueReference="2002" description="Largest Tresca stress over Tresca strength among the intact elements" causality="output" variability="continuous" declaredType="Ratio" initial="calculated" min="0"/>
-    <Float64 name="fragments.count" valueReference="2003" description="Detached pieces of at least fragments.minParticles particles" causality="output" variability="continuous" declaredType="Count" initial="calculated" min="0"/>
+    <UInt64 name="fragments.count" valueReference="2003" description="Detached pieces of at least fragments.minParticles particles" causality="output" variability="discrete" initial="calculated"/>
     <Float64 name="fragments.largestMass" valueReference="2004" description="Mass of the largest counted fragment" causality="output" variability="continuous" declaredType="Mass" initial="calculated" min="0"/>
     <Float64 name="fragments.ejectedMass" valueReference="2005" description="Mass of all detached pieces, whatever their size" causality="output" variability="continuous" declaredType="Mass" initial="calculated" min="0"/>
     <Float64 name="fragments.maxSpeed" valueReference="2006" description="Largest centre-of-mass speed of the counted fragments" causality="output" variability="continuous" declaredType="Velocity" initial="calculated" min="0"/>
@@ -66,19 +68,19 @@
     <Float64 name="energy.externalWork" valueReference="2010" description="Work done by the loads since the start" causality="output" variability="continuous" declaredType="Energy" initial="calculated"/>
     <Float64 name="energy.dissipated" valueReference="2011" description="Energy dissipated by damping, bulk viscosity, friction, broken bonds and conversions" causality="output" variability="continuous" declaredType="Energy" initial="calculated"/>
     <Float64 name="energy.balanceError" valueReference="2012" description="Relative energy balance error (kinetic + stored + dissipated - input) / input" causality="output" variability="continuous" declaredType="Ratio" initial="calculated"/>
-    <Float64 name="solver.substeps" valueReference="2013" description="Subcycles taken in the last communication step" causality="output" variability="continuous" declaredType="Count" initial="calculated" min="0"/>
+    <UInt64 name="solver.substeps" valueReference="2013" description="Subcycles taken in the last communication step" causality="output" variability="discrete" initial="calculated"/>
     <Float64 name="solver.dt" valueReference="2014" description="Length of the last subcycle" causality="output" variability="continuous" declaredType="Time" initial="calculated" min="0"/>
-    <Float64 name="solver.particles" valueReference="2015" description="Active particles" causality="output" variability="continuous" declaredType="Count" initial="calculated" min="0"/>
-    <Float64 name="solver.elements" valueReference="2016" description="Active finite elements" causality="output" variability="continuous" declaredType="Count" initial="calculated" min="0"/>
-    <Float64 name="monitor.crest_centre.displacement" valueReference="2100" description="Displacement of monitor point crest_centre at [0.0, -1.5, 30.0] (3 components)" causality="output" variability="continuous" declaredType="Length" initial="calculated">
-      <Dimension start="3"/>
-    </Float64>
-    <Float64 name="monitor.crest_quarter.displacement" valueReference="2101" description="Displacement of monitor point crest_quarter at [-15.0, -4.0, 30.0] (3 components)" causality="output" variability="continuous" declaredType="Length" initial="calculated">
-      <Dimension start="3"/>
-    </Float64>
-    <Float64 name="monitor.crown_mid.displacement" valueReference="2102" description="Displacement of monitor point crown_mid at [0.0, 0.0, 15.0] (3 components)" causality="output" variability="continuous" declaredType="Length" initial="calculated">
-      <Dimension start="3"/>
-    </Float64>
+    <UInt64 name="solver.particles" valueReference="2015" description="Active particles" causality="output" variability="discrete" initial="calculated"/>
+    <UInt64 name="solver.elements" valueReference="2016" description="Active finite elements" causality="output" variability="discrete" initial="calculated"/>
+    <Float64 name="monitor.crest_centre.displacement.x" valueReference="2100" description="Displacement along x of monitor point crest_centre at [0.0, -1.5, 30.0]" causality="output" variability="continuous" declaredType="Length" initial="calculated"/>
+    <Float64 name="monitor.crest_centre.displacement.y" valueReference="2101" description="Displacement along y of monitor point crest_centre at [0.0, -1.5, 30.0]" causality="output" variability="continuous" declaredType="Length" initial="calculated"/>
+    <Float64 name="monitor.crest_centre.displacement.z" valueReference="2102" description="Displacement along z of monitor point crest_centre at [0.0, -1.5, 30.0]" causality="output" variability="continuous" declaredType="Length" initial="calculated"/>
+    <Float64 name="monitor.crest_quarter.displacement.x" valueReference="2103" description="Displacement along x of monitor point crest_quarter at [-15.0, -4.0, 30.0]" causality="output" variability="continuous" declaredType="Length" initial="calculated"/>
+    <Float64 name="monitor.crest_quarter.displacement.y" valueReference="2104" description="Displacement along y of monitor point crest_quarter at [-15.0, -4.0, 30.0]" causality="output" variability="continuous" declaredType="Length" initial="calculated"/>
+    <Float64 name="monitor.crest_quarter.displacement.z" valueReference="2105" description="Displacement along z of monitor point crest_quarter at [-15.0, -4.0, 30.0]" causality="output" variability="continuous" declaredType="Length" initial="calculated"/>
+    <Float64 name="monitor.crown_mid.displacement.x" valueReference="2106" description="Displacement along x of monitor point crown_mid at [0.0, 0.0, 15.0]" causality="output" variability="continuous" declaredType="Length" initial="calculated"/>
+    <Float64 name="monitor.crown_mid.displacement.y" valueReference="2107" description="Displacement along y of monitor point crown_mid at [0.0, 0.0, 15.0]" causality="output" variability="continuous" declaredType="Length" initial="calculated"/>
+    <Float64 name="monitor.crown_mid.displacement.z" valueReference="2108" description="Displacement along z of monitor point crown_mid at [0.0, 0.0, 15.0]" causality="output" variability="continuous" declaredType="Length" initial="calculated"/>
     <Float64 name="load.crest.normalDisplacement" valueReference="3000" description="Mean normal displacement of the faces of load zone crest, area-weighted, positive along the outward normal (two-way coupling)" causality="output" variability="continuous" declaredType="Length" initial="calculated"/>
     <Float64 name="load.crest.normalVelocity" valueReference="3001" description="Mean normal velocity of the faces of load zone crest, area-weighted, positive along the outward normal (two-way coupling)" causality="output" variability="continuous" declaredType="Velocity" initial="calculated"/>
   </ModelVariables>
@@ -103,6 +105,12 @@
     <Output valueReference="2100" dependencies=""/>
     <Output valueReference="2101" dependencies=""/>
     <Output valueReference="2102" dependencies=""/>
+    <Output valueReference="2103" dependencies=""/>
+    <Output valueReference="2104" dependencies=""/>
+    <Output valueReference="2105" dependencies=""/>
+    <Output valueReference="2106" dependencies=""/>
+    <Output valueReference="2107" dependencies=""/>
+    <Output valueReference="2108" dependencies=""/>
     <Output valueReference="3000" dependencies=""/>
     <Output valueReference="3001" dependencies=""/>
     <InitialUnknown valueReference="2000"/>
@@ -125,6 +133,12 @@
     <InitialUnknown valueReference="2100"/>
     <InitialUnknown valueReference="2101"/>
     <InitialUnknown valueReference="2102"/>
+    <InitialUnknown valueReference="2103"/>
+    <InitialUnknown valueReference="2104"/>
+    <InitialUnknown valueReference="2105"/>
+    <InitialUnknown valueReference="2106"/>
+    <InitialUnknown valueReference="2107"/>
+    <InitialUnknown valueReference="2108"/>
     <InitialUnknown valueReference="3000"/>
     <InitialUnknown valueReference="3001"/>
   </ModelStructure>
