@@ -12,18 +12,24 @@ from helpers import DEMFEM, ROOT, VERIFY_SCENES, package
 
 def pytest_configure(config):
     config.addinivalue_line("markers", "slow: full-length case runs, only with `-m slow` (make cases-fmu)")
+    config.addinivalue_line(
+        "markers", "fmi_sim: runs the fmi-sim importer, only with `-m fmi_sim` (make importers)"
+    )
     if not DEMFEM.exists():
         pytest.exit(f"{DEMFEM} is missing: run `cargo build --release` first (or set DEMFEM_BIN)", returncode=2)
 
 
 def pytest_collection_modifyitems(config, items):
-    """Slow tests run only when `-m` names them."""
-    if "slow" in (config.getoption("markexpr") or ""):
-        return
-    slow = [i for i in items if "slow" in i.keywords]
-    if slow:
-        config.hook.pytest_deselected(items=slow)
-        items[:] = [i for i in items if "slow" not in i.keywords]
+    """Slow and fmi-sim tests run only when `-m` names them. (fmi-sim is a test tool whose
+    build needs libclang and takes longer than CI's budget on 2 cores: `make importers`.)"""
+    expr = config.getoption("markexpr") or ""
+    for mark in ("slow", "fmi_sim"):
+        if mark in expr:
+            continue
+        held = [i for i in items if mark in i.keywords]
+        if held:
+            config.hook.pytest_deselected(items=held)
+            items[:] = [i for i in items if mark not in i.keywords]
 
 
 @pytest.fixture(scope="session", autouse=True)

@@ -38,6 +38,7 @@ def _inputs(md) -> list[str]:
     return [v.name for v in md.modelVariables if v.causality == "input"]
 
 
+@pytest.mark.fmi_sim
 @pytest.mark.parametrize("scene", SCENES)
 def test_fmpy_fmi_sim_and_the_cli_agree_bit_for_bit(scene, tmp_path):
     assert FMI_SIM.exists(), f"{FMI_SIM} is missing: run `make fmi-sim` (cargo install fmi-sim into .tools/)"
