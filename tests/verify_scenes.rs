@@ -141,7 +141,7 @@ fn bar_wave() {
         (7850.0, 200e9, 100e6, 4e-5, 0.5, 0.01);
     let c = (young / rho).sqrt();
     let plateau = peak * tw / 2.0 / (rho * c);
-    let (t, u) = (s.col("time"), s.col("monitor.mid.displacement[1]"));
+    let (t, u) = (s.col("time"), s.col("monitor.mid.displacement.x"));
     let u_end = *u.last().unwrap();
     let t50 = crossing(&t, &u, 0.5 * plateau);
     let (e_plateau, e_arrival) = (u_end / plateau - 1.0, (t50 - (x / c + tw / 2.0)) / (h / c));
@@ -180,11 +180,11 @@ fn collision() {
     let e_energy = (ke.last().unwrap() / ke[0]).sqrt();
     let t = s.col("time");
     let t_end = *t.last().unwrap();
-    let vl = slope(&t, &s.col("monitor.left.displacement[1]"), 0.7 * t_end);
-    let vr = slope(&t, &s.col("monitor.right.displacement[1]"), 0.7 * t_end);
+    let vl = slope(&t, &s.col("monitor.left.displacement.x"), 0.7 * t_end);
+    let vr = slope(&t, &s.col("monitor.right.displacement.x"), 0.7 * t_end);
     let v_before = slope(
         &t[..t.len() / 5],
-        &s.col("monitor.left.displacement[1]")[..t.len() / 5],
+        &s.col("monitor.left.displacement.x")[..t.len() / 5],
         0.0,
     );
     let p = (vl + vr).abs();
@@ -245,8 +245,8 @@ fn lattice_wave() {
     let plateau = peak * tw / 2.0 * force_per_pa / (mass / 1.0 * c_strip);
     let t = s.col("time");
     let (ua, ub) = (
-        s.col("monitor.a.displacement[1]"),
-        s.col("monitor.b.displacement[1]"),
+        s.col("monitor.a.displacement.x"),
+        s.col("monitor.b.displacement.x"),
     );
     let c = 0.3 / (crossing(&t, &ub, 0.5 * plateau) - crossing(&t, &ua, 0.5 * plateau));
     let ua_end = *ua.last().unwrap();
