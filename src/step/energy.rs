@@ -128,6 +128,13 @@ fn shadow_predict(world: &World, h: f64) -> f64 {
 /// Σ|f|²/m (+ Σ|τ|²/I) over the integrated degrees of freedom, for the step-change term of the
 /// energy account.
 fn force_norm(world: &World) -> f64 {
+    inverse_mass_norm2(world, true)
+}
+
+/// Σ|g|²/m over the integrated degrees of freedom (held components left out), with g the whole
+/// force f_ext − f_int and the torques' Σ|τ|²/I (`all_forces`), or the external force alone
+/// (the energy guard's in-flight term).
+pub(super) fn inverse_mass_norm2(world: &World, all_forces: bool) -> f64 {
     let mut q = 0.0;
     if let Some(f) = &world.fem {
         for i in 0..f.x0.len() {
@@ -135,7 +142,11 @@ fn force_norm(world: &World) -> f64 {
             if f.fixed[i] || m <= 0.0 {
                 continue;
             }
-            let mut g = f.f_ext[i] - f.f_int[i];
+            let mut g = if all_forces {
+                f.f_ext[i] - f.f_int[i]
+            } else {
+                f.f_ext[i]
+            };
             if let Some(hold) = f.fixed_dof.get(i) {
                 for k in 0..3 {
                     if hold[k] {
@@ -150,6 +161,10 @@ fn force_norm(world: &World) -> f64 {
         for i in 0..d.len() {
             let m = d.mass[i];
             if !d.active[i] || d.slave[i] || d.fixed[i] || m <= 0.0 {
+                continue;
+            }
+            if !all_forces {
+                q += d.f_ext[i].norm_squared() / m;
                 continue;
             }
             q += (d.f[i] + d.f_ext[i]).norm_squared() / m;

@@ -26,34 +26,7 @@ use crate::world::World;
 /// degrees of freedom, Δt the step that led to tⁿ.
 pub fn in_flight(world: &World) -> f64 {
     let dt = world.dt_prev;
-    let mut q = 0.0;
-    if let Some(f) = &world.fem {
-        for i in 0..f.x0.len() {
-            let m = f.mass[i];
-            if f.fixed[i] || m <= 0.0 {
-                continue;
-            }
-            let mut g = f.f_ext[i];
-            if let Some(hold) = f.fixed_dof.get(i) {
-                for k in 0..3 {
-                    if hold[k] {
-                        g[k] = 0.0;
-                    }
-                }
-            }
-            q += g.norm_squared() / m;
-        }
-    }
-    if let Some(d) = &world.dem {
-        for i in 0..d.len() {
-            let m = d.mass[i];
-            if !d.active[i] || d.slave[i] || d.fixed[i] || m <= 0.0 {
-                continue;
-            }
-            q += d.f_ext[i].norm_squared() / m;
-        }
-    }
-    0.25 * dt * dt * q
+    0.25 * dt * dt * super::energy::inverse_mass_norm2(world, false)
 }
 
 /// The energy guards at the end of a subcycle: Err(Unstable) when the physical energy exceeds

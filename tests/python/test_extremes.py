@@ -120,7 +120,7 @@ def test_a_large_but_physical_overpressure_steps_or_stops_cleanly(fmus):
                 assert finite(s)
                 assert abs(s.get("energy.balanceError")) <= 0.01, (t, s.get("energy.balanceError"))
                 t += h
-            return s.fmu.getFloat64([s.vr["monitor.top.displacement"]], 3)[2]
+            return s.get("monitor.top.displacement.z")
 
     big, small = run(6e9), run(6e6)
     print(f"ORACLE STB-3 test_extremes::6GPa_linearity tol=5e-2 value={abs(big / (1000.0 * small) - 1.0):.2e}")
