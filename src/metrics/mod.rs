@@ -171,6 +171,13 @@ pub fn pieces(dem: &Dem, attached: Option<&[bool]>) -> Vec<Piece> {
         p.held = supported[k];
     }
     // Unsupported bodies: their largest piece is the main one (ties: the first).
+    mark_unsupported_mains(&mut out);
+    out
+}
+
+/// In each body with no main piece (no support), its largest piece becomes the main one (ties:
+/// the first).
+fn mark_unsupported_mains(out: &mut [Piece]) {
     let bodies: std::collections::BTreeSet<u32> = out.iter().map(|p| p.body).collect();
     for b in bodies {
         if out.iter().any(|p| p.body == b && p.main) {
@@ -186,7 +193,6 @@ pub fn pieces(dem: &Dem, attached: Option<&[bool]>) -> Vec<Piece> {
             out[k].main = true;
         }
     }
-    out
 }
 
 /// Fragment metrics of the pieces `ps` (DEM or mesh pieces).
@@ -307,21 +313,7 @@ pub fn world_pieces(world: &crate::world::World) -> Vec<Piece> {
         }
         p.main = p.held;
     }
-    let bodies: std::collections::BTreeSet<u32> = out.iter().map(|p| p.body).collect();
-    for b in bodies {
-        if out.iter().any(|p| p.body == b && p.main) {
-            continue;
-        }
-        let mut best: Option<usize> = None;
-        for (k, p) in out.iter().enumerate() {
-            if p.body == b && best.is_none_or(|m| p.mass > out[m].mass) {
-                best = Some(k);
-            }
-        }
-        if let Some(k) = best {
-            out[k].main = true;
-        }
-    }
+    mark_unsupported_mains(&mut out);
     out
 }
 
