@@ -406,8 +406,7 @@ fn assign_masses(cpl: &mut Coupling, fem: &mut Fem, dem: &mut Dem) {
             continue;
         }
         let me = fem.materials[el.material as usize].density * el.volume;
-        for &(p, share) in &cpl.carry[cpl.carry_start[e] as usize..cpl.carry_start[e + 1] as usize]
-        {
+        for &(p, share) in cpl.carriers(e) {
             carried[p as usize] += ac * me * share;
         }
     }

@@ -331,6 +331,11 @@ impl Coupling {
         &self.owned[self.own_start[e] as usize..self.own_start[e + 1] as usize]
     }
 
+    /// The mass carriers of element `e`: (particle, share of the element's mass).
+    pub fn carriers(&self, e: usize) -> &[(u32, f64)] {
+        &self.carry[self.carry_start[e] as usize..self.carry_start[e + 1] as usize]
+    }
+
     /// Queues the intact adaptive elements whose centroid Tresca stress reached
     /// `ratio`·strength (strongest first, at most `max_per_step`).
     pub fn trigger(&mut self, fem: &Fem, strength: &[f64], ratio: f64) {

@@ -655,11 +655,8 @@ fn resolve_zones(scene: &Scene, world: &mut World, built: &Built) -> Result<()> 
                         // The face's element carries its load once converted: its mass
                         // carriers share the face's area vector, nearest sample points first.
                         let e = f.cell + elems.start;
-                        let carriers: Vec<usize> = cpl.carry
-                            [cpl.carry_start[e] as usize..cpl.carry_start[e + 1] as usize]
-                            .iter()
-                            .map(|c| c.0 as usize)
-                            .collect();
+                        let carriers: Vec<usize> =
+                            cpl.carriers(e).iter().map(|c| c.0 as usize).collect();
                         let near = Nearest::new(&dem.x_ref, carriers.iter().copied(), 2.0 * r);
                         let mut share: BTreeMap<usize, Vector3<f64>> = BTreeMap::new();
                         for (p, w) in sample_face(mesh, f, 0.5 * r) {
