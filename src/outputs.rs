@@ -168,7 +168,7 @@ const fn frag(s: Spec) -> Spec {
 const ZERO: Option<f64> = Some(0.0);
 
 /// The scalar outputs, in row order (docs/design.md's public contract).
-pub const SCALARS: [Spec; 17] = [
+pub const SCALARS: [Spec; 19] = [
     real(
         "damage.convertedFraction",
         Quantity::Fraction,
@@ -270,10 +270,34 @@ pub const SCALARS: [Spec; 17] = [
     ),
     count("solver.particles", "Active particles"),
     count("solver.elements", "Active finite elements"),
+    // Appended after the first 17 so that their columns and value references stay.
+    real(
+        "damage.damagedMass",
+        Quantity::Mass,
+        ZERO,
+        None,
+        "Mass of the particles with at least one broken bond (full particle mass in an adaptive body)",
+    ),
+    frag(real(
+        "fragments.meanMass",
+        Quantity::Mass,
+        ZERO,
+        None,
+        "Mass-weighted mean mass of all detached pieces, sum m^2 / sum m (0 without any)",
+    )),
 ];
 
-/// Column of `fragments.count`, the first of the five fragment columns.
+/// Column of `fragments.count`, the first of the five contiguous fragment columns.
 const FRAGMENTS: usize = 3;
+
+/// Column of `solver.elements`, the last of the first 17 (the columns before the appended ones).
+const FIRST17_END: usize = 17;
+
+/// Column of `damage.damagedMass`.
+const DAMAGED_MASS: usize = FIRST17_END;
+
+/// Column of `fragments.meanMass`, the sixth fragment column (appended).
+const MEAN_MASS: usize = FIRST17_END + 1;
 
 /// Axis suffixes of a monitor's displacement components.
 pub const AXES: [&str; 3] = ["x", "y", "z"];
@@ -389,7 +413,8 @@ fn fill_base(world: &World, v: &mut Vec<f64>) {
         world.particles() as f64,
         world.elements() as f64,
     ];
-    v[FRAGMENTS + 5..SCALARS.len()].copy_from_slice(&tail);
+    v[FRAGMENTS + 5..FIRST17_END].copy_from_slice(&tail);
+    v[DAMAGED_MASS] = world.damaged_mass();
     let mut k = SCALARS.len();
     for m in &world.monitors {
         let u = world.monitor_displacement(m);
@@ -406,7 +431,7 @@ fn fill_base(world: &World, v: &mut Vec<f64>) {
     }
 }
 
-/// Writes the five fragment columns (pieces over intact elements, bonds and ties).
+/// Writes the six fragment columns (pieces over intact elements, bonds and ties).
 fn fill_fragments(world: &World, v: &mut [f64]) {
     let fr = crate::metrics::world_fragments(world);
     v[FRAGMENTS..FRAGMENTS + 5].copy_from_slice(&[
@@ -416,6 +441,7 @@ fn fill_fragments(world: &World, v: &mut [f64]) {
         fr.max_speed,
         fr.kinetic_energy,
     ]);
+    v[MEAN_MASS] = fr.mean_mass;
 }
 
 /// The full row of `world`, values only.
@@ -429,15 +455,20 @@ pub fn values(world: &World) -> Vec<f64> {
 mod tests {
     use super::*;
 
-    /// The fragment flag marks exactly the five `fragments.*` columns, which start at
-    /// [`FRAGMENTS`]; the kinds follow the contract (counts are UInt64).
+    /// The fragment flag marks exactly the six `fragments.*` columns: five from
+    /// [`FRAGMENTS`] and the appended [`MEAN_MASS`]; the kinds follow the contract (counts are
+    /// UInt64); the appended columns are where `fill_base`/`fill_fragments` write them.
     #[test]
     fn table_layout() {
+        assert_eq!(SCALARS[FIRST17_END - 1].name, "solver.elements");
+        assert_eq!(SCALARS[DAMAGED_MASS].name, "damage.damagedMass");
+        assert_eq!(SCALARS[MEAN_MASS].name, "fragments.meanMass");
+        assert_eq!(SCALARS.len(), MEAN_MASS + 1);
         for (i, s) in SCALARS.iter().enumerate() {
             assert_eq!(s.fragments, s.name.starts_with("fragments."), "{}", s.name);
             assert_eq!(
                 s.fragments,
-                (FRAGMENTS..FRAGMENTS + 5).contains(&i),
+                (FRAGMENTS..FRAGMENTS + 5).contains(&i) || i == MEAN_MASS,
                 "{}",
                 s.name
             );

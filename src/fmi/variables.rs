@@ -11,7 +11,7 @@
 //! | 1–3    | `solver.dtSafety`, `solver.switchRatio`, `fragments.minParticles`          |
 //! | 10…    | `material.<name>.{trescaStrength,tensileStrength,shearStrength}`, 3 per material, for the strengths the material sets |
 //! | 1000…  | `load.<zone>.pressure`, one per zone                                       |
-//! | 2000…  | the 17 scalar outputs of [`crate::outputs::SCALARS`], in order (4 counts are UInt64) |
+//! | 2000…  | the 19 scalar outputs of [`crate::outputs::SCALARS`], in order (4 counts are UInt64) |
 //! | 2100…  | `monitor.<name>.displacement.x|y|z`, monitor m axis a at 2100 + 3 m + a     |
 //! | 3000…  | `load.<zone>.normalDisplacement`, `load.<zone>.normalVelocity`, 2 per zone   |
 //!

@@ -110,6 +110,10 @@ pub struct FragmentMetrics {
     pub max_speed: f64,
     /// Kinetic energy of all detached pieces (J).
     pub kinetic_energy: f64,
+    /// Mass-weighted mean mass of all detached pieces, Σ m² / Σ m (kg; 0 without any): the
+    /// mass of the piece a unit of ejected mass belongs to, on average (a one-number summary
+    /// of the fragment-mass distribution).
+    pub mean_mass: f64,
 }
 
 /// The connected pieces of the active particles over intact bonds, in order of their smallest
@@ -198,8 +202,10 @@ fn mark_unsupported_mains(out: &mut [Piece]) {
 /// Fragment metrics of the pieces `ps` (DEM or mesh pieces).
 pub fn metrics_of(ps: &[Piece], min_particles: usize) -> FragmentMetrics {
     let mut m = FragmentMetrics::default();
+    let mut sum_sq = 0.0;
     for p in ps.iter().filter(|p| p.detached()) {
         m.ejected_mass += p.mass;
+        sum_sq += p.mass * p.mass;
         m.max_speed = m.max_speed.max(p.velocity.norm());
         m.kinetic_energy += p.kinetic;
         if p.particles >= min_particles {
@@ -207,7 +213,30 @@ pub fn metrics_of(ps: &[Piece], min_particles: usize) -> FragmentMetrics {
             m.largest_mass = m.largest_mass.max(p.mass);
         }
     }
+    if m.ejected_mass > 0.0 {
+        m.mean_mass = sum_sq / m.ejected_mass;
+    }
     m
+}
+
+/// Mass of the particles with at least one broken bond (kg): the damaged material, defined
+/// alike for full DEM and adaptive bodies. Active particles only; `full_mass` (the coupling's
+/// per-particle mass of a fully converted element, indexed like the particles; 0 or absent for
+/// a particle of no adaptive element) replaces the particle's own mass, which in the bridge is
+/// only a share α of it and for a slave is carried by the nodes.
+pub fn damaged_mass(dem: &Dem, full_mass: Option<&[f64]>) -> f64 {
+    let mut hit = vec![false; dem.len()];
+    for b in dem.bonds.iter().filter(|b| b.broken) {
+        hit[b.i as usize] = true;
+        hit[b.j as usize] = true;
+    }
+    (0..dem.len())
+        .filter(|&i| hit[i] && dem.active[i])
+        .map(|i| match full_mass.and_then(|f| f.get(i)) {
+            Some(&m) if m > 0.0 => m,
+            _ => dem.mass[i],
+        })
+        .sum()
 }
 
 /// Fragment metrics of the particles.

@@ -51,6 +51,14 @@ impl World {
         }
     }
 
+    /// Mass of the particles with at least one broken bond (kg), [`crate::metrics::damaged_mass`]
+    /// with the coupling's full particle masses.
+    pub fn damaged_mass(&self) -> f64 {
+        let Some(d) = &self.dem else { return 0.0 };
+        let full = self.coupling.as_ref().map(|c| c.full_mass.as_slice());
+        crate::metrics::damaged_mass(d, full)
+    }
+
     /// Volume fraction of the structure now modelled by particles: converted elements'
     /// volume over the volume of all adaptive elements (0 without adaptive bodies).
     pub fn converted_fraction(&self) -> f64 {
