@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 CARGO ?= cargo
 SCENE ?= examples/scenes/wall.toml
 
-.PHONY: readme-numbers demo test lint rust-test python-test importers fmi-sim linux-2.17 validate oracles bench bench-lammps lammps venv study sweep figures cases-fmu fuzz leak soak
+.PHONY: readme-numbers demo test lint rust-test python-test importers fmi-sim linux-2.17 validate oracles bench bench-lammps lammps venv study showcase sweep figures cases-fmu fuzz leak soak
 
 # Main job: package the default scene as an FMU, drive it with FMPy through a blast pressure
 # history, print the damage and fragment metrics and save a plot (out/fmpy_blast/).
@@ -90,6 +90,12 @@ lammps:
 study: venv
 	$(CARGO) build --release
 	$(PY) examples/study/work_precision.py --plots
+
+# The showcase of the study (docs/accuracy.md "Showcase"): dam and longwall, adaptive against full
+# DEM, one repeat per point; writes out/showcase/ and docs/figures/wp_{dam,longwall}*.png.
+showcase: venv
+	$(CARGO) build --release
+	$(PY) examples/study/work_precision.py --problems dam,longwall --out out/showcase --plots
 
 # The dam-safety chain over a grid of charges on Dask, on 1 then 2 workers (speed-up): the slab
 # (examples/scenes/slab.toml, the cheapest scene) with charges of 0.1–1 kg TNT 0.6 m above its

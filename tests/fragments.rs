@@ -17,7 +17,7 @@ mod common;
 use common::Rng;
 use demfem::dem::packing::{lattice_points, BondSpec};
 use demfem::dem::{Bond, ContactMaterial, Dem};
-use demfem::metrics::{fragments, pieces, FragmentMetrics, Piece, UnionFind};
+use demfem::metrics::{damaged_mass, fragments, pieces, FragmentMetrics, Piece, UnionFind};
 use nalgebra::Vector3;
 use std::collections::VecDeque;
 
@@ -111,9 +111,11 @@ fn expect_piece(d: &Dem, ids: impl Iterator<Item = usize>, main: bool) -> Piece 
 /// Fragment metrics from a list of pieces, as the contract defines them (issue 22.4): every
 /// detached piece — not main, or main without a support and moving away as a whole —
 /// counts in the ejected mass, the largest speed and the kinetic energy whatever its size;
-/// `min_particles` filters the count and the largest mass only.
+/// `min_particles` filters the count and the largest mass only; the mass-weighted mean mass
+/// Σ m² / Σ m is over every detached piece (`fragments.meanMass`).
 fn expect_metrics(ps: &[Piece], min_particles: usize) -> FragmentMetrics {
     let mut m = FragmentMetrics::default();
+    let mut sum_sq = 0.0;
     for p in ps.iter() {
         let translation = 0.5 * p.mass * p.velocity.norm_squared();
         let away = !p.held && translation > 0.0 && translation >= 0.5 * p.kinetic;
@@ -121,12 +123,16 @@ fn expect_metrics(ps: &[Piece], min_particles: usize) -> FragmentMetrics {
             continue;
         }
         m.ejected_mass += p.mass;
+        sum_sq += p.mass * p.mass;
         m.max_speed = m.max_speed.max(p.velocity.norm());
         m.kinetic_energy += p.kinetic;
         if p.particles >= min_particles {
             m.count += 1;
             m.largest_mass = m.largest_mass.max(p.mass);
         }
+    }
+    if m.ejected_mass > 0.0 {
+        m.mean_mass = sum_sq / m.ejected_mass;
     }
     m
 }
@@ -185,7 +191,38 @@ fn check_chain100(d: &Dem) {
             "min_particles {min}: ejected mass is every detached piece"
         );
         assert_eq!(f, expect_metrics(&ps, min));
+        // Mass-weighted mean over the six detached pieces, independent of min_particles
+        // (relative 1e-15: one division of sums that are exact in f64).
+        let sq: f64 = [0, 1, 2, 4, 5, 6].iter().map(|&k| mass_of(k) * mass_of(k)).sum();
+        assert!((f.mean_mass - sq / ejected).abs() <= 1e-15 * f.mean_mass, "{}", f.mean_mass);
+        assert!(f.mean_mass <= mass_of(0).max(mass_of(6)) && f.mean_mass >= ejected / 6.0);
     }
+}
+
+/// `damage.damagedMass` (`metrics::damaged_mass`): the particles at either end of a broken bond,
+/// each once, inactive ones left out, and a coupling's full masses used where given.
+#[test]
+fn a_chain_damaged_mass_is_the_particles_of_broken_bonds() {
+    let mut d = chain100();
+    assert_eq!(damaged_mass(&d, None), 0.0, "intact chain: nothing damaged");
+    for &c in &CUTS {
+        cut(&mut d, c, c + 1);
+    }
+    // Cuts after 11, 12, 21, 61, 63, 64: particles 11, 12, 13, 21, 22, 61, 62, 63, 64, 65 (12
+    // and 64 sit between two cut bonds and count once).
+    let hit = [11, 12, 13, 21, 22, 61, 62, 63, 64, 65];
+    let expect: f64 = hit.iter().map(|&i| chain_mass(i)).sum();
+    assert_eq!(damaged_mass(&d, None), expect);
+    d.active[13] = false;
+    assert_eq!(damaged_mass(&d, None), expect - chain_mass(13));
+    // Full masses (an adaptive body's particles carry only a share in the bridge): where one is
+    // positive it replaces the particle's own mass; 0 (no adaptive element) keeps it.
+    let mut full = vec![0.0; d.len()];
+    full[11] = 8.0;
+    assert_eq!(
+        damaged_mass(&d, Some(&full)),
+        expect - chain_mass(13) - chain_mass(11) + 8.0
+    );
 }
 
 #[test]

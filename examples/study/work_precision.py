@@ -3,7 +3,8 @@
 adaptive DEM/FEM on four problems, each at several resolutions.
 
     python3 examples/study/work_precision.py [--quick] [--problems bar,lattice,spall,wall]
-                                             [--repeats 3] [--out out/study] [--docs]
+                                             [--repeats 3] [--out out/study] [--plots]
+    python3 examples/study/work_precision.py --problems dam,longwall --plots   # the showcase
 
 For every (problem, method, resolution) the script writes a scene into OUT/scenes/, runs
 `target/release/demfem run SCENE --out DIR --quiet` (release build, default thread count of the
@@ -37,6 +38,24 @@ Problems and error measures:
   full-DEM run. Error: relative L2 over [0, 4 ms] of the displacement vector history of
   monitor wall_mid; the final fragment count, ejected mass, broken-bond and converted fractions
   are tabulated beside it.
+
+The showcase (issue 14 item 3: scenes where damage is local), both against the finest full-DEM
+run, with four errors each (SHOWCASE_METRICS): the relative L2 of a far-field monitor's
+displacement vector history, and the relative errors of the final ejected mass
+(fragments.ejectedMass), damaged mass (damage.damagedMass: the particles with at least one broken
+bond, for both methods; damaged volume = damaged mass / ρ, one material) and mass-weighted mean
+fragment mass (fragments.meanMass = Σm²/Σm over the detached pieces: a one-number summary of the
+fragment-mass distribution). Speed-up at equal error per metric: interp_cost_at_error on the
+full-DEM curve at each adaptive run's error. These runs use one repeat by default (they take
+seconds to minutes; --repeats sets it).
+* dam: examples/scenes/dam.toml (10 ms) with its cell counts [24, 3, 12] × f and particle
+  radius 0.4 m / f, f = 1, 4/3, 5/3, reference full DEM at f = 2 (r = 0.2 m). Full DEM: the body's
+  method = "dem" and no discrete_region. Far-field monitor: crest_quarter (15 m along the crest
+  from the charge).
+* longwall: a masonry wall 4 m long × 1 m high (elevation, plane stress, 0.25 m thick, the
+  wall scene's masonry), fixed base, a contact charge on 0.3 m of its top at mid-length
+  (triangle 20 MPa, 50 µs), 3 ms; element size 2r, r = 25, 16.7, 12.5, 8.33 mm, reference full
+  DEM r = 6.25 mm. Far-field monitor: top of the wall at x = 3.5 m (1.5 m from the charge).
 """
 import argparse
 import csv
@@ -54,7 +73,8 @@ BIN = ROOT / "target" / "release" / "demfem"
 
 
 def run_scene(text, name, out, repeats):
-    """Writes the scene, runs it `repeats` times; returns (series rows, median wall, summary)."""
+    """Writes the scene, runs it `repeats` times; returns (series rows, median wall, work,
+    summary, scene path)."""
     sd = out / "scenes"
     sd.mkdir(parents=True, exist_ok=True)
     path = sd / f"{name}.toml"
@@ -337,6 +357,150 @@ def wall_error(rows, ref_rows):
     return math.sqrt(num / den)
 
 
+# ---------------------------------------------------------------------------------------------
+# showcase: dam and longwall (issue 14 item 3), against the finest full-DEM run
+
+def dam_scene(method, f):
+    """examples/scenes/dam.toml at refinement factor f (cells × f, radius ÷ f, as `--refine`
+    but with a rational f); method "dem" drops the discrete region (only adaptive bodies take it)."""
+    text = (ROOT / "examples" / "scenes" / "dam.toml").read_text()
+    cells = [24 * f, 3 * f, 12 * f]
+    assert all(abs(c - round(c)) < 1e-9 for c in cells), f
+    cells = [round(c) for c in cells]
+    r = 0.4 / f
+    text = text.replace('name = "dam"\ndimension', f'name = "wp_dam_{method}_{cells[1]}"\ndimension', 1)
+    text = text.replace("vtk_interval = 1.0e-3", "vtk_interval = 0.0")
+    text = text.replace("penalty_beta = 4.0", "penalty_beta = 4.0\nparallel = false")
+    old = 'method = "adaptive"\nparticle_radius = 0.4\n'
+    assert old in text and "cells = [24, 3, 12]" in text
+    text = text.replace(old, f'method = "{method}"\nparticle_radius = {r!r}\n')
+    text = text.replace("cells = [24, 3, 12]", f"cells = [{cells[0]}, {cells[1]}, {cells[2]}]")
+    if method == "dem":
+        text = "\n".join(ln for ln in text.split("\n") if not ln.startswith("discrete_region"))
+    return text
+
+
+LW_L, LW_H, LW_T, LW_PEAK, LW_DUR = 4.0, 1.0, 3.0e-3, 20e6, 5.0e-5
+
+
+def longwall_scene(method, r):
+    h = 2 * r
+    nx, ny = round(LW_L / h), round(LW_H / h)
+    assert abs(nx * h - LW_L) < 1e-9 and abs(ny * h - LW_H) < 1e-9, r
+    return f"""# Showcase scene (docs/accuracy.md): a long masonry wall in elevation with a contact charge
+# on 0.3 m of its top at mid-length; damage stays near the charge.
+[scene]
+name = "wp_longwall_{method}_{ny}"
+dimension = 2
+thickness = 0.25
+plane = "stress"
+end_time = {LW_T}
+output_interval = 2.0e-5
+vtk_interval = 0.0
+
+[solver]
+dt_safety = 0.9
+bridge_layers = 2
+penalty_beta = 4.0
+parallel = false
+
+[fragments]
+min_particles = 2
+
+[[material]]
+name = "masonry"
+density = 1800.0
+young = 5e9
+poisson = 0.2
+tresca_strength = 4e6
+tensile_strength = 0.5e6
+shear_strength = 1e6
+friction = 0.6
+damping_ratio = 0.05
+
+[[body]]
+name = "wall"
+material = "masonry"
+method = "{method}"
+particle_radius = {r!r}
+mesh = {{ generator = "rectangle", origin = [0.0, 0.0], size = [{LW_L}, {LW_H}], cells = [{nx}, {ny}] }}
+
+[[zone]]
+name = "charge"
+body = "wall"
+faces = {{ inside = {{ circle = {{ centre = [{LW_L / 2}, {LW_H}], radius = 0.15 }} }} }}
+history = {{ triangle = {{ peak = {LW_PEAK}, duration = {LW_DUR} }} }}
+
+[[support]]
+body = "wall"
+faces = {{ below = 0.0 }}
+
+[[monitor]]
+name = "far"
+point = [{0.875 * LW_L}, {LW_H}]
+body = "wall"
+"""
+
+
+# Per showcase problem: scene generator, far-field monitor, structure mass (kg), default and
+# --quick resolutions (label value h: the particle radius in m), reference resolution.
+SHOWCASE = {
+    "dam": {"scene": dam_scene, "monitor": "crest_quarter",
+            "levels": [1, 4 / 3, 5 / 3], "ref": 2, "quick_levels": [1], "quick_ref": 1,
+            "radius": lambda f: 0.4 / f, "label": lambda f: f"r = {0.4 / f:.3g} m"},
+    "longwall": {"scene": longwall_scene, "monitor": "far",
+                 "levels": [0.025, 1 / 60, 0.0125, 1 / 120], "ref": 0.00625,
+                 "quick_levels": [0.05], "quick_ref": 0.025,
+                 "radius": lambda r: r, "label": lambda r: f"r = {r * 1e3:.3g} mm"},
+}
+
+SHOWCASE_METRICS = [("error", "far-field monitor, relative L2"), ("err_ejected", "ejected mass, relative"),
+                    ("err_damaged", "damaged mass, relative"), ("err_meanmass", "mass-weighted mean fragment mass, relative")]
+
+
+def monitor_series(rows, name, dim):
+    return [r["time"] for r in rows], [[r[f"monitor.{name}.displacement.{a}"] for a in "xyz"[:dim]] for r in rows]
+
+
+def monitor_error(rows, ref_rows, name):
+    """Relative L2 over the output times of the displacement vector history of monitor `name`."""
+    dim = 3 if f"monitor.{name}.displacement.z" in rows[0] else 2
+    t, u = monitor_series(rows, name, dim)
+    tr, ur = monitor_series(ref_rows, name, dim)
+    assert len(t) == len(tr) and all(abs(a - b) < 1e-12 for a, b in zip(t, tr))
+    num = sum(sum((x - y) ** 2 for x, y in zip(a, b)) for a, b in zip(u, ur))
+    den = sum(sum(y ** 2 for y in b) for b in ur)
+    return math.sqrt(num / den)
+
+
+def rel_err(x, ref):
+    """|x/ref − 1|; for a zero reference 0 when x is 0 too, else 1 (documented in docs/accuracy.md)."""
+    if ref == 0:
+        return 0.0 if x == 0 else 1.0
+    return abs(x / ref - 1)
+
+
+def final_metrics(rows):
+    last = rows[-1]
+    return {"fragments": last["fragments.count"], "ejected": last["fragments.ejectedMass"],
+            "damaged": last["damage.damagedMass"], "meanmass": last["fragments.meanMass"],
+            "broken": last["damage.brokenBondFraction"], "converted": last["damage.convertedFraction"]}
+
+
+def run_showcase(prob, quick, out, repeats, record):
+    cfg = SHOWCASE[prob]
+    levels = cfg["quick_levels"] if quick else cfg["levels"]
+    ref_level = cfg["quick_ref"] if quick else cfg["ref"]
+    ref_rows, wall, work, summ, path = run_scene(cfg["scene"]("dem", ref_level), f"{prob}_ref_{ref_level:.4g}", out, 1)
+    record(prob, "reference dem", cfg["label"](ref_level), ref_rows, wall, work, summ, path,
+           h=cfg["radius"](ref_level), error=0.0, mass=scene_mass(path), **final_metrics(ref_rows))
+    for method in ["dem", "adaptive"]:
+        for lv in levels:
+            rows, wall, work, summ, path = run_scene(cfg["scene"](method, lv), f"{prob}_{method}_{lv:.4g}", out, repeats)
+            record(prob, method, cfg["label"](lv), rows, wall, work, summ, path, h=cfg["radius"](lv),
+                   error=monitor_error(rows, ref_rows, cfg["monitor"]), **final_metrics(rows))
+
+
 def interp_cost_at_error(curve, e):
     """log–log interpolation of cost at error e along a curve [(cost, err)] (sorted by cost);
     None when e is outside the curve's error range."""
@@ -354,7 +518,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="coarse resolutions only (CI size)")
     ap.add_argument("--problems", default="bar,lattice,spall,wall")
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--repeats", type=int, default=None,
+                    help="runs per point, median wall time (default 3; 1 for dam and longwall)")
     ap.add_argument("--out", default=str(ROOT / "out" / "study"))
     ap.add_argument("--plots", action="store_true",
                     help="write the wp_*.png plots: into docs/figures (the committed ones), or into --out with --quick")
@@ -366,6 +531,10 @@ def main():
         analyse(json.loads(Path(args.from_json).read_text())["results"], out, args.plots, args.quick)
         return 0
     probs = args.problems.split(",")
+    unknown = set(probs) - {"bar", "lattice", "spall", "wall", *SHOWCASE}
+    if unknown:
+        ap.error(f"unknown problem(s) {sorted(unknown)}: expected bar, lattice, spall, wall, dam, longwall")
+    repeats = 3 if args.repeats is None else args.repeats
     results = {}
 
     def record(prob, method, res, rows, wall, work, summ, path, **kw):
@@ -380,20 +549,20 @@ def main():
         ns = [50, 100, 200] if args.quick else [50, 100, 200, 400, 800, 1600]
         for method in ["fem", "adaptive"]:
             for n in ns:
-                rows, wall, work, summ, path = run_scene(bar_scene(method, n), f"bar_{method}_{n}", out, args.repeats)
+                rows, wall, work, summ, path = run_scene(bar_scene(method, n), f"bar_{method}_{n}", out, repeats)
                 record("bar", method, f"h = 1/{n} m", rows, wall, work, summ, path, h=1.0 / n, error=bar_error(rows))
     if "lattice" in probs:
         rs = [0.01, 0.005] if args.quick else [0.01, 0.005, 0.0025, 0.00125]
         for method in ["dem", "fem", "adaptive"]:
             for r in rs:
                 text, x = lattice_scene(method, r)
-                rows, wall, work, summ, path = run_scene(text, f"lattice_{method}_{r}", out, args.repeats)
+                rows, wall, work, summ, path = run_scene(text, f"lattice_{method}_{r}", out, repeats)
                 record("lattice", method, f"r = {r * 1e3:g} mm", rows, wall, work, summ, path, h=r, error=lattice_error(rows, x))
     if "spall" in probs:
         rs = [0.01, 0.005] if args.quick else [0.01, 0.005, 0.0025]
         for method in ["dem", "adaptive"]:
             for r in rs:
-                rows, wall, work, summ, path = run_scene(spall_scene(method, r), f"spall_{method}_{r}", out, args.repeats)
+                rows, wall, work, summ, path = run_scene(spall_scene(method, r), f"spall_{method}_{r}", out, repeats)
                 met = spall_metrics(rows)
                 record("spall", method, f"r = {r * 1e3:g} mm", rows, wall, work, summ, path, h=r, error=met["err_v"], **met)
     if "wall" in probs:
@@ -406,11 +575,14 @@ def main():
                broken=last["damage.brokenBondFraction"], converted=last["damage.convertedFraction"])
         for method in ["dem", "adaptive"]:
             for r in rs:
-                rows, wall, work, summ, path = run_scene(wall_scene(method, r), f"wall_{method}_{r}", out, args.repeats)
+                rows, wall, work, summ, path = run_scene(wall_scene(method, r), f"wall_{method}_{r}", out, repeats)
                 last = rows[-1]
                 record("wall", method, f"r = {r * 1e3:g} mm", rows, wall, work, summ, path, h=r, error=wall_error(rows, ref_rows),
                        fragments=last["fragments.count"], ejected=last["fragments.ejectedMass"],
                        broken=last["damage.brokenBondFraction"], converted=last["damage.convertedFraction"])
+    for prob in SHOWCASE:
+        if prob in probs:
+            run_showcase(prob, args.quick, out, 1 if args.repeats is None else args.repeats, record)
 
     analyse(results, out, args.plots, args.quick)
 
@@ -427,6 +599,13 @@ def analyse(results, out, plots, quick=False):
             d["err_ejected"] = abs(d["ejected"] / ref["ejected"] - 1)
             d["err_fragments"] = abs(d["fragments"] / ref["fragments"] - 1)
             d["err_broken"] = abs(d["broken"] / ref["broken"] - 1)
+    for prob in SHOWCASE:
+        if prob in results:
+            ref = next(d for d in results[prob] if d["method"] == "reference dem")
+            for d in results[prob]:
+                for k in ("ejected", "damaged", "meanmass"):
+                    d["err_" + k] = rel_err(d[k], ref[k])
+                d["damaged_fraction"] = d["damaged"] / showcase_mass(results[prob])
     slopes = {}
     for prob, lst in results.items():
         for method in sorted({d["method"] for d in lst}):
@@ -448,14 +627,18 @@ def analyse(results, out, plots, quick=False):
                             "speedup": None if cd is None else cd / c})
             speed[key] = lst
         summary["wall_speedup"] = speed
+    for prob in SHOWCASE:
+        if prob in results:
+            summary[prob + "_speedup"] = speedups(results[prob], SHOWCASE_METRICS)
     (out / "results.json").write_text(json.dumps(summary, indent=1))
     for k, s in summary["slopes"].items():
         print(f"slope {k}: vs work {s[0]:+.3f}, vs wall {s[1]:+.3f}, vs h {s[2]:+.3f}")
     lines = []
     for prob, lst in results.items():
         lines.append(f"\n### {prob}\n")
-        extra = [k for k in ("v_scab", "ejected", "count", "fragments", "broken", "converted",
-                             "err_ejected", "err_fragments", "err_broken") if k in lst[0]]
+        extra = [k for k in ("v_scab", "ejected", "count", "fragments", "damaged", "damaged_fraction", "meanmass",
+                             "broken", "converted", "err_ejected", "err_fragments", "err_broken",
+                             "err_damaged", "err_meanmass") if k in lst[0]]
         lines.append("| method | resolution | wall (s) | work | substeps | particles | elements | error |"
                      + "".join(f" {k} |" for k in extra))
         lines.append("|" + "---|" * (8 + len(extra)))
@@ -479,11 +662,56 @@ def analyse(results, out, plots, quick=False):
                 txt = f"wall, {label}: adaptive error {s['error']:.3e} at {s['adaptive_wall']:.3f} s; {how}"
                 print(txt)
                 lines.append("\n" + txt)
+    for prob in SHOWCASE:
+        if prob + "_speedup" in summary:
+            lines.append(f"\n#### {prob}: speed-up of adaptive over full DEM at equal error\n")
+            lines.append("| metric | adaptive run | adaptive error | adaptive wall (s) | full DEM wall at that error (s) | speed-up |")
+            lines.append("|---|---|---|---|---|---|")
+            for key, label in SHOWCASE_METRICS:
+                dem_errs = [d[key] for d in results[prob] if d["method"] == "dem"]
+                for s_ in summary[prob + "_speedup"][key]:
+                    if s_["speedup"] is not None:
+                        dw, sp = f"{s_['dem_wall']:.3g}", f"**{s_['speedup']:.3g}**"
+                    elif s_["error"] > max(dem_errs):
+                        dw, sp = f"— (above every full-DEM error, max {max(dem_errs):.3g})", "< 1 (full DEM is more accurate at any cost measured)"
+                    else:
+                        dw, sp = f"— (below every full-DEM error, min {min(dem_errs):.3g})", "—"
+                    lines.append(f"| {label} | {s_['resolution']} | {s_['error']:.3g} | {s_['adaptive_wall']:.3g} | {dw} | {sp} |")
+                    print(f"{prob}, {label}: adaptive {s_['resolution']} error {s_['error']:.3e} at {s_['adaptive_wall']:.3f} s; speed-up {s_['speedup']}")
     (out / "tables.md").write_text("\n".join(lines) + "\n")
     if plots:
         # The committed figures (docs/figures/wp_*.png) come from the full study only: a quick
         # run's plots go next to its results.
         plot(results, slopes, out if quick else ROOT / "docs" / "figures")
+
+
+def showcase_mass(lst):
+    """Mass of the structure (kg): `demfem check` of the reference scene (stored with it)."""
+    return next(d for d in lst if d["method"] == "reference dem")["mass"]
+
+
+def scene_mass(path):
+    """The total mass `demfem check SCENE` prints (kg)."""
+    p = subprocess.run([str(BIN), "check", str(path)], capture_output=True, text=True)
+    if p.returncode != 0:
+        raise RuntimeError(f"{path}: demfem check failed ({p.returncode}):\n{p.stdout}\n{p.stderr}")
+    return float(re.search(r"mass ([0-9.eE+-]+) kg", p.stdout).group(1))
+
+
+def speedups(lst, metrics):
+    """Per metric: each adaptive run's error, wall, and the full-DEM wall at that error."""
+    speed = {}
+    for key, _ in metrics:
+        dem = [(d["wall"], d[key]) for d in lst if d["method"] == "dem" and d[key] > 0]
+        out = []
+        for d in lst:
+            if d["method"] != "adaptive" or d[key] <= 0:
+                continue
+            cd = interp_cost_at_error(dem, d[key])
+            out.append({"resolution": d["resolution"], "error": d[key], "adaptive_wall": d["wall"],
+                        "dem_wall": cd, "speedup": None if cd is None else cd / d["wall"]})
+        speed[key] = out
+    return speed
 
 
 def plot(results, slopes, figdir):
@@ -502,7 +730,9 @@ def plot(results, slopes, figdir):
     ylabels = {"bar": "rel. L2 of u(0.5 m, t) vs d'Alembert",
                "lattice": "rel. L2 of u(≈0.5 m, t) vs d'Alembert",
                "spall": "|v_scab / v_theory − 1|",
-               "wall": "rel. L2 of wall_mid u(t) vs finest full DEM"}
+               "wall": "rel. L2 of wall_mid u(t) vs finest full DEM",
+               "dam": "rel. L2 of crest_quarter u(t) vs finest full DEM",
+               "longwall": "rel. L2 of far-field u(t) vs finest full DEM"}
     for prob, lst in results.items():
         fig, axes = plt.subplots(1, 2, figsize=(10, 4))
         for ax, key, label in [(axes[0], "wall", "wall-clock of the time loop (s)"),
@@ -543,6 +773,27 @@ def plot(results, slopes, figdir):
         fig.suptitle("wall scene: final metrics against the finest full-DEM run (labels: r in mm)")
         fig.tight_layout(rect=(0, 0, 1, 0.95))
         fig.savefig(figdir / "wp_wall_metrics.png", dpi=110)
+        plt.close(fig)
+    for prob in SHOWCASE:
+        if prob not in results:
+            continue
+        lst = results[prob]
+        fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+        for ax, (key, label) in zip(axes, SHOWCASE_METRICS[1:]):
+            for method in ("dem", "adaptive"):
+                pts = sorted([d for d in lst if d["method"] == method and d[key] > 0], key=lambda d: d["wall"])
+                if pts:
+                    ax.loglog([d["wall"] for d in pts], [d[key] for d in pts], marks[method], label=method)
+                for d in pts:
+                    ax.annotate(d["resolution"].split("= ")[-1], (d["wall"], d[key]), fontsize=7)
+            ax.set_xlabel("wall-clock of the time loop (s)")
+            ax.set_ylabel(label + " error")
+            axes_format(ax)
+            ax.grid(True, which="both", alpha=0.3)
+            ax.legend(fontsize=8)
+        fig.suptitle(f"{prob}: final metrics against the finest full-DEM run (labels: r)")
+        fig.tight_layout(rect=(0, 0, 1, 0.95))
+        fig.savefig(figdir / f"wp_{prob}_metrics.png", dpi=110)
         plt.close(fig)
 
 

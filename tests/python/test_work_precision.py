@@ -49,3 +49,37 @@ def test_lattice_strip_fem_slope(tmp_path):
     slope = wp.fit_slope(works, errs)
     print(f"errors {errs}, work {works}, slope {slope:.3f}")
     assert abs(slope + 2.0 / 3.0) <= 0.1, slope
+
+
+def test_showcase_quick_pipeline(tmp_path):
+    """The showcase problems (dam, longwall) at their --quick sizes: every error the study
+    tabulates is finite, the reference's own errors are 0, and a full-DEM run at the reference's
+    resolution (the quick dam runs one) reproduces it exactly (errors 0: the run is
+    deterministic, so the pipeline compares like with like). No timing is asserted."""
+    results = {}
+
+    def record(prob, method, res, rows, wall, work, summ, path, **kw):
+        d = {"problem": prob, "method": method, "resolution": res, "wall": wall, "work": work,
+             "substeps": summ["substeps"], "particles": summ["particles"],
+             "elements": summ["elements"], "scene": str(path)}
+        d.update(kw)
+        results.setdefault(prob, []).append(d)
+
+    for prob in ("dam", "longwall"):
+        wp.run_showcase(prob, True, tmp_path, 1, record)
+    wp.analyse(results, tmp_path, False, True)
+    keys = [k for k, _ in wp.SHOWCASE_METRICS]
+    for prob, lst in results.items():
+        ref = next(d for d in lst if d["method"] == "reference dem")
+        assert all(ref[k] == 0.0 for k in keys), (prob, ref)
+        assert {d["method"] for d in lst} == {"reference dem", "dem", "adaptive"}, prob
+        for d in lst:
+            for k in keys + ["ejected", "damaged", "meanmass", "damaged_fraction"]:
+                assert math.isfinite(d[k]) and d[k] >= 0.0, (prob, d["method"], k, d[k])
+            assert 0.0 <= d["damaged_fraction"] <= 1.0, (prob, d)
+            if d["method"] == "dem" and d["h"] == ref["h"]:
+                assert all(d[k] == 0.0 for k in keys), (prob, d)
+        # The load breaks bonds in every reference (the showcase is about damage): the
+        # damaged-mass error is defined against a non-zero reference.
+        assert ref["damaged"] > 0.0, prob
+    assert (tmp_path / "results.json").exists() and (tmp_path / "tables.md").exists()
