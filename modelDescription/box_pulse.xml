@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="3.0" modelName="box_pulse" instantiationToken="{7006666e-3579-9321-f9b9-dd83b377d97f}" description="demfem adaptive DEM/FEM blast solver, scene &quot;box_pulse&quot; (3D, 1 bodies, 1 load zones, 1 monitors): pressures in, damage and fragment metrics out" author="the demfem developers" version="0.1.0" license="MIT" generationTool="demfem 0.1.0" generationDateAndTime="2026-12-14T05:20:22Z" variableNamingConvention="structured">
+<fmiModelDescription fmiVersion="3.0" modelName="box_pulse" instantiationToken="{7006666e-3579-9321-f9b9-dd83b377d97f}" description="demfem adaptive DEM/FEM blast solver, scene &quot;box_pulse&quot; (3D, 1 bodies, 1 load zones, 1 monitors): pressures in, damage and fragment metrics out" author="the demfem developers" version="0.1.0" license="MIT" generationTool="demfem 0.1.0" generationDateAndTime="2026-12-21T18:24:49Z" variableNamingConvention="structured">
   <CoSimulation modelIdentifier="demfem" needsExecutionTool="false" canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivatives="false" providesAdjointDerivatives="false" providesPerElementDependencies="false" canHandleVariableCommunicationStepSize="true" maxOutputDerivativeOrder="0" providesIntermediateUpdate="true" mightReturnEarlyFromDoStep="true" canReturnEarlyAfterIntermediateUpdate="true" hasEventMode="false" providesEvaluateDiscreteStates="false"/>
   <UnitDefinitions>
     <Unit name="1">
@@ -68,6 +68,8 @@
     <Float64 name="solver.dt" valueReference="2014" description="Length of the last subcycle" causality="output" variability="continuous" declaredType="Time" initial="calculated" min="0"/>
     <UInt64 name="solver.particles" valueReference="2015" description="Active particles" causality="output" variability="discrete" initial="calculated"/>
     <UInt64 name="solver.elements" valueReference="2016" description="Active finite elements" causality="output" variability="discrete" initial="calculated"/>
+    <Float64 name="damage.damagedMass" valueReference="2017" description="Mass of the particles with at least one broken bond (full particle mass in an adaptive body)" causality="output" variability="continuous" declaredType="Mass" initial="calculated" min="0"/>
+    <Float64 name="fragments.meanMass" valueReference="2018" description="Mass-weighted mean mass of all detached pieces, sum m^2 / sum m (0 without any)" causality="output" variability="continuous" declaredType="Mass" initial="calculated" min="0"/>
     <Float64 name="monitor.top.displacement.x" valueReference="2100" description="Displacement along x of monitor point top at [0.5, 0.5, 1.0]" causality="output" variability="continuous" declaredType="Length" initial="calculated"/>
     <Float64 name="monitor.top.displacement.y" valueReference="2101" description="Displacement along y of monitor point top at [0.5, 0.5, 1.0]" causality="output" variability="continuous" declaredType="Length" initial="calculated"/>
     <Float64 name="monitor.top.displacement.z" valueReference="2102" description="Displacement along z of monitor point top at [0.5, 0.5, 1.0]" causality="output" variability="continuous" declaredType="Length" initial="calculated"/>
@@ -92,6 +94,8 @@
     <Output valueReference="2014" dependencies=""/>
     <Output valueReference="2015" dependencies=""/>
     <Output valueReference="2016" dependencies=""/>
+    <Output valueReference="2017" dependencies=""/>
+    <Output valueReference="2018" dependencies=""/>
     <Output valueReference="2100" dependencies=""/>
     <Output valueReference="2101" dependencies=""/>
     <Output valueReference="2102" dependencies=""/>
@@ -114,6 +118,8 @@
     <InitialUnknown valueReference="2014"/>
     <InitialUnknown valueReference="2015"/>
     <InitialUnknown valueReference="2016"/>
+    <InitialUnknown valueReference="2017"/>
+    <InitialUnknown valueReference="2018"/>
     <InitialUnknown valueReference="2100"/>
     <InitialUnknown valueReference="2101"/>
     <InitialUnknown valueReference="2102"/>
