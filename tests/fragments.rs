@@ -191,10 +191,13 @@ fn check_chain100(d: &Dem) {
             "min_particles {min}: ejected mass is every detached piece"
         );
         assert_eq!(f, expect_metrics(&ps, min));
-        // Mass-weighted mean over the six detached pieces, independent of min_particles
-        // (relative 1e-15: one division of sums that are exact in f64).
-        let sq: f64 = [0, 1, 2, 4, 5, 6].iter().map(|&k| mass_of(k) * mass_of(k)).sum();
-        assert!((f.mean_mass - sq / ejected).abs() <= 1e-15 * f.mean_mass, "{}", f.mean_mass);
+        // Mass-weighted mean over the six detached pieces, independent of min_particles: the
+        // squares and their sum are exact in f64 (dyadic masses), so one rounded division.
+        let sq: f64 = [0, 1, 2, 4, 5, 6]
+            .iter()
+            .map(|&k| mass_of(k) * mass_of(k))
+            .sum();
+        assert_eq!(f.mean_mass, sq / ejected);
         assert!(f.mean_mass <= mass_of(0).max(mass_of(6)) && f.mean_mass >= ejected / 6.0);
     }
 }

@@ -665,8 +665,8 @@ def analyse(results, out, plots, quick=False):
     for prob in SHOWCASE:
         if prob + "_speedup" in summary:
             lines.append(f"\n#### {prob}: speed-up of adaptive over full DEM at equal error\n")
-            lines.append("| metric | adaptive run | adaptive error | adaptive wall (s) | full DEM wall at that error (s) | speed-up |")
-            lines.append("|---|---|---|---|---|---|")
+            lines.append("| metric | adaptive run | adaptive error | adaptive wall (s) | full DEM wall at that error (s) | speed-up (wall) | speed-up (work) |")
+            lines.append("|---|---|---|---|---|---|---|")
             for key, label in SHOWCASE_METRICS:
                 dem_errs = [d[key] for d in results[prob] if d["method"] == "dem"]
                 for s_ in summary[prob + "_speedup"][key]:
@@ -676,7 +676,8 @@ def analyse(results, out, plots, quick=False):
                         dw, sp = f"— (above every full-DEM error, max {max(dem_errs):.3g})", "< 1 (full DEM is more accurate at any cost measured)"
                     else:
                         dw, sp = f"— (below every full-DEM error, min {min(dem_errs):.3g})", "—"
-                    lines.append(f"| {label} | {s_['resolution']} | {s_['error']:.3g} | {s_['adaptive_wall']:.3g} | {dw} | {sp} |")
+                    wsp = "—" if s_.get("work_speedup") is None else f"{s_['work_speedup']:.3g}"
+                    lines.append(f"| {label} | {s_['resolution']} | {s_['error']:.3g} | {s_['adaptive_wall']:.3g} | {dw} | {sp} | {wsp} |")
                     print(f"{prob}, {label}: adaptive {s_['resolution']} error {s_['error']:.3e} at {s_['adaptive_wall']:.3f} s; speed-up {s_['speedup']}")
     (out / "tables.md").write_text("\n".join(lines) + "\n")
     if plots:
@@ -699,17 +700,22 @@ def scene_mass(path):
 
 
 def speedups(lst, metrics):
-    """Per metric: each adaptive run's error, wall, and the full-DEM wall at that error."""
+    """Per metric: each adaptive run's error, wall time and work, and the full-DEM wall time and
+    work at that error (log–log interpolation along the full-DEM curve), with their ratios."""
     speed = {}
     for key, _ in metrics:
-        dem = [(d["wall"], d[key]) for d in lst if d["method"] == "dem" and d[key] > 0]
+        dem_w = [(d["wall"], d[key]) for d in lst if d["method"] == "dem" and d[key] > 0]
+        dem_n = [(d["work"], d[key]) for d in lst if d["method"] == "dem" and d[key] > 0]
         out = []
         for d in lst:
             if d["method"] != "adaptive" or d[key] <= 0:
                 continue
-            cd = interp_cost_at_error(dem, d[key])
+            cd = interp_cost_at_error(dem_w, d[key])
+            wd = interp_cost_at_error(dem_n, d[key])
             out.append({"resolution": d["resolution"], "error": d[key], "adaptive_wall": d["wall"],
-                        "dem_wall": cd, "speedup": None if cd is None else cd / d["wall"]})
+                        "dem_wall": cd, "speedup": None if cd is None else cd / d["wall"],
+                        "adaptive_work": d["work"], "dem_work": wd,
+                        "work_speedup": None if wd is None else wd / d["work"]})
         speed[key] = out
     return speed
 
