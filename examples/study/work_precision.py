@@ -450,7 +450,7 @@ SHOWCASE = {
             "radius": lambda f: 0.4 / f, "label": lambda f: f"r = {0.4 / f:.3g} m"},
     "longwall": {"scene": longwall_scene, "monitor": "far",
                  "levels": [0.025, 1 / 60, 0.0125, 1 / 120], "ref": 0.00625,
-                 "quick_levels": [0.05], "quick_ref": 0.025,
+                 "quick_levels": [0.025], "quick_ref": 0.025,
                  "radius": lambda r: r, "label": lambda r: f"r = {r * 1e3:.3g} mm"},
 }
 

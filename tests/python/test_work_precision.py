@@ -54,7 +54,8 @@ def test_lattice_strip_fem_slope(tmp_path):
 def test_showcase_quick_pipeline(tmp_path):
     """The showcase problems (dam, longwall) at their --quick sizes: every error the study
     tabulates is finite, the reference's own errors are 0, and a full-DEM run at the reference's
-    resolution (the quick dam runs one) reproduces it exactly (errors 0: the run is
+    resolution (both quick sets run one: coarser longwall runs, r = 50 mm, stop on the energy
+    guard) reproduces it exactly (errors 0: the run is
     deterministic, so the pipeline compares like with like). No timing is asserted."""
     results = {}
 
