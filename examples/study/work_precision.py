@@ -787,12 +787,13 @@ def plot(results, slopes, figdir):
         fig, axes = plt.subplots(1, 3, figsize=(14, 4))
         for ax, (key, label) in zip(axes, SHOWCASE_METRICS[1:]):
             for method in ("dem", "adaptive"):
-                pts = sorted([d for d in lst if d["method"] == method and d[key] > 0], key=lambda d: d["wall"])
+                pts = sorted([d for d in lst if d["method"] == method and d[key] > 0], key=lambda d: d["work"])
                 if pts:
-                    ax.loglog([d["wall"] for d in pts], [d[key] for d in pts], marks[method], label=method)
+                    ax.loglog([d["work"] for d in pts], [d[key] for d in pts], marks[method], label=method)
                 for d in pts:
-                    ax.annotate(d["resolution"].split("= ")[-1], (d["wall"], d[key]), fontsize=7)
-            ax.set_xlabel("wall-clock of the time loop (s)")
+                    ax.annotate(d["resolution"].split("= ")[-1], (d["work"], d[key]), fontsize=7)
+            # Work, not wall time: the showcase was measured on a heavily shared machine.
+            ax.set_xlabel("work: entity-steps Σ substeps·(elements + particles)")
             ax.set_ylabel(label + " error")
             axes_format(ax)
             ax.grid(True, which="both", alpha=0.3)
