@@ -9,6 +9,8 @@ series.csv), not wall time: timings are measured by the script, never asserted (
 import importlib.util
 import math
 
+import pytest
+
 from helpers import ROOT
 
 spec = importlib.util.spec_from_file_location("work_precision", ROOT / "examples/study/work_precision.py")
@@ -51,6 +53,9 @@ def test_lattice_strip_fem_slope(tmp_path):
     assert abs(slope + 2.0 / 3.0) <= 0.1, slope
 
 
+# ≈ 45 s on one free core (the dam at r = 0.4 m three times, 10 ms each): over the ~20 s of a
+# default test, so only with `-m slow`.
+@pytest.mark.slow
 def test_showcase_quick_pipeline(tmp_path):
     """The showcase problems (dam, longwall) at their --quick sizes: every error the study
     tabulates is finite, the reference's own errors are 0, and a full-DEM run at the reference's
