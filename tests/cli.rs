@@ -194,3 +194,63 @@ fn one_thread_and_two_threads_write_the_same_bytes() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("--threads must be at least 1"), "{err}");
 }
+
+/// Issue 18.1: a fixed `solver.dt` above the stable step computed at build is refused, the
+/// message naming the key and both steps; `solver.allow_unstable_dt = true` accepts it, and
+/// `check` then prints the computed stable step next to the chosen one. bar_wave's stable step
+/// is the strip's exact element bound, 1.14e-6 s (h = 0.01 m, c = 5048 m/s, below h/c = 1.98e-6 s),
+/// so 5e-6 s is over 4× it and 5e-7 s is below it.
+#[test]
+fn a_fixed_step_above_the_stable_step_is_refused() {
+    let dir = Scratch::new("cli-dt");
+    let text =
+        std::fs::read_to_string(root().join("examples/scenes/verify/bar_wave.toml")).unwrap();
+    let with = |extra: &str, name: &str| {
+        let t = text.replace("dt_safety = 0.9", &format!("dt_safety = 0.9\n{extra}"));
+        assert_ne!(t, text);
+        let p = dir.join(name);
+        std::fs::write(&p, t).unwrap();
+        p
+    };
+    let c = (200e9f64 / 7850.0).sqrt();
+    let (code, out, err) = demfem(&["check", s(&with("", "auto.toml"))]);
+    assert_eq!(code, 0, "{err}");
+    let stable = number_after(&out, "stable step");
+    assert!(stable > 0.0 && stable < 0.01 / c, "stable step {stable}");
+    // Without a fixed step, the chosen one is 0.9 × the stable one (both printed at 4 digits).
+    let step = number_after(&out, ", step");
+    assert!((step / (0.9 * stable) - 1.0).abs() < 1e-3, "{out}");
+
+    let big = with("dt = 5.0e-6", "big.toml");
+    let (code, _, err) = demfem(&["check", s(&big)]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains(s(&big)) && err.contains("solver.dt:"), "{err}");
+    assert!(
+        err.contains("5e-6 s") && err.contains("allow_unstable_dt"),
+        "{err}"
+    );
+    // The message gives the computed stable step (to the digits check prints).
+    let i = err.find("the stable step ").unwrap() + "the stable step ".len();
+    let quoted: f64 = err[i..].split_whitespace().next().unwrap().parse().unwrap();
+    assert!((quoted / stable - 1.0).abs() < 1e-3, "{quoted} vs {stable}");
+    let (code, _, err) = demfem(&["run", s(&big), "--out", s(&dir.join("o")), "--quiet"]);
+    assert_eq!(code, 2, "run refuses it too: {err}");
+    assert!(err.contains("solver.dt:"), "{err}");
+
+    let study = with("dt = 5.0e-6\nallow_unstable_dt = true", "study.toml");
+    let (code, out, err) = demfem(&["check", s(&study)]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(number_after(&out, "stable step"), stable, "{out}");
+    assert_eq!(number_after(&out, ", step"), 5e-6, "{out}");
+    assert!(out.contains("× the stable step"), "{out}");
+
+    let small = with("dt = 5.0e-7", "small.toml");
+    let (code, out, err) = demfem(&["check", s(&small)]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(number_after(&out, ", step"), 5e-7, "{out}");
+
+    let alone = with("allow_unstable_dt = true", "alone.toml");
+    let (code, _, err) = demfem(&["check", s(&alone)]);
+    assert_eq!(code, 2);
+    assert!(err.contains("solver.allow_unstable_dt"), "{err}");
+}

@@ -90,7 +90,7 @@ fn every_history_arriving_late_runs_to_the_end() {
 #[test]
 fn an_unstable_run_arriving_late_still_stops() {
     for h in histories(2e-5) {
-        match run(&bar_with(&h, "dt = 4.0e-6")) {
+        match run(&bar_with(&h, "dt = 4.0e-6\nallow_unstable_dt = true")) {
             Err(Error::Unstable { entity, time, .. }) => {
                 assert!(
                     entity == "energy" || entity.starts_with("node"),

@@ -962,10 +962,30 @@ fn variable_communication_steps_reach_the_same_time() {
     assert!((t - 11.5e-6).abs() < 1e-18);
 }
 
+/// Issue 18.1 through the FMU: a scene whose fixed step exceeds the stable step does not
+/// initialize (fmi3Error, the log naming solver.dt and both steps); the FMU has no dt
+/// parameter, so the scene is the only way to set one.
+#[test]
+fn a_fixed_step_above_the_stable_step_does_not_initialize() {
+    let text = example("bar_wave").replace("dt_safety = 0.9", "dt_safety = 0.9\ndt = 4.0e-6");
+    let (res, tok) = resources_with("unstable-dt", &text);
+    let fmu = Fmu::new(&res, &tok);
+    assert_eq!(fmu.enter(None), OK, "{}", fmu.log_text());
+    assert_eq!(fmu.exit(), ERROR);
+    let log = fmu.log_text();
+    assert!(
+        log.contains("solver.dt") && log.contains("4e-6 s exceeds the stable step"),
+        "{log}"
+    );
+}
+
 #[test]
 fn a_tripped_guard_discards_the_step_and_keeps_the_state() {
     // A fixed subcycle about twice the stable one: the bar blows up within a step.
-    let text = example("bar_wave").replace("dt_safety = 0.9", "dt_safety = 0.9\ndt = 4.0e-6");
+    let text = example("bar_wave").replace(
+        "dt_safety = 0.9",
+        "dt_safety = 0.9\ndt = 4.0e-6\nallow_unstable_dt = true",
+    );
     let table = table_of(&text);
     let (res, tok) = resources_with("guard", &text);
     let fmu = Fmu::new(&res, &tok);

@@ -391,15 +391,23 @@ fn check(scene: &Path, json: bool) -> Outcome {
         println!("{text}");
         return Ok(ExitCode::SUCCESS);
     }
+    let stable = w.stable_dt_raw();
+    let step = w.step_size();
+    let chosen = match sc.solver.dt {
+        Some(_) if step > stable => format!("solver.dt, {:.3}× the stable step", step / stable),
+        Some(_) => "solver.dt".to_string(),
+        None => format!("solver.dt_safety = {}", sc.solver.dt_safety),
+    };
     println!(
-        "{}: dimension {}, {} elements, {} particles, {} bonds, {} zones, stable step {:.4e} s, mass {:.6e} kg",
+        "{}: dimension {}, {} elements, {} particles, {} bonds, {} zones, stable step {:.4e} s, step {:.4e} s ({chosen}), mass {:.6e} kg",
         sc.scene.name,
         w.dim,
         w.elements(),
         w.particles(),
         bonds,
         w.zones.len(),
-        w.step_size(),
+        stable,
+        step,
         mass
     );
     Ok(ExitCode::SUCCESS)

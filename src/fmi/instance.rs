@@ -518,13 +518,14 @@ impl Instance {
         self.log.log(
             Category::Events,
             &format!(
-                "scene \"{}\" built from {}: dimension {}, {} elements, {} particles, {} load zones, stable step {:.4e} s",
+                "scene \"{}\" built from {}: dimension {}, {} elements, {} particles, {} load zones, stable step {:.4e} s, step {:.4e} s",
                 scene.scene.name,
                 scene.path.display(),
                 world.dim,
                 world.elements(),
                 world.particles(),
                 world.zones.len(),
+                world.stable_dt_raw(),
                 world.step_size()
             ),
         );

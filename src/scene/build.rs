@@ -573,7 +573,28 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
         world.contact = crate::dem::face_contact::FaceContact::new(f, d);
     }
     crate::step::prime(&mut world);
+    check_fixed_step(scene, &world)?;
     Ok((world, built))
+}
+
+/// Refuses a fixed `solver.dt` above the stable step computed for the built world (before the
+/// safety factor), unless `solver.allow_unstable_dt` asks for it.
+fn check_fixed_step(scene: &Scene, world: &World) -> Result<()> {
+    let Some(dt) = scene.solver.dt else {
+        return Ok(());
+    };
+    let stable = world.stable_dt_raw();
+    if dt > stable && !scene.solver.allow_unstable_dt {
+        return Err(Error::scene(
+            &scene.path,
+            "solver.dt",
+            format!(
+                "the fixed step {dt:e} s exceeds the stable step {stable:e} s computed for this scene ({:.3}×): lower solver.dt, remove it (the solver then takes solver.dt_safety × the stable step), or set solver.allow_unstable_dt = true for a stability study",
+                dt / stable
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Converts, before the first step, the elements of adaptive bodies whose centroid lies in

@@ -141,9 +141,13 @@ pub struct Solver {
     /// Fraction of the stable step taken (0 < f ≤ 1). Default 0.9 (docs/verification.md §1.1).
     #[serde(default = "default_safety")]
     pub dt_safety: f64,
-    /// A fixed step (s) replacing the estimate, for verification runs.
+    /// A fixed step (s) replacing the estimate, for verification runs. Refused at build when
+    /// it exceeds the computed stable step, unless `allow_unstable_dt`.
     #[serde(default)]
     pub dt: Option<f64>,
+    /// Accept a fixed `dt` above the stable step (stability studies); default false.
+    #[serde(default)]
+    pub allow_unstable_dt: bool,
     /// Conversion trigger as a fraction of the Tresca strength (default 0.9, the paper's).
     #[serde(default = "default_switch")]
     pub switch_ratio: f64,
@@ -213,6 +217,7 @@ impl Default for Solver {
         Solver {
             dt_safety: default_safety(),
             dt: None,
+            allow_unstable_dt: false,
             switch_ratio: default_switch(),
             bulk_viscosity: BulkViscosity::default(),
             energy_guard: default_guard(),
@@ -640,6 +645,11 @@ impl Scene {
         }
         if let Some(dt) = s.dt {
             positive(self, "solver.dt", dt)?;
+        } else if s.allow_unstable_dt {
+            return Err(self.err(
+                "solver.allow_unstable_dt",
+                "applies to a fixed step: set solver.dt too, or remove it",
+            ));
         }
         if !(s.switch_ratio > 0.0 && s.switch_ratio <= 1.0) {
             return Err(self.err(
