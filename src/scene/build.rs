@@ -712,32 +712,112 @@ fn resolve_zones(scene: &Scene, world: &mut World, built: &Built) -> Result<()> 
     Ok(())
 }
 
+/// The axis (0, 1, 2) a normal lies along, if it does (other components below 1e-9 of it).
+fn axis_of(n: &Vector3<f64>) -> Option<usize> {
+    let k = n.iamax();
+    let big = n[k].abs();
+    (big > 0.0 && (0..3).all(|j| j == k || n[j].abs() <= 1e-9 * big)).then_some(k)
+}
+
+/// The components `support[si]` holds, given the axis of its plane or faces' normal (if
+/// they share one): every component when `fix` is absent.
+fn support_mask(
+    scene: &Scene,
+    si: usize,
+    dim: usize,
+    normal_axis: std::result::Result<usize, &str>,
+) -> Result<[bool; 3]> {
+    let s = &scene.supports[si];
+    let Some(fix) = &s.fix else {
+        return Ok([true, true, dim == 3]);
+    };
+    let mut mask = [false; 3];
+    for c in fix {
+        let k = match c {
+            super::Component::X => 0,
+            super::Component::Y => 1,
+            super::Component::Z => 2,
+            super::Component::Normal => normal_axis.map_err(|what| {
+                Error::scene(
+                    &scene.path,
+                    format!("support[{si}].fix"),
+                    format!("\"normal\" needs {what} along a coordinate axis (x, y or z): hold the components by name instead"),
+                )
+            })?,
+        };
+        mask[k] = true;
+    }
+    Ok(mask)
+}
+
 fn resolve_supports(scene: &Scene, world: &mut World, built: &Built) -> Result<()> {
     for (si, s) in scene.supports.iter().enumerate() {
         let (bi, b) = scene.body(&s.body).expect("validated");
         let mesh = &built.meshes[bi];
+        let dim = mesh.dim;
         let mut count = 0usize;
         match &built.placement[bi] {
             Placement::Fem { node0, .. } => {
                 let fem = world.fem.as_mut().expect("fem body");
                 let mut nodes: Vec<usize> = Vec::new();
+                let mut axis = Err("a plane or faces");
                 if let Some(f) = &s.faces {
-                    for face in select_faces(scene, &format!("support[{si}].faces"), mesh, f)? {
+                    let faces = select_faces(scene, &format!("support[{si}].faces"), mesh, f)?;
+                    let axes: Vec<Option<usize>> =
+                        faces.iter().map(|f| axis_of(&f.normal)).collect();
+                    axis = match axes.first() {
+                        Some(Some(k)) if axes.iter().all(|a| *a == Some(*k)) => Ok(*k),
+                        _ => Err("the selected faces to share one normal"),
+                    };
+                    for face in faces {
                         nodes.extend(face.nodes.iter().filter(|&&n| n != NONE));
                     }
                 } else if let Some(r) = &s.region {
                     nodes.extend(
                         (0..mesh.nodes.len()).filter(|&n| in_region(r, &mesh.nodes[n], mesh.dim)),
                     );
+                } else if let Some(pl) = &s.plane {
+                    let n = vec3(&pl.normal).normalize();
+                    let p0 = vec3(&pl.point);
+                    let (lo, hi) = mesh.bounds();
+                    let tol = 1e-9 * (hi - lo).norm();
+                    axis = axis_of(&n).ok_or("the plane's normal");
+                    nodes.extend(
+                        (0..mesh.nodes.len())
+                            .filter(|&k| (mesh.nodes[k] - p0).dot(&n).abs() <= tol),
+                    );
                 }
+                let mask = support_mask(scene, si, dim, axis)?;
+                let all = mask[..dim].iter().all(|&m| m);
                 for n in nodes {
-                    if !fem.fixed[n + node0] {
-                        count += 1;
+                    let g = n + node0;
+                    if all {
+                        if !fem.fixed[g] {
+                            count += 1;
+                        }
+                        fem.fixed[g] = true;
+                    } else {
+                        let hold = &mut fem.fixed_dof[g];
+                        if (0..3).any(|k| mask[k] && !hold[k]) && !fem.fixed[g] {
+                            count += 1;
+                        }
+                        for k in 0..3 {
+                            hold[k] |= mask[k];
+                        }
+                        for k in (0..3).filter(|&k| mask[k]) {
+                            fem.v[g][k] = 0.0;
+                        }
                     }
-                    fem.fixed[n + node0] = true;
                 }
             }
             Placement::Dem { particles } => {
+                if s.fix.is_some() || s.plane.is_some() {
+                    return Err(Error::scene(
+                        &scene.path,
+                        format!("support[{si}].{}", if s.plane.is_some() { "plane" } else { "fix" }),
+                        format!("body \"{}\" is a dem body: its supports hold particles in every component, selected by `faces` or `region` (supports by component and planes apply to the nodes of fem and adaptive bodies)", b.name),
+                    ));
+                }
                 let dem = world.dem.as_mut().expect("dem body");
                 let r = b.particle_radius.expect("validated");
                 let ids: Vec<usize> = if let Some(f) = &s.faces {
@@ -767,7 +847,13 @@ fn resolve_supports(scene: &Scene, world: &mut World, built: &Built) -> Result<(
             }
         }
         if count == 0 {
-            let which = if s.faces.is_some() { "faces" } else { "region" };
+            let which = if s.faces.is_some() {
+                "faces"
+            } else if s.region.is_some() {
+                "region"
+            } else {
+                "plane"
+            };
             return Err(Error::scene(
                 &scene.path,
                 format!("support[{si}].{which}"),

@@ -472,7 +472,8 @@ pub struct ZoneCfg {
 }
 
 /// `[[support]]`: fixes the nodes of faces (FEM) or the particles next to them (DEM), or
-/// everything inside a region.
+/// everything inside a region, or the nodes on a plane; in every component, or only in those
+/// listed in `fix` (rollers, symmetry planes).
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Support {
@@ -484,6 +485,38 @@ pub struct Support {
     /// Region whose nodes/particles are fixed.
     #[serde(default)]
     pub region: Option<Region>,
+    /// The nodes lying on this plane (within 1e-9 of the body's size) are fixed: with
+    /// `fix = ["normal"]`, a symmetry plane.
+    #[serde(default)]
+    pub plane: Option<PlaneCfg>,
+    /// Components held at zero displacement: any of "x", "y", "z" (3D), or "normal" (the axis
+    /// of the plane's normal, or of the selected faces' common normal); default all.
+    #[serde(default)]
+    pub fix: Option<Vec<Component>>,
+}
+
+/// `[[support]] plane = { point = [...], normal = [...] }`.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlaneCfg {
+    /// A point of the plane (m).
+    pub point: Vec<f64>,
+    /// Its normal (any length ≠ 0).
+    pub normal: Vec<f64>,
+}
+
+/// A displacement component a support holds.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Component {
+    /// x.
+    X,
+    /// y.
+    Y,
+    /// z (3D).
+    Z,
+    /// Along the normal of the support's plane or faces, which must be a coordinate axis.
+    Normal,
 }
 
 /// `[[monitor]]`: follows the node or particle nearest to a point.
@@ -934,14 +967,36 @@ impl Scene {
         for (i, s) in self.supports.iter().enumerate() {
             let k = |f: &str| format!("support[{i}].{f}");
             self.body_ref(&k("body"), &s.body)?;
-            match (&s.faces, &s.region) {
-                (Some(f), None) => self.validate_faces(&k("faces"), f)?,
-                (None, Some(r)) => self.validate_region(&k("region"), r)?,
+            match (&s.faces, &s.region, &s.plane) {
+                (Some(f), None, None) => self.validate_faces(&k("faces"), f)?,
+                (None, Some(r), None) => self.validate_region(&k("region"), r)?,
+                (None, None, Some(p)) => {
+                    let dim = self.scene.dimension;
+                    vector(self, &k("plane.point"), &p.point, dim)?;
+                    vector(self, &k("plane.normal"), &p.normal, dim)?;
+                    if p.normal.iter().all(|&c| c == 0.0) {
+                        return Err(self.err(k("plane.normal"), "the normal must not be zero"));
+                    }
+                }
                 _ => {
                     return Err(self.err(
                         format!("support[{i}]"),
-                        "expected exactly one of `faces` or `region`",
+                        "expected exactly one of `faces`, `region` or `plane`",
                     ))
+                }
+            }
+            if let Some(fix) = &s.fix {
+                if fix.is_empty() {
+                    return Err(self.err(
+                        k("fix"),
+                        "expected at least one of \"x\", \"y\", \"z\", \"normal\" (leave `fix` out to hold every component)",
+                    ));
+                }
+                if self.scene.dimension == 2 && fix.contains(&Component::Z) {
+                    return Err(self.err(k("fix"), "\"z\" is not a component of a 2D scene: expected \"x\", \"y\" or \"normal\""));
+                }
+                if fix.contains(&Component::Normal) && s.region.is_some() {
+                    return Err(self.err(k("fix"), "\"normal\" needs a `plane` or `faces` to take the normal from, not a `region`"));
                 }
             }
         }
