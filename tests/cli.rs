@@ -254,3 +254,60 @@ fn a_fixed_step_above_the_stable_step_is_refused() {
     assert_eq!(code, 2);
     assert!(err.contains("solver.allow_unstable_dt"), "{err}");
 }
+
+/// Issue 18.5: `check` prints the memory estimate of the world (bytes), and a scene whose
+/// estimate exceeds `--max-memory` is refused by `check` and `run` with exit code 2 and the
+/// estimate, before anything of its size is allocated (no abort). The estimate of the 2236²
+/// rectangle of issue 18 (10⁷ triangles, 6.9 GB measured in the issue) is refused under 2 GB in
+/// a process that stays small.
+#[test]
+fn a_scene_over_the_memory_limit_is_refused_with_the_estimate() {
+    let dir = Scratch::new("cli-memory");
+    let scene = root().join("examples/scenes/verify/bar_wave.toml");
+    let (code, out, err) = demfem(&["check", s(&scene)]);
+    assert_eq!(code, 0, "{err}");
+    let bytes = number_after(&out, "memory estimate");
+    // 200 triangles, 202 nodes: more than their bare f64 state, far below a gigabyte.
+    assert!(bytes > 202.0 * 5.0 * 24.0 && bytes < 1e9, "{out}");
+    let (code, out, err) = demfem(&["check", s(&scene), "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).expect("one JSON object");
+    let json = v["memory_estimate"].as_f64().expect("memory_estimate");
+    assert!((json / bytes - 1.0).abs() < 1e-3, "{json} vs {bytes}");
+    let (code, _, err) = demfem(&["check", s(&scene), "--max-memory", "1000"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("(memory)")
+            && err.contains("1000 bytes available (--max-memory)")
+            && err.contains("200 elements"),
+        "{err}"
+    );
+    let (code, _, err) = demfem(&[
+        "run",
+        s(&scene),
+        "--out",
+        s(&dir.join("o")),
+        "--quiet",
+        "--max-memory",
+        "1000",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("(memory)"), "{err}");
+    assert!(!dir.join("o").join("series.csv").exists());
+    let (code, _, err) = demfem(&["check", s(&scene), "--max-memory", "0"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--max-memory"), "{err}");
+
+    let text = std::fs::read_to_string(&scene)
+        .unwrap()
+        .replace("cells = [100, 1]", "cells = [2236, 2236]")
+        .replace("size = [1.0, 0.01]", "size = [1.0, 1.0]");
+    let big = dir.join("big.toml");
+    std::fs::write(&big, text).unwrap();
+    let (code, _, err) = demfem(&["check", s(&big), "--max-memory", "2000000000"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("(memory)") && err.contains("9999392 elements"),
+        "{err}"
+    );
+}

@@ -88,9 +88,12 @@ enum Command {
         scene: PathBuf,
         /// Print one JSON object instead (name, dimension, elements, particles, bonds, zones,
         /// monitors, stable_step: the stable step before the safety factor, dt: the step the
-        /// solver takes, mass, bodies with name, method and material).
+        /// solver takes, mass, memory_estimate in bytes, bodies with name, method and material).
         #[arg(long)]
         json: bool,
+        /// Refuse a scene whose memory estimate exceeds BYTES (default: MemAvailable).
+        #[arg(long, value_name = "BYTES")]
+        max_memory: Option<u64>,
     },
     /// Build the FMI 3.0 Co-Simulation FMU of a scene.
     Package {
@@ -133,6 +136,9 @@ struct RunArgs {
     /// Threads of the force loops (default: all cores; 1 = serial loops).
     #[arg(long)]
     threads: Option<usize>,
+    /// Refuse a scene whose memory estimate exceeds BYTES (default: MemAvailable).
+    #[arg(long, value_name = "BYTES")]
+    max_memory: Option<u64>,
 }
 
 /// What a subcommand ends with: its exit code, or the error that `main` prints (exit code 2).
@@ -182,7 +188,11 @@ fn main() -> ExitCode {
             cdylib,
         )
         .map(|()| ExitCode::SUCCESS),
-        Command::Check { scene, json } => check(&scene, json),
+        Command::Check {
+            scene,
+            json,
+            max_memory,
+        } => set_max_memory(max_memory).and_then(|()| check(&scene, json)),
     };
     outcome.unwrap_or_else(|e| {
         eprintln!("error: {e}");
@@ -200,7 +210,9 @@ fn run(args: RunArgs) -> Outcome {
         checkpoint_every,
         resume,
         threads,
+        max_memory,
     } = args;
+    set_max_memory(max_memory)?;
     let scene = scene.as_path();
     let mut sc = Scene::load(scene)
         .and_then(|s| s.refined(refine))
@@ -267,6 +279,18 @@ fn run(args: RunArgs) -> Outcome {
     } else {
         ExitCode::SUCCESS
     })
+}
+
+/// `--max-memory BYTES`: the limit the scene's memory estimate is checked against.
+fn set_max_memory(bytes: Option<u64>) -> Result<(), String> {
+    match bytes {
+        Some(0) => Err("--max-memory: expected a number of bytes > 0, got 0".into()),
+        Some(b) => {
+            demfem::scene::memory::set_max_memory(b);
+            Ok(())
+        }
+        None => Ok(()),
+    }
 }
 
 /// `demfem bench`.
@@ -339,6 +363,8 @@ struct CheckReport {
     dt: f64,
     /// Nodal masses and integrated particles (kg; per thickness in 2D).
     mass: f64,
+    /// Estimated memory of the world (bytes; adaptive packings counted whole).
+    memory_estimate: f64,
     bodies: Vec<CheckBody>,
 }
 
@@ -354,6 +380,7 @@ struct CheckBody {
 /// about what it holds.
 fn check(scene: &Path, json: bool) -> Outcome {
     let sc = Scene::load(scene).map_err(|e| e.to_string())?;
+    let memory = demfem::scene::memory::estimate(&sc).map_err(|e| e.to_string())?;
     let (w, _) = demfem::scene::build::build(&sc).map_err(|e| e.to_string())?;
     // Mass of the model: nodal masses (dormant packings' carriers included)
     // and integrated particles (kg; per thickness in 2D).
@@ -377,6 +404,7 @@ fn check(scene: &Path, json: bool) -> Outcome {
             stable_step: w.stable_dt_raw(),
             dt: w.step_size(),
             mass,
+            memory_estimate: memory.bytes,
             bodies: sc
                 .bodies
                 .iter()
@@ -399,7 +427,7 @@ fn check(scene: &Path, json: bool) -> Outcome {
         None => format!("solver.dt_safety = {}", sc.solver.dt_safety),
     };
     println!(
-        "{}: dimension {}, {} elements, {} particles, {} bonds, {} zones, stable step {:.4e} s, step {:.4e} s ({chosen}), mass {:.6e} kg",
+        "{}: dimension {}, {} elements, {} particles, {} bonds, {} zones, stable step {:.4e} s, step {:.4e} s ({chosen}), mass {:.6e} kg, memory estimate {:.3e} bytes",
         sc.scene.name,
         w.dim,
         w.elements(),
@@ -408,7 +436,8 @@ fn check(scene: &Path, json: bool) -> Outcome {
         w.zones.len(),
         stable,
         step,
-        mass
+        mass,
+        memory.bytes
     );
     Ok(ExitCode::SUCCESS)
 }

@@ -405,6 +405,8 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
     let h = &scene.scene;
     let dim = h.dimension;
     let t = if dim == 2 { h.thickness } else { 1.0 };
+    // Before anything the size of the scene is allocated.
+    super::memory::check(scene)?;
     let mut world = World::empty(dim, t);
     world.settings = Settings {
         dt_safety: scene.solver.dt_safety,

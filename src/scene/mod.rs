@@ -4,6 +4,7 @@
 //! [`World`](crate::World).
 
 pub mod build;
+pub mod memory;
 
 use crate::dem::Dashpot;
 use crate::error::{Error, Result};
