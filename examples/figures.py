@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import sys
 import xml.etree.ElementTree as ET
+import zlib
 from pathlib import Path
 
 import matplotlib
@@ -37,25 +38,44 @@ BRIDGE_COLOUR = "#e8c468"
 
 
 def read_vtu(path: Path) -> dict:
-    """Points, cells and the named data arrays of an ASCII .vtu written by demfem."""
-    root = ET.parse(path).getroot()
+    """Points, cells and the named data arrays of a .vtu written by demfem (binary appended raw,
+    optionally zlib; README "VTK frames"). "points" are the deformed positions: the file's
+    reference points plus `displacement`."""
+    raw = path.read_bytes()
+    mark = raw.index(b"<AppendedData")
+    start = raw.index(b"_", mark) + 1
+    root = ET.fromstring(raw[:mark] + b"</VTKFile>")
     piece = root.find("UnstructuredGrid/Piece")
-    out = {}
+    zlib_ = root.get("compressor") == "vtkZLibDataCompressor"
+    types = {"Float64": "<f8", "Int64": "<i8", "Int32": "<i4", "UInt8": "u1"}
 
     def arr(node):
+        o = start + int(node.get("offset"))
+        if zlib_:
+            n = int.from_bytes(raw[o : o + 8], "little")
+            sizes = [int.from_bytes(raw[o + 8 * (3 + k) : o + 8 * (4 + k)], "little") for k in range(n)]
+            p, chunks = o + 8 * (3 + n), []
+            for c in sizes:
+                chunks.append(zlib.decompress(raw[p : p + c]))
+                p += c
+            data = b"".join(chunks)
+        else:
+            n = int.from_bytes(raw[o : o + 8], "little")
+            data = raw[o + 8 : o + 8 + n]
+        a = np.frombuffer(data, dtype=types[node.get("type")])
         comps = int(node.get("NumberOfComponents", "1"))
-        a = np.array(node.text.split(), dtype=float) if node.text and node.text.strip() else np.zeros(0)
         return a.reshape(-1, comps) if comps > 1 else a
 
-    out["points"] = arr(piece.find("Points/DataArray"))
+    out = {"points": arr(piece.find("Points/DataArray")).astype(float)}
     for sec in ("PointData", "CellData"):
-        s = piece.find(sec)
-        if s is not None:
-            for d in s.findall("DataArray"):
+        sn = piece.find(sec)
+        if sn is not None:
+            for d in sn.findall("DataArray"):
                 out[d.get("Name")] = arr(d)
-    cells = piece.find("Cells")
-    for d in cells.findall("DataArray"):
-        out["cells." + d.get("Name")] = np.array(d.text.split(), dtype=np.int64) if d.text and d.text.strip() else np.zeros(0, np.int64)
+    if "displacement" in out:
+        out["points"] = out["points"] + out["displacement"]
+    for d in piece.find("Cells").findall("DataArray"):
+        out["cells." + d.get("Name")] = arr(d).astype(np.int64)
     return out
 
 

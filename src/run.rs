@@ -109,7 +109,8 @@ pub fn run_with(
             None => {
                 let (world, _built) = build::build(scene)?;
                 let mut series = Series::create(out, &world)?;
-                let mut frames = Frames::new(out);
+                let compress = scene.scene.vtk_compression == crate::scene::VtkCompression::Zlib;
+                let mut frames = Frames::create(out, compress)?;
                 series.row(&world)?;
                 if vtk > 0.0 {
                     frames.write(&world)?;
@@ -119,7 +120,8 @@ pub fn run_with(
             Some(file) => {
                 let ck = checkpoint::read(file, &identity)?;
                 let series = Series::resume(out, &ck.world)?;
-                let frames = Frames::resume(out, ck.frames, ck.frame_count);
+                let frames = Frames::resume(out, ck.frames, ck.frame_count)
+                    .compressed(scene.scene.vtk_compression == crate::scene::VtkCompression::Zlib);
                 (
                     ck.world,
                     series,

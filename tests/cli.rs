@@ -311,3 +311,47 @@ fn a_scene_over_the_memory_limit_is_refused_with_the_estimate() {
         "{err}"
     );
 }
+
+/// Issue 18.6: a run stopped by a guard says so on stderr and exits with code 1 (README "The
+/// command line"); a monitor farther than the body's longest element edge from every node
+/// is refused (it used to attach silently to the nearest node, 70 m away in the issue).
+#[test]
+fn guard_stops_go_to_stderr_and_far_monitors_are_refused() {
+    let dir = Scratch::new("cli-guard");
+    let text =
+        std::fs::read_to_string(root().join("examples/scenes/verify/bar_wave.toml")).unwrap();
+    let write = |t: String, name: &str| {
+        let p = dir.join(name);
+        std::fs::write(&p, t).unwrap();
+        p
+    };
+    // About 4× the stable step: the bar blows up and a guard stops it.
+    let unstable = write(
+        text.replace(
+            "dt_safety = 0.9",
+            "dt_safety = 0.9\ndt = 4.0e-6\nallow_unstable_dt = true",
+        ),
+        "unstable.toml",
+    );
+    let (code, _, err) = demfem(&["run", s(&unstable), "--out", s(&dir.join("u")), "--quiet"]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("stopped early (exit code 1): "), "{err}");
+
+    let far = write(
+        text.replace("point = [0.5, 0.0]", "point = [0.5, 70.0]"),
+        "far.toml",
+    );
+    let (code, _, err) = demfem(&["check", s(&far)]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("monitor[0].point") && err.contains("\"bar\""),
+        "{err}"
+    );
+    // 12 mm below the bar: nearer than its longest edge, the 14.1 mm diagonal of a 10 mm cell.
+    let near = write(
+        text.replace("point = [0.5, 0.0]", "point = [0.5, -0.012]"),
+        "near.toml",
+    );
+    let (code, _, err) = demfem(&["check", s(&near)]);
+    assert_eq!(code, 0, "{err}");
+}

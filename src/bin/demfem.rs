@@ -274,6 +274,9 @@ fn run(args: RunArgs) -> Outcome {
         out.join("series.csv").display()
     );
     println!("{summary}");
+    if let Some(why) = &summary.stopped {
+        eprintln!("stopped early (exit code 1): {why}");
+    }
     Ok(if summary.stopped.is_some() {
         ExitCode::from(1)
     } else {

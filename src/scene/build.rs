@@ -866,10 +866,29 @@ fn resolve_supports(scene: &Scene, world: &mut World, built: &Built) -> Result<(
     Ok(())
 }
 
+/// The reach of a body for its monitors (m): its longest element edge (a point of the body is
+/// within it of a node), or two particle diameters (of a site of the packing).
+fn body_reach(scene: &Scene, bi: usize, mesh: &Mesh) -> f64 {
+    let b = &scene.bodies[bi];
+    if b.method == Method::Dem {
+        return 4.0 * b.particle_radius.expect("validated");
+    }
+    let npc = mesh.nodes_per_cell();
+    let mut h = 0.0f64;
+    for c in &mesh.cells {
+        for i in 0..npc {
+            for j in i + 1..npc {
+                h = h.max((mesh.nodes[c[i]] - mesh.nodes[c[j]]).norm());
+            }
+        }
+    }
+    h
+}
+
 fn resolve_monitors(scene: &Scene, world: &mut World, built: &Built) -> Result<()> {
-    for m in &scene.monitors {
+    for (mi, m) in scene.monitors.iter().enumerate() {
         let p = vec3(&m.point);
-        let mut best: Option<(Target, f64)> = None;
+        let mut best: Option<(Target, f64, usize)> = None;
         for (bi, b) in scene.bodies.iter().enumerate() {
             if m.body.as_ref().is_some_and(|n| n != &b.name) {
                 continue;
@@ -879,7 +898,7 @@ fn resolve_monitors(scene: &Scene, world: &mut World, built: &Built) -> Result<(
                     for (k, x) in built.meshes[bi].nodes.iter().enumerate() {
                         let d = (x - p).norm();
                         if best.as_ref().is_none_or(|b| d < b.1) {
-                            best = Some((Target::Node(k + node0), d));
+                            best = Some((Target::Node(k + node0), d, bi));
                         }
                     }
                 }
@@ -888,13 +907,27 @@ fn resolve_monitors(scene: &Scene, world: &mut World, built: &Built) -> Result<(
                     for i in particles.clone() {
                         let d = (dem.x[i] - p).norm();
                         if best.as_ref().is_none_or(|b| d < b.1) {
-                            best = Some((Target::Particle(i), d));
+                            best = Some((Target::Particle(i), d, bi));
                         }
                     }
                 }
             }
         }
-        let (target, _) = best.expect("bodies exist");
+        let (target, d, bi) = best.expect("bodies exist");
+        let reach = body_reach(scene, bi, &built.meshes[bi]);
+        if !(d <= reach) {
+            return Err(Error::scene(
+                &scene.path,
+                format!("monitor[{mi}].point"),
+                format!(
+                    "{:?} is {d:.4e} m from the nearest {} of body \"{}\", farther than {} ({reach:.4e} m): expected a point on or next to the body",
+                    m.point,
+                    if matches!(target, Target::Node(_)) { "node" } else { "particle" },
+                    scene.bodies[bi].name,
+                    if scene.bodies[bi].method == Method::Dem { "two particle diameters" } else { "its longest element edge" }
+                ),
+            ));
+        }
         world.monitors.push(Monitor {
             name: m.name.clone(),
             target,

@@ -156,6 +156,11 @@ pub fn estimate(scene: &Scene) -> Result<Estimate> {
 /// Refuses a scene whose estimate exceeds [`limit`], naming both; returns the estimate.
 pub fn check(scene: &Scene) -> Result<Estimate> {
     let e = estimate(scene)?;
+    // More particles than a scene may hold: the packing refuses it, naming the radius, before
+    // generating any site.
+    if e.particles > super::size_limits().1 as f64 {
+        return Ok(e);
+    }
     if let Some((max, source)) = limit() {
         if !(e.bytes <= max as f64) {
             return Err(Error::scene(

@@ -71,6 +71,9 @@ pub struct Header {
     /// Interval of VTK frames (s); default: 10 frames over the run; 0 = none.
     #[serde(default)]
     pub vtk_interval: Option<f64>,
+    /// Arrays of the VTU frames: "none" (default, binary appended raw) or "zlib".
+    #[serde(default)]
+    pub vtk_compression: VtkCompression,
     /// Gravity vector (m/s²), of the scene's dimension.
     #[serde(default)]
     pub gravity: Option<Vec<f64>>,
@@ -82,6 +85,17 @@ pub struct Header {
     /// gauge pressures and may go down to −ambient (vacuum).
     #[serde(default)]
     pub ambient_pressure: Option<f64>,
+}
+
+/// `[scene] vtk_compression`.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, Default, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum VtkCompression {
+    /// Binary appended raw arrays.
+    #[default]
+    None,
+    /// zlib-compressed appended arrays (`vtkZLibDataCompressor`).
+    Zlib,
 }
 
 impl Header {
