@@ -38,6 +38,10 @@ poisson = 0.3
 "#;
 
 fn plate(width: f64, cols: usize, extra: &str) -> String {
+    plate_with("alternating", width, cols, extra)
+}
+
+fn plate_with(diagonal: &str, width: f64, cols: usize, extra: &str) -> String {
     format!(
         r#"[scene]
 name = "sym"
@@ -51,7 +55,7 @@ dt = 1.0e-6
 name = "plate"
 material = "steel"
 method = "fem"
-mesh = {{ generator = "rectangle", origin = [0.0, 0.0], size = [{width}, 0.5], cells = [{cols}, 4], diagonal = "alternating" }}
+mesh = {{ generator = "rectangle", origin = [0.0, 0.0], size = [{width}, 0.5], cells = [{cols}, 4], diagonal = "{diagonal}" }}
 [[support]]
 body = "plate"
 faces = {{ below = 0.0 }}
@@ -292,6 +296,46 @@ fn bad_supports_are_refused_with_the_key() {
     ));
     assert!(
         e.contains("support[1].plane") && e.contains("fixes no node"),
+        "{e}"
+    );
+}
+
+/// Largest |u(x) − M u(M x)| over the nodes of a plate of width 2 after 300 µs of its uniform
+/// top load, M the mirror about x = 1, relative to the largest displacement.
+fn asymmetry(diagonal: &str) -> f64 {
+    let mut w = world_of(&plate_with(diagonal, 2.0, 8, ""));
+    let mut st = Stepper::new();
+    for _ in 0..30 {
+        st.advance(&mut w, 1e-5).expect("runs");
+    }
+    let f = w.fem.as_ref().unwrap();
+    let scale = f.u.iter().map(|u| u.norm()).fold(0.0, f64::max);
+    let mut worst = 0.0f64;
+    for (x, u) in f.x0.iter().zip(&f.u) {
+        let m =
+            f.x0.iter()
+                .position(|y| (Vector3::new(2.0 - x.x, x.y, 0.0) - y).norm() < 1e-9)
+                .expect("mirrored node");
+        worst = worst.max((u - Vector3::new(-f.u[m].x, f.u[m].y, 0.0)).norm());
+    }
+    worst / scale
+}
+
+/// Issue 18.4 (generators): `diagonal = "mirrored"` makes the rectangle mirror symmetric about
+/// its vertical centre line, and a symmetric load then gives mirrored displacements within
+/// 1e-9 relative (round-off; measured about 1e-15); the default "right" pattern does not (its
+/// asymmetry is a discretisation effect, far above round-off: more than 1e-6, a thousand
+/// times the bound).
+#[test]
+fn mirrored_diagonals_give_mirrored_displacements() {
+    let mirrored = asymmetry("mirrored");
+    let right = asymmetry("right");
+    println!("asymmetry: mirrored {mirrored:.2e}, right {right:.2e}");
+    assert!(mirrored <= 1e-9, "mirrored: {mirrored:e}");
+    assert!(right > 1e-6, "right: {right:e}");
+    let e = error_of(&plate_with("mirrored", 2.0, 7, ""));
+    assert!(
+        e.contains("body[0].mesh.diagonal") && e.contains("even number"),
         "{e}"
     );
 }

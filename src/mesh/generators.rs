@@ -24,6 +24,10 @@ pub enum Diagonal {
     /// The diagonal direction alternates in a checkerboard pattern: quads with `i + j` even
     /// are split as in [`Diagonal::Right`], the others from `(i + 1, j)` to `(i, j + 1)`.
     Alternating,
+    /// Mirror symmetric about the vertical centre line: quads of the left half (`i < nx/2`)
+    /// are split as in [`Diagonal::Right`], those of the right half along the mirrored
+    /// diagonal `(i + 1, j)`–`(i, j + 1)`. Needs an even `nx` (the scene refuses an odd one).
+    Mirrored,
 }
 
 /// Structured triangle mesh of the axis-aligned rectangle `[x0, x0 + w] × [y0, y0 + h]`
@@ -84,7 +88,12 @@ pub fn rectangle(
                 grid(i + 1, j + 1),
                 grid(i, j + 1),
             );
-            if pattern == Diagonal::Right || (i + j) % 2 == 0 {
+            let right = match pattern {
+                Diagonal::Right => true,
+                Diagonal::Alternating => (i + j) % 2 == 0,
+                Diagonal::Mirrored => 2 * i < nx,
+            };
+            if right {
                 grid_cells.push([p00, p10, p11, NONE]);
                 grid_cells.push([p00, p11, p01, NONE]);
             } else {

@@ -61,6 +61,7 @@ pub fn body_mesh(scene: &Scene, i: usize, b: &Body) -> Result<Mesh> {
             match diagonal {
                 super::DiagonalCfg::Right => generators::Diagonal::Right,
                 super::DiagonalCfg::Alternating => generators::Diagonal::Alternating,
+                super::DiagonalCfg::Mirrored => generators::Diagonal::Mirrored,
             },
             hole.map(|[o, s]| (o, s)),
         ),

@@ -323,7 +323,7 @@ pub enum MeshCfg {
         size: [f64; 2],
         /// Cells along x and y.
         cells: [usize; 2],
-        /// "right" (default) or "alternating" diagonals.
+        /// "right" (default), "alternating" or "mirrored" (symmetric about x = centre) diagonals.
         #[serde(default)]
         diagonal: DiagonalCfg,
         /// Optional cavity: lower-left corner and size (m).
@@ -386,6 +386,8 @@ pub enum DiagonalCfg {
     Right,
     /// Checkerboard.
     Alternating,
+    /// Mirror symmetric about the rectangle's vertical centre line (even `cells[0]`).
+    Mirrored,
 }
 
 /// `[[body]]`.
@@ -1086,8 +1088,17 @@ impl Scene {
                 size,
                 cells,
                 hole,
-                ..
+                diagonal,
             } => {
+                if *diagonal == DiagonalCfg::Mirrored && cells[0] % 2 == 1 {
+                    return Err(self.err(
+                        k("diagonal"),
+                        format!(
+                            "\"mirrored\" needs an even number of cells along x, got {}",
+                            cells[0]
+                        ),
+                    ));
+                }
                 finite(&k("origin"), origin)?;
                 if let Some([ho, _]) = hole {
                     finite(&k("hole"), ho)?;
