@@ -916,7 +916,7 @@ fn resolve_monitors(scene: &Scene, world: &mut World, built: &Built) -> Result<(
         }
         let (target, d, bi) = best.expect("bodies exist");
         let reach = body_reach(scene, bi, &built.meshes[bi]);
-        if !(d <= reach) {
+        if d.is_nan() || d > reach {
             return Err(Error::scene(
                 &scene.path,
                 format!("monitor[{mi}].point"),

@@ -162,7 +162,7 @@ pub fn check(scene: &Scene) -> Result<Estimate> {
         return Ok(e);
     }
     if let Some((max, source)) = limit() {
-        if !(e.bytes <= max as f64) {
+        if e.bytes.is_nan() || e.bytes > max as f64 {
             return Err(Error::scene(
                 &scene.path,
                 "(memory)",
