@@ -137,6 +137,7 @@ pub fn rectangle(
         cells,
         face_groups,
         cell_groups: BTreeMap::new(),
+        cell_tags: Vec::new(),
     }
 }
 
@@ -196,6 +197,7 @@ pub fn annulus(centre: [f64; 2], inner_radius: f64, outer_radius: f64, cells: [u
         cells,
         face_groups,
         cell_groups: BTreeMap::new(),
+        cell_tags: Vec::new(),
     }
 }
 
@@ -248,6 +250,7 @@ pub fn cuboid(origin: [f64; 3], size: [f64; 3], cells: [usize; 3]) -> Mesh {
         cells,
         face_groups,
         cell_groups: BTreeMap::new(),
+        cell_tags: Vec::new(),
     }
 }
 
@@ -414,6 +417,7 @@ pub fn arch_dam(p: &ArchDam) -> Mesh {
         cells,
         face_groups,
         cell_groups: BTreeMap::new(),
+        cell_tags: Vec::new(),
     }
 }
 

@@ -408,6 +408,7 @@ fn convert(bytes: &[u8], dim: usize) -> std::result::Result<Mesh, String> {
         cells: mesh_cells,
         face_groups,
         cell_groups,
+        cell_tags: cells.iter().map(|(tag, _)| *tag).collect(),
     })
 }
 

@@ -26,6 +26,19 @@ pub struct Mesh {
     pub face_groups: BTreeMap<String, Vec<[usize; 3]>>,
     /// Named cell sets (indices into `cells`).
     pub cell_groups: BTreeMap<String, Vec<usize>>,
+    /// Gmsh element tag of each cell (meshes read from a file; empty for generated ones), for
+    /// messages.
+    pub cell_tags: Vec<u64>,
+}
+
+impl Mesh {
+    /// How messages name cell `c`: its Gmsh element tag when read from a file, else its index.
+    pub fn cell_name(&self, c: usize) -> String {
+        match self.cell_tags.get(c) {
+            Some(t) => format!("Gmsh element {t} (cell {c})"),
+            None => format!("cell {c}"),
+        }
+    }
 }
 
 /// A face on the boundary of a mesh, with the cell it belongs to.

@@ -118,7 +118,8 @@ pub fn body_mesh(scene: &Scene, i: usize, b: &Body) -> Result<Mesh> {
             &scene.path,
             format!("body[{i}].mesh"),
             format!(
-                "cell {c} is {} ({} {m:.3e}, {}): every cell must have a positive {} (counter-clockwise triangles, positively oriented tetrahedra)",
+                "{} is {} ({} {m:.3e}, {}): every cell must have a positive {} (counter-clockwise triangles, positively oriented tetrahedra)",
+                mesh.cell_name(c),
                 if m.is_nan() { "broken" } else if m < 0.0 { "inverted" } else { "degenerate" },
                 if dim == 2 { "area" } else { "volume" },
                 if m > 0.0 { "below the tolerance 1e-14·L^d, L the mesh's bounding-box diagonal" } else { "in m^d" },
