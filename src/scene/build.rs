@@ -61,6 +61,7 @@ pub fn body_mesh(scene: &Scene, i: usize, b: &Body) -> Result<Mesh> {
             match diagonal {
                 super::DiagonalCfg::Right => generators::Diagonal::Right,
                 super::DiagonalCfg::Alternating => generators::Diagonal::Alternating,
+                super::DiagonalCfg::Mirrored => generators::Diagonal::Mirrored,
             },
             hole.map(|[o, s]| (o, s)),
         ),
@@ -117,7 +118,8 @@ pub fn body_mesh(scene: &Scene, i: usize, b: &Body) -> Result<Mesh> {
             &scene.path,
             format!("body[{i}].mesh"),
             format!(
-                "cell {c} is {} ({} {m:.3e}, {}): every cell must have a positive {} (counter-clockwise triangles, positively oriented tetrahedra)",
+                "{} is {} ({} {m:.3e}, {}): every cell must have a positive {} (counter-clockwise triangles, positively oriented tetrahedra)",
+                mesh.cell_name(c),
                 if m.is_nan() { "broken" } else if m < 0.0 { "inverted" } else { "degenerate" },
                 if dim == 2 { "area" } else { "volume" },
                 if m > 0.0 { "below the tolerance 1e-14·L^d, L the mesh's bounding-box diagonal" } else { "in m^d" },
@@ -405,6 +407,8 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
     let h = &scene.scene;
     let dim = h.dimension;
     let t = if dim == 2 { h.thickness } else { 1.0 };
+    // Before anything the size of the scene is allocated.
+    super::memory::check(scene)?;
     let mut world = World::empty(dim, t);
     world.settings = Settings {
         dt_safety: scene.solver.dt_safety,
@@ -573,7 +577,28 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
         world.contact = crate::dem::face_contact::FaceContact::new(f, d);
     }
     crate::step::prime(&mut world);
+    check_fixed_step(scene, &world)?;
     Ok((world, built))
+}
+
+/// Refuses a fixed `solver.dt` above the stable step computed for the built world (before the
+/// safety factor), unless `solver.allow_unstable_dt` asks for it.
+fn check_fixed_step(scene: &Scene, world: &World) -> Result<()> {
+    let Some(dt) = scene.solver.dt else {
+        return Ok(());
+    };
+    let stable = world.stable_dt_raw();
+    if dt > stable && !scene.solver.allow_unstable_dt {
+        return Err(Error::scene(
+            &scene.path,
+            "solver.dt",
+            format!(
+                "the fixed step {dt:e} s exceeds the stable step {stable:e} s computed for this scene ({:.3}×): lower solver.dt, remove it (the solver then takes solver.dt_safety × the stable step), or set solver.allow_unstable_dt = true for a stability study",
+                dt / stable
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Converts, before the first step, the elements of adaptive bodies whose centroid lies in
@@ -691,32 +716,112 @@ fn resolve_zones(scene: &Scene, world: &mut World, built: &Built) -> Result<()> 
     Ok(())
 }
 
+/// The axis (0, 1, 2) a normal lies along, if it does (other components below 1e-9 of it).
+fn axis_of(n: &Vector3<f64>) -> Option<usize> {
+    let k = n.iamax();
+    let big = n[k].abs();
+    (big > 0.0 && (0..3).all(|j| j == k || n[j].abs() <= 1e-9 * big)).then_some(k)
+}
+
+/// The components `support[si]` holds, given the axis of its plane or faces' normal (if
+/// they share one): every component when `fix` is absent.
+fn support_mask(
+    scene: &Scene,
+    si: usize,
+    dim: usize,
+    normal_axis: std::result::Result<usize, &str>,
+) -> Result<[bool; 3]> {
+    let s = &scene.supports[si];
+    let Some(fix) = &s.fix else {
+        return Ok([true, true, dim == 3]);
+    };
+    let mut mask = [false; 3];
+    for c in fix {
+        let k = match c {
+            super::Component::X => 0,
+            super::Component::Y => 1,
+            super::Component::Z => 2,
+            super::Component::Normal => normal_axis.map_err(|what| {
+                Error::scene(
+                    &scene.path,
+                    format!("support[{si}].fix"),
+                    format!("\"normal\" needs {what} along a coordinate axis (x, y or z): hold the components by name instead"),
+                )
+            })?,
+        };
+        mask[k] = true;
+    }
+    Ok(mask)
+}
+
 fn resolve_supports(scene: &Scene, world: &mut World, built: &Built) -> Result<()> {
     for (si, s) in scene.supports.iter().enumerate() {
         let (bi, b) = scene.body(&s.body).expect("validated");
         let mesh = &built.meshes[bi];
+        let dim = mesh.dim;
         let mut count = 0usize;
         match &built.placement[bi] {
             Placement::Fem { node0, .. } => {
                 let fem = world.fem.as_mut().expect("fem body");
                 let mut nodes: Vec<usize> = Vec::new();
+                let mut axis = Err("a plane or faces");
                 if let Some(f) = &s.faces {
-                    for face in select_faces(scene, &format!("support[{si}].faces"), mesh, f)? {
+                    let faces = select_faces(scene, &format!("support[{si}].faces"), mesh, f)?;
+                    let axes: Vec<Option<usize>> =
+                        faces.iter().map(|f| axis_of(&f.normal)).collect();
+                    axis = match axes.first() {
+                        Some(Some(k)) if axes.iter().all(|a| *a == Some(*k)) => Ok(*k),
+                        _ => Err("the selected faces to share one normal"),
+                    };
+                    for face in faces {
                         nodes.extend(face.nodes.iter().filter(|&&n| n != NONE));
                     }
                 } else if let Some(r) = &s.region {
                     nodes.extend(
                         (0..mesh.nodes.len()).filter(|&n| in_region(r, &mesh.nodes[n], mesh.dim)),
                     );
+                } else if let Some(pl) = &s.plane {
+                    let n = vec3(&pl.normal).normalize();
+                    let p0 = vec3(&pl.point);
+                    let (lo, hi) = mesh.bounds();
+                    let tol = 1e-9 * (hi - lo).norm();
+                    axis = axis_of(&n).ok_or("the plane's normal");
+                    nodes.extend(
+                        (0..mesh.nodes.len())
+                            .filter(|&k| (mesh.nodes[k] - p0).dot(&n).abs() <= tol),
+                    );
                 }
+                let mask = support_mask(scene, si, dim, axis)?;
+                let all = mask[..dim].iter().all(|&m| m);
                 for n in nodes {
-                    if !fem.fixed[n + node0] {
-                        count += 1;
+                    let g = n + node0;
+                    if all {
+                        if !fem.fixed[g] {
+                            count += 1;
+                        }
+                        fem.fixed[g] = true;
+                    } else {
+                        let hold = &mut fem.fixed_dof[g];
+                        if (0..3).any(|k| mask[k] && !hold[k]) && !fem.fixed[g] {
+                            count += 1;
+                        }
+                        for k in 0..3 {
+                            hold[k] |= mask[k];
+                        }
+                        for k in (0..3).filter(|&k| mask[k]) {
+                            fem.v[g][k] = 0.0;
+                        }
                     }
-                    fem.fixed[n + node0] = true;
                 }
             }
             Placement::Dem { particles } => {
+                if s.fix.is_some() || s.plane.is_some() {
+                    return Err(Error::scene(
+                        &scene.path,
+                        format!("support[{si}].{}", if s.plane.is_some() { "plane" } else { "fix" }),
+                        format!("body \"{}\" is a dem body: its supports hold particles in every component, selected by `faces` or `region` (supports by component and planes apply to the nodes of fem and adaptive bodies)", b.name),
+                    ));
+                }
                 let dem = world.dem.as_mut().expect("dem body");
                 let r = b.particle_radius.expect("validated");
                 let ids: Vec<usize> = if let Some(f) = &s.faces {
@@ -746,7 +851,13 @@ fn resolve_supports(scene: &Scene, world: &mut World, built: &Built) -> Result<(
             }
         }
         if count == 0 {
-            let which = if s.faces.is_some() { "faces" } else { "region" };
+            let which = if s.faces.is_some() {
+                "faces"
+            } else if s.region.is_some() {
+                "region"
+            } else {
+                "plane"
+            };
             return Err(Error::scene(
                 &scene.path,
                 format!("support[{si}].{which}"),
@@ -757,10 +868,29 @@ fn resolve_supports(scene: &Scene, world: &mut World, built: &Built) -> Result<(
     Ok(())
 }
 
+/// The reach of a body for its monitors (m): its longest element edge (a point of the body is
+/// within it of a node), or two particle diameters (of a site of the packing).
+fn body_reach(scene: &Scene, bi: usize, mesh: &Mesh) -> f64 {
+    let b = &scene.bodies[bi];
+    if b.method == Method::Dem {
+        return 4.0 * b.particle_radius.expect("validated");
+    }
+    let npc = mesh.nodes_per_cell();
+    let mut h = 0.0f64;
+    for c in &mesh.cells {
+        for i in 0..npc {
+            for j in i + 1..npc {
+                h = h.max((mesh.nodes[c[i]] - mesh.nodes[c[j]]).norm());
+            }
+        }
+    }
+    h
+}
+
 fn resolve_monitors(scene: &Scene, world: &mut World, built: &Built) -> Result<()> {
-    for m in &scene.monitors {
+    for (mi, m) in scene.monitors.iter().enumerate() {
         let p = vec3(&m.point);
-        let mut best: Option<(Target, f64)> = None;
+        let mut best: Option<(Target, f64, usize)> = None;
         for (bi, b) in scene.bodies.iter().enumerate() {
             if m.body.as_ref().is_some_and(|n| n != &b.name) {
                 continue;
@@ -770,7 +900,7 @@ fn resolve_monitors(scene: &Scene, world: &mut World, built: &Built) -> Result<(
                     for (k, x) in built.meshes[bi].nodes.iter().enumerate() {
                         let d = (x - p).norm();
                         if best.as_ref().is_none_or(|b| d < b.1) {
-                            best = Some((Target::Node(k + node0), d));
+                            best = Some((Target::Node(k + node0), d, bi));
                         }
                     }
                 }
@@ -779,13 +909,27 @@ fn resolve_monitors(scene: &Scene, world: &mut World, built: &Built) -> Result<(
                     for i in particles.clone() {
                         let d = (dem.x[i] - p).norm();
                         if best.as_ref().is_none_or(|b| d < b.1) {
-                            best = Some((Target::Particle(i), d));
+                            best = Some((Target::Particle(i), d, bi));
                         }
                     }
                 }
             }
         }
-        let (target, _) = best.expect("bodies exist");
+        let (target, d, bi) = best.expect("bodies exist");
+        let reach = body_reach(scene, bi, &built.meshes[bi]);
+        if d.is_nan() || d > reach {
+            return Err(Error::scene(
+                &scene.path,
+                format!("monitor[{mi}].point"),
+                format!(
+                    "{:?} is {d:.4e} m from the nearest {} of body \"{}\", farther than {} ({reach:.4e} m): expected a point on or next to the body",
+                    m.point,
+                    if matches!(target, Target::Node(_)) { "node" } else { "particle" },
+                    scene.bodies[bi].name,
+                    if scene.bodies[bi].method == Method::Dem { "two particle diameters" } else { "its longest element edge" }
+                ),
+            ));
+        }
         world.monitors.push(Monitor {
             name: m.name.clone(),
             target,

@@ -4,6 +4,7 @@
 //! [`World`](crate::World).
 
 pub mod build;
+pub mod memory;
 
 use crate::dem::Dashpot;
 use crate::error::{Error, Result};
@@ -70,6 +71,9 @@ pub struct Header {
     /// Interval of VTK frames (s); default: 10 frames over the run; 0 = none.
     #[serde(default)]
     pub vtk_interval: Option<f64>,
+    /// Arrays of the VTU frames: "none" (default, binary appended raw) or "zlib".
+    #[serde(default)]
+    pub vtk_compression: VtkCompression,
     /// Gravity vector (m/s²), of the scene's dimension.
     #[serde(default)]
     pub gravity: Option<Vec<f64>>,
@@ -81,6 +85,17 @@ pub struct Header {
     /// gauge pressures and may go down to −ambient (vacuum).
     #[serde(default)]
     pub ambient_pressure: Option<f64>,
+}
+
+/// `[scene] vtk_compression`.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, Default, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum VtkCompression {
+    /// Binary appended raw arrays.
+    #[default]
+    None,
+    /// zlib-compressed appended arrays (`vtkZLibDataCompressor`).
+    Zlib,
 }
 
 impl Header {
@@ -141,9 +156,13 @@ pub struct Solver {
     /// Fraction of the stable step taken (0 < f ≤ 1). Default 0.9 (docs/verification.md §1.1).
     #[serde(default = "default_safety")]
     pub dt_safety: f64,
-    /// A fixed step (s) replacing the estimate, for verification runs.
+    /// A fixed step (s) replacing the estimate, for verification runs. Refused at build when
+    /// it exceeds the computed stable step, unless `allow_unstable_dt`.
     #[serde(default)]
     pub dt: Option<f64>,
+    /// Accept a fixed `dt` above the stable step (stability studies); default false.
+    #[serde(default)]
+    pub allow_unstable_dt: bool,
     /// Conversion trigger as a fraction of the Tresca strength (default 0.9, the paper's).
     #[serde(default = "default_switch")]
     pub switch_ratio: f64,
@@ -213,6 +232,7 @@ impl Default for Solver {
         Solver {
             dt_safety: default_safety(),
             dt: None,
+            allow_unstable_dt: false,
             switch_ratio: default_switch(),
             bulk_viscosity: BulkViscosity::default(),
             energy_guard: default_guard(),
@@ -303,7 +323,7 @@ pub enum MeshCfg {
         size: [f64; 2],
         /// Cells along x and y.
         cells: [usize; 2],
-        /// "right" (default) or "alternating" diagonals.
+        /// "right" (default), "alternating" or "mirrored" (symmetric about x = centre) diagonals.
         #[serde(default)]
         diagonal: DiagonalCfg,
         /// Optional cavity: lower-left corner and size (m).
@@ -366,6 +386,8 @@ pub enum DiagonalCfg {
     Right,
     /// Checkerboard.
     Alternating,
+    /// Mirror symmetric about the rectangle's vertical centre line (even `cells[0]`).
+    Mirrored,
 }
 
 /// `[[body]]`.
@@ -467,7 +489,8 @@ pub struct ZoneCfg {
 }
 
 /// `[[support]]`: fixes the nodes of faces (FEM) or the particles next to them (DEM), or
-/// everything inside a region.
+/// everything inside a region, or the nodes on a plane; in every component, or only in those
+/// listed in `fix` (rollers, symmetry planes).
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Support {
@@ -479,6 +502,38 @@ pub struct Support {
     /// Region whose nodes/particles are fixed.
     #[serde(default)]
     pub region: Option<Region>,
+    /// The nodes lying on this plane (within 1e-9 of the body's size) are fixed: with
+    /// `fix = ["normal"]`, a symmetry plane.
+    #[serde(default)]
+    pub plane: Option<PlaneCfg>,
+    /// Components held at zero displacement: any of "x", "y", "z" (3D), or "normal" (the axis
+    /// of the plane's normal, or of the selected faces' common normal); default all.
+    #[serde(default)]
+    pub fix: Option<Vec<Component>>,
+}
+
+/// `[[support]] plane = { point = [...], normal = [...] }`.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlaneCfg {
+    /// A point of the plane (m).
+    pub point: Vec<f64>,
+    /// Its normal (any length ≠ 0).
+    pub normal: Vec<f64>,
+}
+
+/// A displacement component a support holds.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Component {
+    /// x.
+    X,
+    /// y.
+    Y,
+    /// z (3D).
+    Z,
+    /// Along the normal of the support's plane or faces, which must be a coordinate axis.
+    Normal,
 }
 
 /// `[[monitor]]`: follows the node or particle nearest to a point.
@@ -640,6 +695,11 @@ impl Scene {
         }
         if let Some(dt) = s.dt {
             positive(self, "solver.dt", dt)?;
+        } else if s.allow_unstable_dt {
+            return Err(self.err(
+                "solver.allow_unstable_dt",
+                "applies to a fixed step: set solver.dt too, or remove it",
+            ));
         }
         if !(s.switch_ratio > 0.0 && s.switch_ratio <= 1.0) {
             return Err(self.err(
@@ -924,14 +984,36 @@ impl Scene {
         for (i, s) in self.supports.iter().enumerate() {
             let k = |f: &str| format!("support[{i}].{f}");
             self.body_ref(&k("body"), &s.body)?;
-            match (&s.faces, &s.region) {
-                (Some(f), None) => self.validate_faces(&k("faces"), f)?,
-                (None, Some(r)) => self.validate_region(&k("region"), r)?,
+            match (&s.faces, &s.region, &s.plane) {
+                (Some(f), None, None) => self.validate_faces(&k("faces"), f)?,
+                (None, Some(r), None) => self.validate_region(&k("region"), r)?,
+                (None, None, Some(p)) => {
+                    let dim = self.scene.dimension;
+                    vector(self, &k("plane.point"), &p.point, dim)?;
+                    vector(self, &k("plane.normal"), &p.normal, dim)?;
+                    if p.normal.iter().all(|&c| c == 0.0) {
+                        return Err(self.err(k("plane.normal"), "the normal must not be zero"));
+                    }
+                }
                 _ => {
                     return Err(self.err(
                         format!("support[{i}]"),
-                        "expected exactly one of `faces` or `region`",
+                        "expected exactly one of `faces`, `region` or `plane`",
                     ))
+                }
+            }
+            if let Some(fix) = &s.fix {
+                if fix.is_empty() {
+                    return Err(self.err(
+                        k("fix"),
+                        "expected at least one of \"x\", \"y\", \"z\", \"normal\" (leave `fix` out to hold every component)",
+                    ));
+                }
+                if self.scene.dimension == 2 && fix.contains(&Component::Z) {
+                    return Err(self.err(k("fix"), "\"z\" is not a component of a 2D scene: expected \"x\", \"y\" or \"normal\""));
+                }
+                if fix.contains(&Component::Normal) && s.region.is_some() {
+                    return Err(self.err(k("fix"), "\"normal\" needs a `plane` or `faces` to take the normal from, not a `region`"));
                 }
             }
         }
@@ -1006,8 +1088,17 @@ impl Scene {
                 size,
                 cells,
                 hole,
-                ..
+                diagonal,
             } => {
+                if *diagonal == DiagonalCfg::Mirrored && cells[0] % 2 == 1 {
+                    return Err(self.err(
+                        k("diagonal"),
+                        format!(
+                            "\"mirrored\" needs an even number of cells along x, got {}",
+                            cells[0]
+                        ),
+                    ));
+                }
                 finite(&k("origin"), origin)?;
                 if let Some([ho, _]) = hole {
                     finite(&k("hole"), ho)?;
