@@ -33,6 +33,9 @@ pub struct Summary {
     pub timers: crate::step::Timers,
     /// Set when the run stopped early: the error.
     pub stopped: Option<String>,
+    /// Adaptive runs: the largest first-moment shift of a conversion batch, normalised by the
+    /// batch's mass and mean element length, |Δ Σ m x| / (m_batch L_e), and the batch count.
+    pub centroid_shift: Option<(f64, usize)>,
 }
 
 impl std::fmt::Display for Summary {
@@ -59,6 +62,12 @@ impl std::fmt::Display for Summary {
             t.conversion.as_secs_f64(),
             t.other.as_secs_f64()
         )?;
+        if let Some((s, n)) = self.centroid_shift {
+            write!(
+                f,
+                "\ncentroid shift   max {s:.3} m_batch·L_e per batch ({n} batches)"
+            )?;
+        }
         if let Some(e) = &self.stopped {
             write!(f, "\nSTOPPED          {e}")?;
         }
@@ -193,5 +202,14 @@ pub fn run_with(
         end_time: world.time,
         timers: stepper.timers,
         stopped,
+        centroid_shift: world.coupling.as_ref().map(|c| {
+            let worst = c
+                .events
+                .iter()
+                .filter(|e| e.batch_mass > 0.0 && e.element_size > 0.0)
+                .map(|e| e.first_moment_shift / (e.batch_mass * e.element_size))
+                .fold(0.0, f64::max);
+            (worst, c.events.len())
+        }),
     })
 }

@@ -257,6 +257,7 @@ fn conservation_run(r: f64, batch: usize) {
     let me = RHO * h * h / 2.0 * THICK;
     let mut st = Stepper::new();
     let (mut worst_mass, mut worst_mom, mut worst_moment): (f64, f64, f64) = (0.0, 0.0, 0.0);
+    let mut worst_event: f64 = 0.0;
     println!(
         "CPL-CONV r/h = {:.3}: batch | elements | woken | Δmass/M | ΔP/Σm|v| | |Δ(Σmx)|/(m_batch h) | KE jump/KE",
         r / h
@@ -274,6 +275,21 @@ fn conservation_run(r: f64, batch: usize) {
         let ds = (after.moment - before.moment).norm() / (count as f64 * me * h);
         let ev = w.coupling.as_ref().unwrap().events.last().unwrap().clone();
         let kj = (before.kinetic - after.kinetic) / before.kinetic;
+        // The event's first-moment shift is this batch's, summed over its touched set: the
+        // same as the whole world's up to the round-off of the sums (~1e-16 of |Σ m x| per term).
+        let shift = (after.moment - before.moment).norm();
+        assert!(
+            (ev.first_moment_shift - shift).abs() <= 1e-12 * before.moment.norm(),
+            "events[].first_moment_shift {} vs measured {shift}",
+            ev.first_moment_shift
+        );
+        assert!(
+            (ev.batch_mass - count as f64 * me).abs() <= 1e-12 * ev.batch_mass,
+            "events[].batch_mass {} vs {}",
+            ev.batch_mass,
+            count as f64 * me
+        );
+        worst_event = worst_event.max(ev.first_moment_shift / (ev.batch_mass * h));
         assert!(
             (ev.kinetic_jump - (before.kinetic - after.kinetic)).abs() <= 1e-9 * before.kinetic,
             "events[].kinetic_jump {} vs measured {}",
@@ -315,6 +331,14 @@ fn conservation_run(r: f64, batch: usize) {
     assert!(
         worst_moment <= 2.0,
         "centroid shift {worst_moment:.3} m_batch·h"
+    );
+    // Issue 14 item 4 (README, known limitations): the shift each batch reports stays below
+    // half of (batch mass) × h; measured 0.21 (r = h/4) and 0.42 (r = h/2) before it was
+    // reported, so 0.5 leaves room only for round-off and fails if the carriers drift further.
+    println!("  reported first-moment shift: worst {worst_event:.3} m_batch·h");
+    assert!(
+        worst_event <= 0.5,
+        "reported centroid shift {worst_event:.3} m_batch·h"
     );
     assert!((w.converted_fraction() - 1.0).abs() < 1e-12);
 }

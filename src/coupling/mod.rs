@@ -67,6 +67,17 @@ pub struct Event {
     pub energy_jump: f64,
     /// Jump of the kinetic energy ½Σmv² alone (J, positive = lost).
     pub kinetic_jump: f64,
+    /// Shift of the first moment |Σ m x after − Σ m x before| over the nodes and integrated
+    /// particles of the batch (kg·m): mass moves from nodes to carriers, which sit elsewhere
+    /// (README, known limitations). Momentum stays exact.
+    #[serde(default)]
+    pub first_moment_shift: f64,
+    /// Mass of the elements converted in this batch, Σ ρ V_e (kg).
+    #[serde(default)]
+    pub batch_mass: f64,
+    /// Mean characteristic length L_e of the elements converted in this batch (m).
+    #[serde(default)]
+    pub element_size: f64,
     /// Mass not assigned in this batch (kg).
     pub unassigned_mass: f64,
 }
@@ -122,6 +133,11 @@ pub struct Coupling {
     pub events: Vec<Event>,
     /// Stable step bound of the mesh nodes loaded by ties (s), ∞ without ties.
     pub dt_ties: f64,
+    /// Adjacency and per-particle caches of the conversion, built at its first batch (and again
+    /// after a checkpoint or FMU-state restore, which does not store them, or when the number of
+    /// particles, bonds or elements changed): see [`conversion::Local`].
+    #[serde(skip)]
+    pub local: Option<conversion::Local>,
 }
 
 fn shape_at(fem: &Fem, e: usize, x: &Vector3<f64>) -> [f64; 4] {
@@ -157,7 +173,7 @@ fn element_spin(fem: &Fem, e: usize, f: &[Vector3<f64>]) -> Vector3<f64> {
 /// inside).
 fn nearest_element(
     fem: &Fem,
-    node_elems: &[Vec<u32>],
+    node_elems: &conversion::NodeElems,
     filter: impl Fn(usize) -> bool,
     seeds: &[u32],
     x: &Vector3<f64>,
@@ -182,7 +198,7 @@ fn nearest_element(
     }
     for &s in seeds {
         for &nd in &fem.elems[s as usize].nodes[..npe] {
-            for &e in &node_elems[nd as usize] {
+            for &e in node_elems.of(nd as usize) {
                 consider(e as usize, &mut best);
             }
         }
@@ -323,6 +339,7 @@ impl Coupling {
             unassigned_mass: 0.0,
             events: vec![],
             dt_ties: f64::INFINITY,
+            local: None,
         }
     }
 

@@ -196,6 +196,10 @@ pub struct Dem {
     pub slave: Vec<bool>,
     /// Extra Gershgorin row sums per particle from penalty ties (1/s²); empty when none.
     pub tie_row: Vec<f64>,
+    /// Bonds broken since the adaptive conversion last looked (it refreshes the ties of their
+    /// ends); not stored in checkpoints (a restored conversion starts with a full pass).
+    #[serde(skip)]
+    pub broken_since: Vec<u32>,
     /// Stepped (false for dormant particles of an adaptive body).
     pub active: Vec<bool>,
     /// Contact materials.
@@ -273,6 +277,7 @@ impl Dem {
             rot_fixed: vec![],
             slave: vec![],
             tie_row: vec![],
+            broken_since: vec![],
             active: vec![],
             materials: vec![],
             contact_gamma: vec![],
@@ -605,6 +610,8 @@ impl Dem {
                 el += 0.5 * b.ft.norm_squared() / (b.ks * b.weight) + 0.5 * b.ft.dot(&(vt * dt));
             }
             released += el;
+            self.broken_since.push(k as u32);
+            let b = &mut self.bonds[k];
             b.broken = true;
             b.ft = Vector3::zeros();
             b.fd = 0.0;

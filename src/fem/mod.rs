@@ -315,6 +315,38 @@ impl Fem {
         self.gather = Gather::build(self.x0.len(), pairs);
     }
 
+    /// Drops the slots of elements that were deactivated (`gone`) from the gather: the same
+    /// result as [`Fem::rebuild_gather`], without its sort and allocation. Rows before the first
+    /// node of `gone` are kept as they are; the rest of the slot list is compacted in place.
+    pub fn drop_from_gather(&mut self, gone: &[usize]) {
+        let npe = self.npe();
+        let Some(first) = gone
+            .iter()
+            .flat_map(|&e| self.elems[e].nodes[..npe].iter().copied())
+            .min()
+        else {
+            return;
+        };
+        let rows = self.x0.len();
+        let (g, elems) = (&mut self.gather, &self.elems);
+        let mut w = g.start[first as usize];
+        let mut a = w;
+        for r in first as usize..rows {
+            let b = g.start[r + 1];
+            g.start[r] = w;
+            for k in a..b {
+                let s = g.slot[k as usize];
+                if elems[s as usize / 4].active {
+                    g.slot[w as usize] = s;
+                    w += 1;
+                }
+            }
+            a = b;
+        }
+        g.start[rows] = w;
+        g.slot.truncate(w as usize);
+    }
+
     /// Computes internal forces (elastic + bulk viscosity) at the current state into `f_int`,
     /// with element stresses, strain energies and stable steps. Returns the bulk-viscosity work
     /// since the previous evaluation (trapezoidal, J, ≥ 0).

@@ -117,6 +117,7 @@ fn copy_dem(d: &mut Dem, s: &Dem) {
             rot_fixed,
             slave,
             tie_row,
+            broken_since,
             active,
             materials,
             contact_gamma,

@@ -98,8 +98,20 @@ pub fn prime(world: &mut World) {
 /// Applies the queued conversions of `world` to its FEM and DEM parts
 /// ([`crate::coupling::conversion::convert`]); the stepper does it at the start of the
 /// subcycle after the trigger, and the scene builder for a body's initial discrete region.
-/// Returns the number of elements converted.
+/// Returns the number of elements converted. Rebuilds the DEM neighbour list after a batch.
 pub fn apply_conversions(world: &mut World) -> usize {
+    let queued = world.coupling.as_ref().is_some_and(|c| !c.queue.is_empty());
+    let n = convert_queued(world);
+    if queued {
+        if let Some(d) = &mut world.dem {
+            d.rebuild();
+        }
+    }
+    n
+}
+
+/// The conversion itself, without the neighbour-list rebuild (the stepper does that once).
+fn convert_queued(world: &mut World) -> usize {
     let time = world.time;
     let (Some(cpl), Some(fem), Some(dem)) = (
         world.coupling.as_mut(),
@@ -214,7 +226,7 @@ impl Stepper {
             d.walls = w;
         }
         world.contact = saved_contact;
-        apply_conversions(world);
+        convert_queued(world);
         retarget_monitors(world);
         if let Some(d) = &mut world.dem {
             d.maybe_rebuild(true);
