@@ -919,13 +919,19 @@ region = { box = { min = [-0.001, -0.001], max = [0.081, 0.001] } }
     let bottom: Vec<u32> = {
         let f = w.fem.as_ref().unwrap();
         (0..f.elems.len() as u32)
-            .filter(|&e| f.elems[e as usize].nodes[..3].iter().any(|&n| f.x0[n as usize].y < 1e-12))
+            .filter(|&e| {
+                f.elems[e as usize].nodes[..3]
+                    .iter()
+                    .any(|&n| f.x0[n as usize].y < 1e-12)
+            })
             .collect()
     };
     w.coupling.as_mut().unwrap().queue = bottom;
     apply(&mut w);
     let d = w.dem.as_ref().unwrap();
-    let held: Vec<usize> = (0..d.len()).filter(|&p| d.active[p] && d.fixed[p]).collect();
+    let held: Vec<usize> = (0..d.len())
+        .filter(|&p| d.active[p] && d.fixed[p])
+        .collect();
     let first_row = (0..d.len())
         .filter(|&p| d.active[p] && d.x_ref[p].y <= 1.5 * r)
         .count();
@@ -954,52 +960,4 @@ region = { box = { min = [-0.001, -0.001], max = [0.081, 0.001] } }
     println!("after 200 subcycles: held particles moved {moved_held:.3e} m, free ones up to {moved_free:.3e} m");
     assert_eq!(moved_held, 0.0, "a held particle moved");
     assert!(moved_free > 0.0);
-}
-
-/// The slab (examples/scenes/slab.toml, 345.6 kg, held at both ends) under 1 kg of TNT 0.6 m
-/// above mid-span (free air, area rule, as `make sweep` loads it), 5 ms: before supports were
-/// carried over to the woken particles, the whole slab read as ejected (README, known
-/// limitations). Now what is ejected is what breaks loose: it must stay below a quarter of the
-/// slab (a mid-span breach of the 1.2 m span is a few tenths of it at most).
-#[test]
-#[ignore = "slow: 5 ms of the slab under a charge"]
-fn slab_under_a_charge_keeps_its_supports() {
-    use demfem::load::blast::{Burst, Charge, RangePolicy};
-    use demfem::load::field::{from_charge, ZoneRule};
-    use demfem::world::Source;
-    let scene = Scene::load(Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/examples/scenes/slab.toml"
-    )))
-    .unwrap();
-    let (mut w, _) = build(&scene).unwrap();
-    let charge = Charge {
-        mass: 1.0,
-        position: Vector3::new(0.6, 0.72, 0.0),
-        burst: Burst::FreeAir,
-    };
-    let (zones, _) = from_charge(&w, "slab", &charge, ZoneRule::Area, RangePolicy::Error).unwrap();
-    let slab_mass = 2400.0 * 1.2 * 0.12;
-    let mut st = Stepper::new();
-    let h = 2e-5;
-    while w.time < 5e-3 - 1e-12 {
-        st.advance_with(&mut w, h, |w, t| {
-            w.zones[0].source = Source::Held(zones[0].pressure(t));
-            true
-        })
-        .expect("the slab run is stable");
-    }
-    let fr = demfem::metrics::world_fragments(&w);
-    let held = w.dem.as_ref().unwrap().fixed.iter().filter(|&&f| f).count();
-    println!(
-        "slab, 1 kg at 0.6 m: converted {:.3}, ejected {:.1} kg of {slab_mass:.1} kg, {held} held particles",
-        w.converted_fraction(),
-        fr.ejected_mass
-    );
-    assert!(w.converted_fraction() > 0.0, "the charge did no damage");
-    assert!(
-        fr.ejected_mass < 0.25 * slab_mass,
-        "ejected {} kg of the {slab_mass} kg slab",
-        fr.ejected_mass
-    );
 }

@@ -35,10 +35,10 @@
 //!   unchanged: its particle's mass, α and bonds, its element's activity and its nodes'
 //!   masses are what they were, and these are all a tie is made of.
 //!
-//! The first batch (and the first after a checkpoint or FMU-state restore, which do not store
-//! the adjacency) takes every element, particle and node as touched: it is the full pass, and
-//! it builds the node → element, particle → bond and particle → carried-element lists that
-//! later batches use.
+//! The first batch of a world takes every element, particle and node as touched: it is the
+//! full pass, and it builds the node → element, particle → bond and particle → carried-element
+//! lists that later batches use. A checkpoint or FMU-state restore does not store them: they
+//! are rebuilt from the state at the next batch, which stays local (bit-equal resumed runs).
 
 use super::{nearest_element, Coupling, Event, Tie};
 use crate::dem::Dem;
@@ -247,6 +247,18 @@ impl Local {
         }
     }
 
+    /// The per-particle carried masses and per-node element frequencies of the current state
+    /// (what the batches keep up to date), after a restore.
+    fn restore(&mut self, cpl: &Coupling, fem: &Fem, dem: &Dem) {
+        let topo = self.topo.clone();
+        for p in 0..dem.len() {
+            self.carried[p] = carried_mass(cpl, fem, &topo, p);
+        }
+        for n in 0..fem.x0.len() {
+            refresh_w_elem(fem, &topo, self, n);
+        }
+    }
+
     fn fits(&self, fem: &Fem, dem: &Dem) -> bool {
         self.topo.sizes == [fem.x0.len(), fem.elems.len(), dem.len(), dem.bonds.len()]
             && self.topo.node_elems.rows() == fem.x0.len()
@@ -297,9 +309,19 @@ pub fn convert(cpl: &mut Coupling, fem: &mut Fem, dem: &mut Dem, time: f64) -> u
         return 0;
     }
     let queue = std::mem::take(&mut cpl.queue);
+    // The first batch of a world is a full pass (bond weights, ties and slaves are set for the
+    // first time). After a restore the caches are rebuilt from the state and the batch stays
+    // local, so a resumed run repeats the uninterrupted one bit for bit.
     let (mut loc, full) = match cpl.local.take() {
         Some(l) if l.fits(fem, dem) => (l, false),
-        _ => (Local::new(fem, dem, cpl), true),
+        _ => {
+            let mut l = Local::new(fem, dem, cpl);
+            let full = cpl.events.is_empty();
+            if !full {
+                l.restore(cpl, fem, dem);
+            }
+            (l, full)
+        }
     };
     let topo = loc.topo.clone();
     let mut sets = std::mem::take(&mut loc.sets);
@@ -826,6 +848,22 @@ fn element_alpha(cpl: &Coupling, fem: &Fem, e: usize) -> f64 {
     }
 }
 
+/// Σ α_c ρV_e·share over the elements particle `p` carries (kg), elements ascending.
+fn carried_mass(cpl: &Coupling, fem: &Fem, topo: &Topology, p: usize) -> f64 {
+    let mut c = 0.0;
+    for &(e, share) in topo.carried_by.of(p) {
+        let e = e as usize;
+        let ac = element_alpha(cpl, fem, e);
+        if ac <= 0.0 {
+            continue;
+        }
+        let el = &fem.elems[e];
+        let me = fem.materials[el.material as usize].density * el.volume;
+        c += ac * me * share;
+    }
+    c
+}
+
 /// Masses: each element's α_c ρV_e goes to its carriers; integrated particles take it, the
 /// others (slaves, dormant) leave it on the nodes of their element (`point_mass`). Then the
 /// nodal masses of the mass nodes: Σ over their elements of ∫ρ(1 − α)N_J plus the point mass
@@ -841,17 +879,7 @@ fn assign_masses(
     let npe = fem.npe();
     let dim2 = fem.dim == 2;
     for &p in s.mass_parts.sorted() {
-        let mut c = 0.0;
-        for &(e, share) in topo.carried_by.of(p) {
-            let e = e as usize;
-            let ac = element_alpha(cpl, fem, e);
-            if ac <= 0.0 {
-                continue;
-            }
-            let el = &fem.elems[e];
-            let me = fem.materials[el.material as usize].density * el.volume;
-            c += ac * me * share;
-        }
+        let c = carried_mass(cpl, fem, topo, p);
         loc.carried[p] = c;
         if cpl.owner[p] == u32::MAX {
             continue;

@@ -197,8 +197,8 @@ pub struct Dem {
     /// Extra Gershgorin row sums per particle from penalty ties (1/s²); empty when none.
     pub tie_row: Vec<f64>,
     /// Bonds broken since the adaptive conversion last looked (it refreshes the ties of their
-    /// ends); not stored in checkpoints (a restored conversion starts with a full pass).
-    #[serde(skip)]
+    /// ends).
+    #[serde(default)]
     pub broken_since: Vec<u32>,
     /// Stepped (false for dormant particles of an adaptive body).
     pub active: Vec<bool>,
