@@ -18,8 +18,10 @@ fi
 (cd "$old" && nice cargo build --release --quiet)
 (cd "$here" && nice cargo build --release --quiet)
 mkdir -p "$out"
-summary() { # file -> the summary lines that matter
-  grep -E "wall time|substeps|stage times|converted|damage|ejected|energy balance" "$1" || true
+summary() { # summary file, series.csv -> the summary lines and final metrics that matter
+  grep -E "wall time|substeps|stage times|energy balance|centroid" "$1" || true
+  awk -F, 'NR == 1 { for (i = 1; i <= NF; i++) h[i] = $i; next } { for (i = 1; i <= NF; i++) v[i] = $i }
+    END { for (i = 1; i <= length(h); i++) if (h[i] ~ /^(damage\.|fragments\.ejectedMass|energy\.balanceError)/) printf "%s=%s ", h[i], v[i]; print "" }' "$2"
 }
 for s in "${scenes[@]}"; do
   scene="$here/examples/scenes/$s.toml"
@@ -30,6 +32,6 @@ for s in "${scenes[@]}"; do
   t_old=$(awk '/wall time/ {print $3}' "$out/$s-old.txt")
   t_new=$(awk '/wall time/ {print $3}' "$out/$s-new.txt")
   echo "== $s: old $t_old s, new $t_new s, old/new $(awk -v a="$t_old" -v b="$t_new" 'BEGIN {printf "%.2f", a / b}')"
-  echo "-- old ($base)"; summary "$out/$s-old.txt"
-  echo "-- new ($(git -C "$here" rev-parse --short HEAD))"; summary "$out/$s-new.txt"
+  echo "-- old ($base)"; summary "$out/$s-old.txt" "$out/$s-old/series.csv"
+  echo "-- new ($(git -C "$here" rev-parse --short HEAD))"; summary "$out/$s-new.txt" "$out/$s-new/series.csv"
 done
