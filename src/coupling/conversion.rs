@@ -902,7 +902,7 @@ fn assign_masses(
             m += element_node_mass(cpl, fem, e, k);
             for &p in cpl.owned_by(e) {
                 let p = p as usize;
-                if !(dem.active[p] && !dem.slave[p]) && loc.carried[p] > 0.0 {
+                if (dem.slave[p] || !dem.active[p]) && loc.carried[p] > 0.0 {
                     contrib.push((p, cpl.bary[p][k] * loc.carried[p]));
                 }
             }
