@@ -257,6 +257,7 @@ fn conservation_run(r: f64, batch: usize) {
     let me = RHO * h * h / 2.0 * THICK;
     let mut st = Stepper::new();
     let (mut worst_mass, mut worst_mom, mut worst_moment): (f64, f64, f64) = (0.0, 0.0, 0.0);
+    let mut worst_event: f64 = 0.0;
     println!(
         "CPL-CONV r/h = {:.3}: batch | elements | woken | Δmass/M | ΔP/Σm|v| | |Δ(Σmx)|/(m_batch h) | KE jump/KE",
         r / h
@@ -274,6 +275,21 @@ fn conservation_run(r: f64, batch: usize) {
         let ds = (after.moment - before.moment).norm() / (count as f64 * me * h);
         let ev = w.coupling.as_ref().unwrap().events.last().unwrap().clone();
         let kj = (before.kinetic - after.kinetic) / before.kinetic;
+        // The event's first-moment shift is this batch's, summed over its touched set: the
+        // same as the whole world's up to the round-off of the sums (~1e-16 of |Σ m x| per term).
+        let shift = (after.moment - before.moment).norm();
+        assert!(
+            (ev.first_moment_shift - shift).abs() <= 1e-12 * before.moment.norm(),
+            "events[].first_moment_shift {} vs measured {shift}",
+            ev.first_moment_shift
+        );
+        assert!(
+            (ev.batch_mass - count as f64 * me).abs() <= 1e-12 * ev.batch_mass,
+            "events[].batch_mass {} vs {}",
+            ev.batch_mass,
+            count as f64 * me
+        );
+        worst_event = worst_event.max(ev.first_moment_shift / (ev.batch_mass * h));
         assert!(
             (ev.kinetic_jump - (before.kinetic - after.kinetic)).abs() <= 1e-9 * before.kinetic,
             "events[].kinetic_jump {} vs measured {}",
@@ -315,6 +331,14 @@ fn conservation_run(r: f64, batch: usize) {
     assert!(
         worst_moment <= 2.0,
         "centroid shift {worst_moment:.3} m_batch·h"
+    );
+    // Issue 14 item 4 (README, known limitations): the shift each batch reports stays below
+    // half of (batch mass) × h; measured 0.21 (r = h/4) and 0.42 (r = h/2) before it was
+    // reported, so 0.5 leaves room only for round-off and fails if the carriers drift further.
+    println!("  reported first-moment shift: worst {worst_event:.3} m_batch·h");
+    assert!(
+        worst_event <= 0.5,
+        "reported centroid shift {worst_event:.3} m_batch·h"
     );
     assert!((w.converted_fraction() - 1.0).abs() < 1e-12);
 }
@@ -864,4 +888,76 @@ initial_velocity = [1.0, 0.0]
         dv <= 1e-12,
         "a conversion changed a far particle's velocity by {dv:.3e} m/s"
     );
+}
+
+/// Supports of adaptive bodies: the particles that replace converted elements on a supported
+/// face take the support (README, known limitations, was "supports are lost"). The plate's
+/// bottom nodes are held; its whole bottom row converts; the woken particles within 1.5 r of
+/// the held face (the packing's first row, centres r above it) are held, no other particle
+/// is, and after 200 subcycles of a plate thrown upwards they have not moved while the rest
+/// of the row has.
+#[test]
+fn converted_supported_elements_keep_their_supports() {
+    let r = 0.0025;
+    let extra = r#"
+[[support]]
+body = "plate"
+region = { box = { min = [-0.001, -0.001], max = [0.081, 0.001] } }
+"#;
+    let s = scene(0.08, 0.08, 8, 8, r, 0.2, 1e15, "", extra);
+    let mut w = world_of(&s);
+    {
+        let f = w.fem.as_mut().unwrap();
+        for i in 0..f.x0.len() {
+            if !f.fixed[i] {
+                f.v[i] = Vector3::new(0.0, 0.5, 0.0);
+            }
+        }
+    }
+    prime(&mut w);
+    // The bottom row: elements with a node on y = 0.
+    let bottom: Vec<u32> = {
+        let f = w.fem.as_ref().unwrap();
+        (0..f.elems.len() as u32)
+            .filter(|&e| {
+                f.elems[e as usize].nodes[..3]
+                    .iter()
+                    .any(|&n| f.x0[n as usize].y < 1e-12)
+            })
+            .collect()
+    };
+    w.coupling.as_mut().unwrap().queue = bottom;
+    apply(&mut w);
+    let d = w.dem.as_ref().unwrap();
+    let held: Vec<usize> = (0..d.len())
+        .filter(|&p| d.active[p] && d.fixed[p])
+        .collect();
+    let first_row = (0..d.len())
+        .filter(|&p| d.active[p] && d.x_ref[p].y <= 1.5 * r)
+        .count();
+    println!(
+        "supports: {} of {first_row} woken particles of the first row held",
+        held.len()
+    );
+    // Each bottom cell's lower triangle holds the held face; its upper one touches it at a
+    // corner only, so at least half of the first row is held.
+    assert!(2 * held.len() >= first_row && !held.is_empty());
+    assert!(held.iter().all(|&p| d.x_ref[p].y <= 1.5 * r + 1e-12));
+    let mut st = Stepper::new();
+    for _ in 0..200 {
+        let dt = w.step_size();
+        st.subcycle(&mut w, dt).expect("stable");
+    }
+    let d = w.dem.as_ref().unwrap();
+    let moved_held = held
+        .iter()
+        .map(|&p| (d.x[p] - d.x_ref[p]).norm())
+        .fold(0.0, f64::max);
+    let moved_free = (0..d.len())
+        .filter(|&p| d.active[p] && !d.fixed[p] && !d.slave[p])
+        .map(|p| (d.x[p] - d.x_ref[p]).norm())
+        .fold(0.0, f64::max);
+    println!("after 200 subcycles: held particles moved {moved_held:.3e} m, free ones up to {moved_free:.3e} m");
+    assert_eq!(moved_held, 0.0, "a held particle moved");
+    assert!(moved_free > 0.0);
 }
