@@ -596,7 +596,17 @@ fn load_fmu_model_description_declares_its_outputs() {
         vars.contains(&(2000, "load.top.impulse".into())),
         "{vars:?}"
     );
-    assert_eq!(vars.len(), 3, "time and the two outputs of the one zone");
+    // Time, the two outputs of the one zone and the five charge parameters (issue 19.1).
+    assert_eq!(vars.len(), 8, "{vars:?}");
+    for (vr, name) in [
+        (1, "charge.mass"),
+        (2, "charge.x"),
+        (3, "charge.y"),
+        (4, "charge.z"),
+        (5, "charge.burst"),
+    ] {
+        assert!(vars.contains(&(vr, name.into())), "{vars:?}");
+    }
     assert!(
         xml.contains(r#"unit="Pa.s""#) && xml.contains(r#"providesIntermediateUpdate="false""#)
     );

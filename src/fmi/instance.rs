@@ -102,7 +102,7 @@ enum Kind {
     /// A structure FMU: the solver on a scene.
     Solver(Box<Scene>),
     /// A load FMU: pressures and impulses as functions of time.
-    Load(LoadField),
+    Load(Box<LoadField>),
 }
 
 /// A built world and the stepper that advances it.
@@ -115,15 +115,18 @@ struct Solver {
 enum Model {
     /// The solver: a built world and the stepper that advances it (boxed: a world is large).
     Solver(Box<Solver>),
-    /// A load FMU needs only the time.
-    Load { time: f64 },
+    /// A load FMU: the time and the zones' histories (made from the charge parameters).
+    Load {
+        time: f64,
+        zones: Vec<crate::load::field::ZoneLoad>,
+    },
 }
 
 impl Model {
     fn time(&self) -> f64 {
         match self {
             Model::Solver(s) => s.world.time,
-            Model::Load { time } => *time,
+            Model::Load { time, .. } => *time,
         }
     }
 }
@@ -301,15 +304,15 @@ impl Instance {
             name: setup.name,
             log,
             token,
-            kind: Kind::Load(field),
+            kind: Kind::Load(Box::new(field)),
             min_pressure: 0.0,
-            table,
+            table: table.clone(),
             // A load FMU has no inputs to refresh: it never calls back.
             intermediate: None,
             early_return_allowed: setup.early_return_allowed,
             mode: Cell::new(Mode::Instantiated),
             inputs: RefCell::new(vec![]),
-            core: RefCell::new(Core::new(BTreeMap::new())),
+            core: RefCell::new(Core::new(start_parameters(&table))),
         })
     }
 
@@ -319,11 +322,11 @@ impl Instance {
         let Core { model, outputs, .. } = core;
         match (model, &self.kind) {
             (Some(Model::Solver(s)), _) => Ok(outputs.get(&s.world, fragments)),
-            (Some(Model::Load { time }), Kind::Load(f)) => {
+            (Some(Model::Load { time, zones }), Kind::Load(_)) => {
                 if outputs.complete().is_none() {
                     // Pressures, then impulses.
-                    let mut r = f.pressures(*time);
-                    r.extend(f.zones.iter().map(|z| z.impulse(*time)));
+                    let mut r: Vec<f64> = zones.iter().map(|z| z.pressure(*time)).collect();
+                    r.extend(zones.iter().map(|z| z.impulse(*time)));
                     *outputs = Row::from_values(r);
                 }
                 Ok(outputs.complete().unwrap_or(&[]))
@@ -420,7 +423,7 @@ impl Instance {
         core.stop_time = stop_time;
         match &mut core.model {
             Some(Model::Solver(s)) => s.world.time = start_time,
-            Some(Model::Load { time }) => *time = start_time,
+            Some(Model::Load { time, .. }) => *time = start_time,
             None => {}
         }
         core.outputs.invalidate();
@@ -506,8 +509,10 @@ impl Instance {
         }
         core.outputs.invalidate();
         if let Kind::Load(_) = self.kind {
+            let zones = self.load_zones(&core.params)?;
             core.model = Some(Model::Load {
                 time: core.start_time,
+                zones,
             });
             return Ok(());
         }
@@ -534,6 +539,63 @@ impl Instance {
             stepper: Stepper::new(),
         })));
         Ok(())
+    }
+
+    /// The zones' histories of a load FMU for the parameter values `params`: the packaged ones
+    /// for a gauge field, made again from the `charge.*` parameters for a charge field. A bad
+    /// charge (mass ≤ 0, centre inside the structure, scaled distance out of range without
+    /// clamp) is refused with the reason; the instance stays in its mode.
+    fn load_zones(&self, params: &BTreeMap<u32, Value>) -> Res<Vec<crate::load::field::ZoneLoad>> {
+        let Kind::Load(field) = &self.kind else {
+            return Err(Failure::error("internal: no load field"));
+        };
+        let Some(spec) = &field.charge else {
+            return Ok(field.zones.clone());
+        };
+        let mut charge = spec.charge();
+        for (vr, val) in params {
+            let Some(v) = self.table.get(*vr) else {
+                continue;
+            };
+            match (v.binding, *val) {
+                (Binding::ChargeMass, Value::F64(x)) => charge.mass = x,
+                (Binding::ChargePosition { axis }, Value::F64(x)) => charge.position[axis] = x,
+                (Binding::ChargeBurst, Value::U64(n)) => {
+                    charge.burst = match n {
+                        0 => crate::load::blast::Burst::FreeAir,
+                        1 => crate::load::blast::Burst::Surface,
+                        _ => {
+                            return Err(Failure::refused(format!(
+                                "charge.burst = {n}: expected 0 (free air) or 1 (surface burst)"
+                            )))
+                        }
+                    }
+                }
+                _ => {
+                    return Err(Failure::error(format!(
+                        "internal: parameter {} has a value of the wrong type",
+                        v.name
+                    )))
+                }
+            }
+        }
+        if charge == spec.charge() {
+            // The packaged charge: its histories are in the field already.
+            return Ok(field.zones.clone());
+        }
+        let (f, warnings) = field.recharged(&charge).map_err(|e| {
+            Failure::refused(format!(
+                "{e}; the load FMU stays in its mode: set other charge parameters and try again"
+            ))
+        })?;
+        for w in &warnings {
+            self.log.log(Category::Warning, w);
+        }
+        self.log.log(
+            Category::Events,
+            &format!("load field made for {}", f.source),
+        );
+        Ok(f.zones)
     }
 
     fn apply_inputs(&self, world: &mut World, inputs: &[f64]) -> Res<()> {
@@ -742,8 +804,18 @@ impl Instance {
             .map(|vr| self.var(*vr, Type::UInt64))
             .collect::<Res<_>>()?;
         Self::check_n_values(vars.len(), values.len())?;
-        for v in &vars {
+        for (v, n) in vars.iter().zip(values) {
             self.settable(v)?;
+            let below = v.min.is_some_and(|m| (*n as f64) < m);
+            let above = v.max.is_some_and(|m| (*n as f64) > m);
+            if below || above {
+                return Err(Failure::refused(format!(
+                    "{}: {n} is outside its range [{}, {}]; the parameter keeps its value",
+                    v.name,
+                    v.min.map_or("0".into(), |m| m.to_string()),
+                    v.max.map_or("inf".into(), |m| m.to_string())
+                )));
+            }
         }
         let mut core = self.core()?;
         for (v, n) in vars.iter().zip(values) {
@@ -803,7 +875,7 @@ impl Instance {
         }
         core.outputs.invalidate();
         let (world, stepper) = match model {
-            Model::Load { time } => {
+            Model::Load { time, .. } => {
                 // The importer's communication point is the time base: outputs at t + h exactly.
                 *time = t + h;
                 return Ok(StepOutcome {
@@ -889,7 +961,7 @@ impl Instance {
         let core = self.core()?;
         let (world, time) = match &core.model {
             Some(Model::Solver(s)) => (Some(s.world.clone()), None),
-            Some(Model::Load { time }) => (None, Some(*time)),
+            Some(Model::Load { time, .. }) => (None, Some(*time)),
             None => (None, None),
         };
         Ok(Snapshot {
@@ -927,7 +999,10 @@ impl Instance {
                 world: world.clone(),
                 stepper: Stepper::new(),
             }))),
-            (None, Some(time)) => Some(Model::Load { time }),
+            (None, Some(time)) => Some(Model::Load {
+                time,
+                zones: self.load_zones(&s.params)?,
+            }),
             (None, None) => None,
         };
         core.outputs.invalidate();

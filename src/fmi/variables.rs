@@ -42,6 +42,11 @@ pub const VR_MONITORS: u32 = 2100;
 /// First zone output (zone i: `normalDisplacement` 3000 + 2i, `normalVelocity` 3001 + 2i).
 pub const VR_ZONE_OUTPUTS: u32 = 3000;
 
+/// `charge.mass` of a parameterised load FMU (`charge.x|y|z` follow at 2–4).
+pub const VR_CHARGE_MASS: u32 = 1;
+/// `charge.burst` of a parameterised load FMU.
+pub const VR_CHARGE_BURST: u32 = 5;
+
 /// Declared minimum of `solver.dtSafety` and `solver.switchRatio`, fractions in (0, 1]: FMI 3.0
 /// has no exclusive bound (`min` is inclusive), so a small positive one stands for "> 0" (a
 /// scene's own smaller value lowers it to that value). 10⁻³ of the stable step would need a
@@ -159,6 +164,15 @@ pub enum Binding {
         /// Index into `scene.zones` (and `World::zones`).
         zone: usize,
     },
+    /// `charge.mass` of a parameterised load FMU.
+    ChargeMass,
+    /// `charge.x|y|z` of a parameterised load FMU.
+    ChargePosition {
+        /// 0, 1, 2.
+        axis: usize,
+    },
+    /// `charge.burst` of a parameterised load FMU: 0 free air, 1 surface.
+    ChargeBurst,
     /// Column `column` of the output row ([`crate::outputs`]).
     Output {
         /// Column.
@@ -403,8 +417,65 @@ impl Table {
     /// The table of a load FMU (`demfem package-load`): `time`, and per zone the outputs
     /// `load.<zone>.pressure` (value reference 1000 + i, as the structure FMU's input of the
     /// same name) and `load.<zone>.impulse` (∫p dt, 2000 + i), functions of time only.
+    ///
+    /// A field made from a charge adds the parameters `charge.mass` (1), `charge.x|y|z`
+    /// (2–4) and `charge.burst` (5, UInt64: 0 free air, 1 surface), start values the
+    /// packaged charge: the zones' histories are made again from them on leaving
+    /// initialization mode.
     pub fn for_load(field: &crate::load::field::LoadField) -> Table {
         let mut vars = vec![Var::time()];
+        if let Some(c) = &field.charge {
+            let param = |vr, name: &str, description: String, ty, quantity, start, binding| Var {
+                vr,
+                name: name.into(),
+                description,
+                causality: Causality::Parameter,
+                ty,
+                quantity,
+                start: Some(start),
+                min: None,
+                max: None,
+                binding,
+            };
+            vars.push(param(
+                VR_CHARGE_MASS,
+                "charge.mass",
+                "TNT-equivalent mass of the charge, > 0 (kg)".into(),
+                Type::Float64,
+                Some(Quantity::Mass),
+                c.mass,
+                Binding::ChargeMass,
+            ));
+            for a in 0..3 {
+                vars.push(param(
+                    VR_CHARGE_MASS + 1 + a as u32,
+                    ["charge.x", "charge.y", "charge.z"][a],
+                    format!(
+                        "{} coordinate of the charge centre, outside the structure (m)",
+                        outputs::AXES[a]
+                    ),
+                    Type::Float64,
+                    Some(Quantity::Length),
+                    c.position[a],
+                    Binding::ChargePosition { axis: a },
+                ));
+            }
+            let mut burst = param(
+                VR_CHARGE_BURST,
+                "charge.burst",
+                "Burst type: 0 spherical free-air burst, 1 hemispherical surface burst".into(),
+                Type::UInt64,
+                None,
+                match c.burst {
+                    crate::load::blast::Burst::FreeAir => 0.0,
+                    crate::load::blast::Burst::Surface => 1.0,
+                },
+                Binding::ChargeBurst,
+            );
+            burst.min = Some(0.0);
+            burst.max = Some(1.0);
+            vars.push(burst);
+        }
         let n = field.zones.len();
         for (i, z) in field.zones.iter().enumerate() {
             for (k, (vr, what, q, d)) in [

@@ -88,6 +88,88 @@ pub struct LoadField {
     /// Zones.
     #[serde(rename = "zone")]
     pub zones: Vec<ZoneLoad>,
+    /// The charge the zones' histories were made from, when they were (the start values of a
+    /// parameterised load FMU's `charge.*` parameters).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub charge: Option<ChargeSpec>,
+    /// The zones' faces (reference configuration), so that the histories can be made again
+    /// for another charge (a parameterised load FMU); empty for a gauge field.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub geometry: Vec<ZoneGeometry>,
+    /// The structure's boundary (mesh faces seen by one element only: triangles in 3D,
+    /// segments in 2D), for refusing a charge inside the structure; empty for a gauge field.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub boundary: Vec<Vec<[f64; 3]>>,
+}
+
+/// The charge of a charge field, and how its histories were made.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChargeSpec {
+    /// TNT-equivalent mass (kg).
+    pub mass: f64,
+    /// Centre (m); z = 0 in 2D.
+    pub position: [f64; 3],
+    /// Free air or surface burst.
+    pub burst: super::blast::Burst,
+    /// Zone rule: `area` or `nearest`.
+    pub rule: ZoneRule,
+    /// Out-of-range scaled distances are clamped (true) or refused (false).
+    pub clamp: bool,
+}
+
+impl ChargeSpec {
+    /// The charge.
+    pub fn charge(&self) -> Charge {
+        Charge {
+            mass: self.mass,
+            position: Vector3::from(self.position),
+            burst: self.burst,
+        }
+    }
+
+    /// The policy for out-of-range scaled distances.
+    pub fn policy(&self) -> RangePolicy {
+        if self.clamp {
+            RangePolicy::Clamp
+        } else {
+            RangePolicy::Error
+        }
+    }
+}
+
+/// One face of a zone as stored in a load field: vertices and area vector A·n (m²).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PatchSpec {
+    /// Vertices (1 for a surface particle, 2 for a 2D segment, 3 for a triangle) (m).
+    pub vertices: Vec<[f64; 3]>,
+    /// Area vector (m²).
+    pub area: [f64; 3],
+}
+
+/// The faces of one zone, as stored in a load field.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ZoneGeometry {
+    /// Zone name.
+    pub name: String,
+    /// Faces.
+    pub patches: Vec<PatchSpec>,
+}
+
+impl ZoneGeometry {
+    fn to_patches(&self) -> Vec<Patch> {
+        self.patches
+            .iter()
+            .map(|p| {
+                (
+                    p.vertices.iter().map(|v| Vector3::from(*v)).collect(),
+                    Vector3::from(p.area),
+                )
+            })
+            .collect()
+    }
 }
 
 impl LoadField {
@@ -104,7 +186,140 @@ impl LoadField {
                 }
             }
         }
+        if f.charge.is_some() {
+            let names: Vec<&str> = f.zones.iter().map(|z| z.name.as_str()).collect();
+            let geo: Vec<&str> = f.geometry.iter().map(|z| z.name.as_str()).collect();
+            if names != geo {
+                return Err(format!(
+                    "a charge field needs the faces of every zone, in zone order: zones {names:?}, geometry {geo:?}"
+                ));
+            }
+        }
+        let bad = |v: &[f64; 3]| v.iter().any(|x| !x.is_finite());
+        let patch_bad = f
+            .geometry
+            .iter()
+            .flat_map(|g| &g.patches)
+            .any(|p| p.vertices.is_empty() || p.vertices.iter().any(bad) || bad(&p.area));
+        if patch_bad || f.boundary.iter().flatten().any(bad) {
+            return Err(
+                "the stored zone faces or boundary hold a non-finite coordinate or an empty face"
+                    .into(),
+            );
+        }
         Ok(f)
+    }
+
+    /// The dimension of the stored structure: 3 when its boundary is made of triangles, 2 for
+    /// segments.
+    fn boundary_dim(&self) -> usize {
+        if self.boundary.first().is_some_and(|f| f.len() == 3) {
+            3
+        } else {
+            2
+        }
+    }
+
+    /// Whether `p` lies inside the stored structure (the crossing number of a ray from `p`
+    /// through the boundary is odd; the ray's direction is fixed and irrational against the
+    /// axes so that it misses edges and vertices of meshes on grids). False without a
+    /// stored boundary.
+    pub fn inside_structure(&self, p: &Vector3<f64>) -> bool {
+        if self.boundary.is_empty() {
+            return false;
+        }
+        let mut crossings = 0usize;
+        if self.boundary_dim() == 3 {
+            let d = Vector3::new(0.573_261_9, 0.618_033_9, 0.538_516_5).normalize();
+            for f in &self.boundary {
+                let [a, b, c] = [f[0], f[1], f[2]].map(Vector3::from);
+                // Möller–Trumbore.
+                let (e1, e2) = (b - a, c - a);
+                let h = d.cross(&e2);
+                let det = e1.dot(&h);
+                if det.abs() < 1e-300 {
+                    continue;
+                }
+                let s = p - a;
+                let u = s.dot(&h) / det;
+                let q = s.cross(&e1);
+                let v = d.dot(&q) / det;
+                let t = e2.dot(&q) / det;
+                if (0.0..=1.0).contains(&u) && v >= 0.0 && u + v <= 1.0 && t > 0.0 {
+                    crossings += 1;
+                }
+            }
+        } else {
+            // Ray along +x rotated slightly: crossing number against segments in the xy plane.
+            let (dx, dy) = (0.999_847_7, 0.017_452_4);
+            for f in &self.boundary {
+                let (a, b) = (f[0], f[1]);
+                let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+                let det = ex * dy - ey * dx;
+                if det.abs() < 1e-300 {
+                    continue;
+                }
+                let (sx, sy) = (a[0] - p.x, a[1] - p.y);
+                // p + t d = a + u e
+                let t = (sx * ey - sy * ex) / -det;
+                let u = (sx * dy - sy * dx) / -det;
+                if t > 0.0 && (0.0..=1.0).contains(&u) {
+                    crossings += 1;
+                }
+            }
+        }
+        crossings % 2 == 1
+    }
+
+    /// The field of another charge on the same zones (a parameterised load FMU leaving
+    /// initialization): refuses a mass that is not > 0, a centre inside the structure, a
+    /// scaled distance out of the fits' range (unless the field clamps), with the reason.
+    /// Returns the field and the clamp warnings.
+    pub fn recharged(&self, charge: &Charge) -> Result<(LoadField, Vec<String>), String> {
+        let spec = self.charge.as_ref().ok_or(
+            "this load field was made from gauges, not from a charge: it has no charge parameters",
+        )?;
+        if !(charge.mass.is_finite() && charge.mass > 0.0) {
+            return Err(format!(
+                "charge.mass = {} kg: the TNT-equivalent mass must be finite and > 0",
+                charge.mass
+            ));
+        }
+        let p = charge.position;
+        if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+            return Err(format!(
+                "charge position ({}, {}, {}) is not finite",
+                p.x, p.y, p.z
+            ));
+        }
+        if self.inside_structure(&p) {
+            return Err(format!(
+                "the charge centre ({}, {}, {}) m is inside the structure of scene {}: a charge must be outside the material it loads",
+                p.x, p.y, p.z, self.scene
+            ));
+        }
+        let zones: Vec<(String, Vec<Patch>)> = self
+            .geometry
+            .iter()
+            .map(|g| (g.name.clone(), g.to_patches()))
+            .collect();
+        let (z, warnings) = charge_zones(&zones, &self.scene, charge, spec.rule, spec.policy())
+            .map_err(|e| {
+                if spec.clamp {
+                    e
+                } else {
+                    format!("{e} (this load FMU was packaged without --clamp)")
+                }
+            })?;
+        let mut f = self.clone();
+        f.source = describe_charge(charge, spec.rule);
+        f.zones = z;
+        f.charge = Some(ChargeSpec {
+            mass: charge.mass,
+            position: [p.x, p.y, p.z],
+            ..spec.clone()
+        });
+        Ok((f, warnings))
     }
 
     /// The TOML text of the field.
@@ -220,7 +435,8 @@ pub fn area_centroid(facets: &[Facet]) -> Vector3<f64> {
 }
 
 /// How a charge's load on a zone's facets becomes the zone's history.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum ZoneRule {
     /// Area-weighted sum of the pulses over the zone's faces (force-equivalent).
     Area,
@@ -373,18 +589,31 @@ pub fn from_charge(
     rule: ZoneRule,
     policy: RangePolicy,
 ) -> Result<(Vec<ZoneLoad>, Vec<String>), String> {
+    let zones: Vec<(String, Vec<Patch>)> = (0..world.zones.len())
+        .map(|zi| (world.zones[zi].name.clone(), zone_patches(world, zi)))
+        .collect();
+    charge_zones(&zones, name, charge, rule, policy)
+}
+
+/// The load field of a charge on zones given by their faces (name, faces).
+pub fn charge_zones(
+    zones_in: &[(String, Vec<Patch>)],
+    name: &str,
+    charge: &Charge,
+    rule: ZoneRule,
+    policy: RangePolicy,
+) -> Result<(Vec<ZoneLoad>, Vec<String>), String> {
     let mut zones = Vec::new();
     let mut warnings = Vec::new();
-    for (zi, z) in world.zones.iter().enumerate() {
-        let patches = zone_patches(world, zi);
+    for (zname, patches) in zones_in {
         if patches.is_empty() {
-            return Err(format!("scene {name}: load zone {} has no faces", z.name));
+            return Err(format!("scene {name}: load zone {zname} has no faces"));
         }
         let total: f64 = patches.iter().map(|f| f.1.norm()).sum();
         // (point, normal, weight in the zone)
         let mut points: Vec<(Vector3<f64>, Vector3<f64>, f64)> = Vec::new();
         let mut warned = None;
-        for p in &patches {
+        for p in patches {
             let area = p.1.norm();
             let n = if area > 0.0 { p.1 / area } else { p.1 };
             let w_face = if total > 0.0 {
@@ -393,7 +622,7 @@ pub fn from_charge(
                 1.0 / patches.len() as f64
             };
             let (pts, w) =
-                face_points(charge, p, policy).map_err(|e| format!("load zone {}: {e}", z.name))?;
+                face_points(charge, p, policy).map_err(|e| format!("load zone {zname}: {e}"))?;
             if warned.is_none() {
                 warned = w;
             }
@@ -413,18 +642,87 @@ pub fn from_charge(
         let mut terms = Vec::with_capacity(points.len());
         for (c, n, weight) in points {
             let (h, _, _) = face_history(charge, &c, &n, policy)
-                .map_err(|e| format!("load zone {}: {e}", z.name))?;
+                .map_err(|e| format!("load zone {zname}: {e}"))?;
             terms.push(Term { weight, history: h });
         }
         if let Some(w) = warned {
-            warnings.push(format!("load zone {}: {w}", z.name));
+            warnings.push(format!("load zone {zname}: {w}"));
         }
         zones.push(ZoneLoad {
-            name: z.name.clone(),
+            name: zname.clone(),
             terms,
         });
     }
     Ok((zones, warnings))
+}
+
+/// The structure's boundary at t = 0: the faces of the mesh elements seen by one element only
+/// (triangles in 3D, segments in 2D), as vertex lists.
+pub fn boundary(world: &World) -> Vec<Vec<[f64; 3]>> {
+    let Some(f) = &world.fem else {
+        return vec![];
+    };
+    let mut count: std::collections::HashMap<Vec<u32>, (usize, Vec<u32>)> =
+        std::collections::HashMap::new();
+    for e in &f.elems {
+        let n = e.nodes;
+        let faces: Vec<Vec<u32>> = if world.dim == 3 {
+            vec![
+                vec![n[0], n[1], n[2]],
+                vec![n[0], n[1], n[3]],
+                vec![n[0], n[2], n[3]],
+                vec![n[1], n[2], n[3]],
+            ]
+        } else {
+            vec![vec![n[0], n[1]], vec![n[1], n[2]], vec![n[2], n[0]]]
+        };
+        for face in faces {
+            let mut key = face.clone();
+            key.sort_unstable();
+            count.entry(key).or_insert((0, face)).0 += 1;
+        }
+    }
+    let mut out: Vec<Vec<[f64; 3]>> = count
+        .into_values()
+        .filter(|(c, _)| *c == 1)
+        .map(|(_, face)| {
+            face.iter()
+                .map(|&i| {
+                    let x = f.x0[i as usize];
+                    [x.x, x.y, x.z]
+                })
+                .collect()
+        })
+        .collect();
+    // A stable order: the same scene gives the same load.toml (and token).
+    out.sort_by(|a, b| {
+        a.iter()
+            .flatten()
+            .zip(b.iter().flatten())
+            .map(|(x, y)| x.total_cmp(y))
+            .find(|o| o.is_ne())
+            .unwrap_or(std::cmp::Ordering::Equal)
+    });
+    out
+}
+
+fn describe_charge(c: &Charge, rule: ZoneRule) -> String {
+    let p = c.position;
+    format!(
+        "Kingery-Bulmash {} burst of {} kg TNT at ({}, {}, {}), {} rule",
+        match c.burst {
+            super::blast::Burst::FreeAir => "free-air",
+            super::blast::Burst::Surface => "surface",
+        },
+        c.mass,
+        p.x,
+        p.y,
+        p.z,
+        match rule {
+            ZoneRule::Area => "area-weighted",
+            ZoneRule::Nearest => "nearest-face",
+        }
+    )
 }
 
 /// Bounding box of a world's nodes and particles at t = 0, [min, max] (m); None when empty.
@@ -604,26 +902,37 @@ pub fn for_scene(
         name: "load field".into(),
         message,
     };
+    let mut charge = None;
     let (zones, warnings, what) = match source {
         FieldSource::Charge(c, rule, policy) => {
+            let probe = LoadField {
+                scene: name.clone(),
+                source: String::new(),
+                end_time: 0.0,
+                output_interval: 0.0,
+                bounds: None,
+                zones: vec![],
+                charge: None,
+                geometry: vec![],
+                boundary: boundary(&world),
+            };
+            if probe.inside_structure(&c.position) {
+                let p = c.position;
+                return Err(bad(format!(
+                    "the charge centre ({}, {}, {}) m is inside the structure of scene {name}: a charge must be outside the material it loads",
+                    p.x, p.y, p.z
+                )));
+            }
             let (z, w) = from_charge(&world, &name, c, *rule, *policy).map_err(bad)?;
             let p = c.position;
-            let what = format!(
-                "Kingery-Bulmash {} burst of {} kg TNT at ({}, {}, {}), {} rule",
-                match c.burst {
-                    super::blast::Burst::FreeAir => "free-air",
-                    super::blast::Burst::Surface => "surface",
-                },
-                c.mass,
-                p.x,
-                p.y,
-                p.z,
-                match rule {
-                    ZoneRule::Area => "area-weighted",
-                    ZoneRule::Nearest => "nearest-face",
-                }
-            );
-            (z, w, what)
+            charge = Some(ChargeSpec {
+                mass: c.mass,
+                position: [p.x, p.y, p.z],
+                burst: c.burst,
+                rule: *rule,
+                clamp: *policy == RangePolicy::Clamp,
+            });
+            (z, w, describe_charge(c, *rule))
         }
         FieldSource::Gauges(g, rule, file) => (
             from_gauges(&world, g, *rule),
@@ -649,6 +958,28 @@ pub fn for_scene(
             output_interval: scene.scene.output_interval,
             bounds: bounds(&world),
             zones,
+            geometry: if charge.is_some() {
+                (0..world.zones.len())
+                    .map(|zi| ZoneGeometry {
+                        name: world.zones[zi].name.clone(),
+                        patches: zone_patches(&world, zi)
+                            .into_iter()
+                            .map(|(v, a)| PatchSpec {
+                                vertices: v.iter().map(|x| [x.x, x.y, x.z]).collect(),
+                                area: [a.x, a.y, a.z],
+                            })
+                            .collect(),
+                    })
+                    .collect()
+            } else {
+                vec![]
+            },
+            boundary: if charge.is_some() {
+                boundary(&world)
+            } else {
+                vec![]
+            },
+            charge,
         },
         warnings,
     ))
