@@ -6,7 +6,8 @@
 //!
 //! Row layout: the [`SCALARS`] in order, then per monitor `monitor.<name>.displacement.x|y|z`
 //! (2 or 3, the scene's dimension), then per zone `load.<zone>.normalDisplacement` and
-//! `load.<zone>.normalVelocity`.
+//! `load.<zone>.normalVelocity`, then per zone the damage outputs [`ZONE_DAMAGE`]
+//! (`load.<zone>.damageDepth`, `damagedVolume`, `breach`; [`crate::metrics::damage`]).
 //!
 //! The row is computed on demand: [`Row`] fills the cheap columns on first read after a step
 //! and the fragment columns (a union–find over the bonds) only when one of them is read.
@@ -39,11 +40,13 @@ pub enum Quantity {
     Count,
     /// Pa·s.
     Impulse,
+    /// m³.
+    Volume,
 }
 
 impl Quantity {
     /// All of them, in declaration order.
-    pub const ALL: [Quantity; 11] = [
+    pub const ALL: [Quantity; 12] = [
         Quantity::Time,
         Quantity::Pressure,
         Quantity::Stress,
@@ -55,6 +58,7 @@ impl Quantity {
         Quantity::Ratio,
         Quantity::Count,
         Quantity::Impulse,
+        Quantity::Volume,
     ];
 
     /// Name of the declared type (and of the quantity).
@@ -71,6 +75,7 @@ impl Quantity {
             Quantity::Ratio => "Ratio",
             Quantity::Count => "Count",
             Quantity::Impulse => "Impulse",
+            Quantity::Volume => "Volume",
         }
     }
 
@@ -85,6 +90,7 @@ impl Quantity {
             Quantity::Energy => "J",
             Quantity::Fraction | Quantity::Ratio | Quantity::Count => "1",
             Quantity::Impulse => "Pa.s",
+            Quantity::Volume => "m3",
         }
     }
 
@@ -299,9 +305,40 @@ pub fn zone_output(name: &str, k: usize) -> String {
     format!("load.{name}.{}", ZONE_OUTPUTS[k].0)
 }
 
+/// The three per-zone damage outputs (issue 19.3, [`crate::metrics::damage`]): name suffix,
+/// quantity, minimum, maximum, description.
+pub const ZONE_DAMAGE: [(&str, Quantity, Option<f64>, Option<f64>, &str); 3] = [
+    (
+        "damageDepth",
+        Quantity::Length,
+        ZERO,
+        None,
+        "Depth below the faces (along their inward normal, reference configuration) reached by damaged material (converted elements, particles with broken bonds) contiguous from the face",
+    ),
+    (
+        "damagedVolume",
+        Quantity::Volume,
+        ZERO,
+        None,
+        "Volume of the converted elements (and broken-bond particles of unmeshed bodies) under the faces",
+    ),
+    (
+        "breach",
+        Quantity::Fraction,
+        ZERO,
+        Some(1.0),
+        "1 when damage reaches the opposite free face through the thickness under some face, else 0",
+    ),
+];
+
+/// Name of damage output `k` of zone `name` (as for [`monitor_output`]).
+pub fn zone_damage_output(name: &str, k: usize) -> String {
+    format!("load.{name}.{}", ZONE_DAMAGE[k].0)
+}
+
 /// Length of the row of a world with `monitors` monitors, `zones` zones in dimension `dim`.
 pub fn row_len(dim: usize, monitors: usize, zones: usize) -> usize {
-    SCALARS.len() + monitors * dim + ZONE_OUTPUTS.len() * zones
+    SCALARS.len() + monitors * dim + (ZONE_OUTPUTS.len() + ZONE_DAMAGE.len()) * zones
 }
 
 /// The column names of `world`'s row (raw scene names), in order.
@@ -312,6 +349,9 @@ pub fn names(world: &World) -> Vec<String> {
     }
     for z in &world.zones {
         n.extend((0..ZONE_OUTPUTS.len()).map(|k| zone_output(&z.name, k)));
+    }
+    for z in &world.zones {
+        n.extend((0..ZONE_DAMAGE.len()).map(|k| zone_damage_output(&z.name, k)));
     }
     n
 }
@@ -403,6 +443,15 @@ fn fill_base(world: &World, v: &mut Vec<f64>) {
         v[k] = un;
         v[k + 1] = vn;
         k += 2;
+    }
+    if world.zones.is_empty() {
+        return;
+    }
+    for d in crate::metrics::damage::zone_damage(world) {
+        v[k] = d.depth;
+        v[k + 1] = d.volume;
+        v[k + 2] = if d.breach { 1.0 } else { 0.0 };
+        k += 3;
     }
 }
 

@@ -628,8 +628,21 @@ fn a_whole_run_gives_finite_outputs_and_moves_the_monitor() {
     assert_eq!(time[0], t);
     let out = fmu.outputs(&table);
     assert!(out.iter().all(|x| x.is_finite()));
-    let u = &out[out.len() - 3..];
-    assert!(u[2] < 0.0, "pressure on top pushes the top down: {u:?}");
+    // The monitor's displacement z, found by name (outputs come in value-reference order).
+    let outs: Vec<&Var> = table
+        .vars
+        .iter()
+        .filter(|v| v.causality == Causality::Output)
+        .collect();
+    let k = outs
+        .iter()
+        .position(|v| v.name.starts_with("monitor.") && v.name.ends_with(".displacement.z"))
+        .unwrap();
+    assert!(
+        out[k] < 0.0,
+        "pressure on top pushes the top down: {}",
+        out[k]
+    );
     // Past the stop time: refused.
     let (s, _, _) = fmu.step(t, 2e-5);
     assert_eq!(s, ERROR);

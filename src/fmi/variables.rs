@@ -14,6 +14,7 @@
 //! | 2000…  | the 17 scalar outputs of [`crate::outputs::SCALARS`], in order (4 counts are UInt64) |
 //! | 2100…  | `monitor.<name>.displacement.x|y|z`, monitor m axis a at 2100 + 3 m + a     |
 //! | 3000…  | `load.<zone>.normalDisplacement`, `load.<zone>.normalVelocity`, 2 per zone   |
+//! | 5000…  | `load.<zone>.damageDepth`, `damagedVolume`, `breach`, 3 per zone             |
 //!
 //! Parameters have variability `fixed`: the scene (with them applied) is built when the
 //! importer leaves initialization mode, and a built world cannot take another strength or
@@ -46,6 +47,9 @@ pub const VR_ZONE_OUTPUTS: u32 = 3000;
 pub const VR_CHARGE_MASS: u32 = 1;
 /// `charge.burst` of a parameterised load FMU.
 pub const VR_CHARGE_BURST: u32 = 5;
+
+/// First zone damage output (zone i, output k of [`outputs::ZONE_DAMAGE`]: 5000 + 3i + k).
+pub const VR_ZONE_DAMAGE: u32 = 5000;
 
 /// Declared minimum of `solver.dtSafety` and `solver.switchRatio`, fractions in (0, 1]: FMI 3.0
 /// has no exclusive bound (`min` is inclusive), so a small positive one stands for "> 0" (a
@@ -88,6 +92,7 @@ pub fn base_unit(unit: &str) -> [i32; 3] {
         "kg" => [1, 0, 0],
         "J" => [1, 2, -2],
         "Pa.s" => [1, -1, -1],
+        "m3" => [0, 3, 0],
         _ => [0, 0, 0],
     }
 }
@@ -405,6 +410,25 @@ impl Table {
                     max: None,
                     binding: Binding::Output {
                         column: zone0 + 2 * i + k,
+                    },
+                });
+            }
+        }
+        let damage0 = zone0 + outputs::ZONE_OUTPUTS.len() * scene.zones.len();
+        for (i, z) in scene.zones.iter().enumerate() {
+            for (k, (_, q, min, max, d)) in outputs::ZONE_DAMAGE.iter().enumerate() {
+                vars.push(Var {
+                    vr: VR_ZONE_DAMAGE + 3 * i as u32 + k as u32,
+                    name: outputs::zone_damage_output(&element(&z.name), k),
+                    description: format!("{d} of load zone {}", z.name),
+                    causality: Causality::Output,
+                    ty: Type::Float64,
+                    quantity: Some(*q),
+                    start: None,
+                    min: *min,
+                    max: *max,
+                    binding: Binding::Output {
+                        column: damage0 + 3 * i + k,
                     },
                 });
             }

@@ -13,6 +13,7 @@
 //!
 //! The output row itself (`World::outputs`) is in [`outputs`].
 
+pub mod damage;
 pub mod outputs;
 
 use crate::dem::Dem;
