@@ -305,9 +305,18 @@ pub fn zone_output(name: &str, k: usize) -> String {
     format!("load.{name}.{}", ZONE_OUTPUTS[k].0)
 }
 
+/// A per-zone damage output: name suffix, quantity, minimum, maximum, description.
+pub type DamageOutput = (
+    &'static str,
+    Quantity,
+    Option<f64>,
+    Option<f64>,
+    &'static str,
+);
+
 /// The three per-zone damage outputs (issue 19.3, [`crate::metrics::damage`]): name suffix,
 /// quantity, minimum, maximum, description.
-pub const ZONE_DAMAGE: [(&str, Quantity, Option<f64>, Option<f64>, &str); 3] = [
+pub const ZONE_DAMAGE: [DamageOutput; 3] = [
     (
         "damageDepth",
         Quantity::Length,

@@ -85,11 +85,16 @@ fn columns(world: &World, z: &Zone) -> Vec<Column> {
     out
 }
 
+/// A converted element: its reference nodes, centroid and volume.
+type Converted = (Vec<Vector3<f64>>, Vector3<f64>, f64);
+/// A particle with a broken bond: reference centre, radius, volume counted.
+type Broken = (Vector3<f64>, f64, f64);
+
 /// The damage of every zone of `world`, in zone order.
 pub fn zone_damage(world: &World) -> Vec<ZoneDamage> {
     // Damaged items: (reference centre, depth half-extent source) as intervals per column.
     // Converted elements: their used nodes; broken-bond particles: centre and radius.
-    let mut converted: Vec<(Vec<Vector3<f64>>, Vector3<f64>, f64)> = Vec::new();
+    let mut converted: Vec<Converted> = Vec::new();
     let mut mesh_bodies: Vec<u32> = Vec::new();
     if let Some(f) = &world.fem {
         for e in &f.elems {
@@ -105,7 +110,7 @@ pub fn zone_damage(world: &World) -> Vec<ZoneDamage> {
             converted.push((v, c, e.volume));
         }
     }
-    let mut broken: Vec<(Vector3<f64>, f64, f64)> = Vec::new();
+    let mut broken: Vec<Broken> = Vec::new();
     if let Some(d) = &world.dem {
         let mut hit = vec![false; d.x_ref.len()];
         for b in d.bonds.iter().filter(|b| b.broken) {
@@ -135,12 +140,7 @@ pub fn zone_damage(world: &World) -> Vec<ZoneDamage> {
         .collect()
 }
 
-fn zone(
-    world: &World,
-    z: &Zone,
-    converted: &[(Vec<Vector3<f64>>, Vector3<f64>, f64)],
-    broken: &[(Vector3<f64>, f64, f64)],
-) -> ZoneDamage {
+fn zone(world: &World, z: &Zone, converted: &[Converted], broken: &[Broken]) -> ZoneDamage {
     let cols = columns(world, z);
     let mut out = ZoneDamage::default();
     if cols.is_empty() {
