@@ -76,7 +76,7 @@ fn damage_through_the_thickness_is_a_breach() {
 fn a_spall_of_the_back_face_alone_has_volume_but_no_depth() {
     // What the slab's 0.5 kg and 2 kg charges convert: bottom elements at the supports.
     let mut w = slab();
-    let n = convert(&mut w, |x, y| (x < 0.08 || x > 1.12) && y < 0.04);
+    let n = convert(&mut w, |x, y| !(0.08..=1.12).contains(&x) && y < 0.04);
     assert_eq!(n, 8);
     let d = zone_damage(&w)[0];
     assert_eq!(d.depth, 0.0);
