@@ -116,9 +116,25 @@ class Component:
             cols += [n] if k == 1 and not self.vars[n].dimensions else [f"{n}[{i + 1}]" for i in range(k)]
         return cols
 
+    def set_parameters(self, values: dict):
+        """Parameters before initialization, each with the setter of its type (the load FMU's
+        charge.burst is UInt64)."""
+        for n, x in (values or {}).items():
+            if n not in self.vars:
+                raise CosimError(f"{self.path.name} has no variable {n}")
+            if self.vars[n].type == "UInt64":
+                self.fmu.setUInt64([self.vars[n].valueReference], [int(x)])
+            else:
+                self.fmu.setFloat64([self.vars[n].valueReference], [float(x)])
+
     def init(self, start: float, stop: float | None):
         self.fmu.enterInitializationMode(startTime=start, stopTime=stop)
-        self.fmu.exitInitializationMode()
+        try:
+            self.fmu.exitInitializationMode()
+        except FMICallException as e:
+            # A refused parameter (the load FMU's charge): its reason is in the log.
+            raise CosimError(f"{self.name} FMU refused to leave initialization: {e}; "
+                             + " | ".join(self.log[-3:])) from None
         self.time = start
 
     def get(self, names: list[str]) -> list[float]:
@@ -279,8 +295,11 @@ class Result:
 
 
 def cosimulate(structure_fmu: Path, load_fmu: Path, stop: float, step: float, intermediate: bool = True,
-               min_step: float | None = None, connections=None, on_step=None) -> Result:
-    """Runs the coupled system from 0 to `stop` with communication step `step`."""
+               min_step: float | None = None, connections=None, on_step=None,
+               load_parameters: dict | None = None) -> Result:
+    """Runs the coupled system from 0 to `stop` with communication step `step`;
+    `load_parameters` (e.g. {"charge.mass": 2.0}) are set on the load FMU before its
+    initialization (a parameterised load FMU: one archive for every scenario)."""
     min_step = step / 64 if min_step is None else min_step
     state = {"load": None, "structure": None, "error": None, "calls": 0}
     load = Component(load_fmu, "load")
@@ -310,6 +329,7 @@ def cosimulate(structure_fmu: Path, load_fmu: Path, stop: float, step: float, in
     res = Result(columns=["time"] + structure.columns() + [f"applied.{n}" for n in to_structure])
     t0 = _time.perf_counter()
     try:
+        load.set_parameters(load_parameters)
         load.init(0.0, stop)
         structure.init(0.0, stop)
         structure.set(to_structure, load.get(from_load))

@@ -14,8 +14,11 @@ metrics → a downstream indicator → a results table and a plot.
 4. Metrics: at the end, damage.convertedFraction, damage.brokenBondFraction,
    fragments.count/largestMass/ejectedMass/maxSpeed/kineticEnergy; over the run, the largest
    damage.maxTrescaRatio and the peak pressure applied.
-5. Indicator (documented, deliberately simple; thresholds are options):
-   - `breach`  : convertedFraction ≥ --breach-fraction (default 0.05) AND
+5. Indicator (documented, deliberately simple; thresholds are options; `indicator()`):
+   - `breach`  : with the FMU's spatial outputs, a zone's `load.<zone>.breach` set by the
+                 blast (damage from the loaded face through the thickness under the zone);
+                 where it was set at t = 0 already, or without them, the global rule:
+                 convertedFraction ≥ --breach-fraction (default 0.05) AND
                  ejectedMass ≥ --breach-mass (default 1 % of the structure's mass, from the
                  scene's bodies: density × volume; 2D: × thickness) — material has both failed
                  and left the structure;
@@ -114,18 +117,35 @@ def checked_mass(scene: Path) -> float:
     return float(m.group(1)) if m else float("nan")
 
 
+def zone_names(m: dict) -> list[str]:
+    """The load zones whose spatial damage outputs (`load.<zone>.breach`, issue 19.3) are in `m`."""
+    return [k[len("load."):-len(".breach")] for k in m if k.startswith("load.") and k.endswith(".breach")]
+
+
 def indicator(m: dict, breach_fraction: float, breach_mass: float, initial: dict | None = None) -> str:
     """The downstream class of the metrics `m` at the end of a run. `initial` holds the
     metrics at t = 0: what a scene converts before any load (`discrete_region`) or has broken
-    already is not damage; only what the blast adds counts."""
+    already is not damage; only what the blast adds counts.
+
+    With the FMU's spatial outputs (`load.<zone>.breach`, `damageDepth`): `breach` when some
+    zone's through-thickness flag is set at the end and was not at t = 0 (damage from the
+    loaded face through to the opposite free face, under the zone); when it was set at t = 0
+    already (a pre-converted region spanning the thickness, as dam.toml's crest sphere), the
+    flag cannot tell and the global rule below decides. Without them (older FMUs): `breach`
+    when convertedFraction ≥ breach_fraction and ejectedMass ≥ breach_mass (global)."""
     base = initial or {}
     converted = m["damage.convertedFraction"] - base.get("damage.convertedFraction", 0.0)
     broken = m["damage.brokenBondFraction"] - base.get("damage.brokenBondFraction", 0.0)
     ejected = m["fragments.ejectedMass"] - base.get("fragments.ejectedMass", 0.0)
-    if converted >= breach_fraction and ejected >= breach_mass:
+    zones = zone_names(m)
+    spatial = [z for z in zones if base.get(f"load.{z}.breach", 0.0) < 0.5]
+    if any(m[f"load.{z}.breach"] >= 0.5 for z in spatial):
         return "breach"
+    if (not spatial) and converted >= breach_fraction and ejected >= breach_mass:
+        return "breach"
+    deeper = any(m[f"load.{z}.damageDepth"] > base.get(f"load.{z}.damageDepth", 0.0) for z in zones)
     # Fractions are sums of element volumes over a total: their round-off is ~1e-15.
-    if converted > 1e-12 or broken > 1e-12:
+    if converted > 1e-12 or broken > 1e-12 or deeper:
         return "damage"
     return "elastic"
 
@@ -135,29 +155,59 @@ def run_scenario(scene: Path, structure_fmu: Path, mass: float, position, surfac
                  breach_mass: float | None = None, clamp: bool = False) -> tuple[dict, "cm.Result"]:
     """One scenario of the chain; returns (summary row, co-simulation result). Raises on a
     bad scenario (e.g. a scaled distance out of the K-B range without --clamp)."""
-    t0 = _time.perf_counter()
     workdir.mkdir(parents=True, exist_ok=True)
     load = cm.package_load(scene, workdir / "load.fmu", mass, position, surface, clamp=clamp)
+    if breach_mass is None:
+        breach_mass = 0.01 * structure_mass(scene)
+    return run_fmus(scene.stem, structure_fmu, load, mass, position, surface, stop, step,
+                    breach_fraction, breach_mass)
+
+
+def run_fmus(scene_name: str, structure_fmu: Path, load_fmu: Path, mass: float, position, surface: bool,
+             stop: float | None, step: float | None, breach_fraction: float, breach_mass: float,
+             set_charge: bool = False) -> tuple[dict, "cm.Result"]:
+    """One scenario from the two FMUs alone (no scene, no demfem binary: what a sweep's
+    worker runs). With `set_charge` the load FMU is a parameterised one and the charge goes in
+    as its parameters charge.mass, charge.x|y|z, charge.burst; a charge it refuses (mass ≤ 0,
+    inside the structure, scaled distance out of range) is a failed row with its reason."""
+    t0 = _time.perf_counter()
     de = cm.read_model_description(str(structure_fmu)).defaultExperiment
     stop = stop or float(de.stopTime)
     step = step or float(de.stepSize)
-    res = cm.cosimulate(structure_fmu, load, stop, step, intermediate=True)
+    params = None
+    if set_charge:
+        p = list(position) + [0.0] * (3 - len(position))
+        params = {"charge.mass": mass, "charge.x": p[0], "charge.y": p[1], "charge.z": p[2],
+                  "charge.burst": 1 if surface else 0}
+    res = cm.cosimulate(structure_fmu, load_fmu, stop, step, intermediate=True, load_parameters=params)
+    row = {
+        "scene": scene_name, "charge_kg": mass, "x": position[0], "y": position[1],
+        "z": position[2] if len(position) > 2 else 0.0, "burst": "surface" if surface else "free_air",
+        "stop_s": stop, "step_s": step,
+    }
+    if not res.rows:
+        row.update(status="failed", message=res.failure or "no output", discards=res.discards,
+                   wall_s=_time.perf_counter() - t0)
+        return row, res
     last = dict(zip(res.columns, res.rows[-1]))
     first = dict(zip(res.columns, res.rows[0]))  # the state at t = 0, before any load
     arr = res.array()
     pcols = [i for i, c in enumerate(res.columns) if c.startswith("applied.")]
-    row = {
-        "scene": scene.stem, "charge_kg": mass, "x": position[0], "y": position[1],
-        "z": position[2] if len(position) > 2 else 0.0, "burst": "surface" if surface else "free_air",
-        "stop_s": stop, "step_s": step, "t_reached_s": last["time"],
+    row.update({
+        "t_reached_s": last["time"],
         "peak_pressure_Pa": float(arr[:, pcols].max()) if pcols else 0.0,
         "max_tresca_ratio": float(arr[:, res.columns.index("damage.maxTrescaRatio")].max()),
-    }
+    })
     row.update({k: last[k] for k in SUMMARY})
     row["initial_convertedFraction"] = first["damage.convertedFraction"]
     row["added_convertedFraction"] = last["damage.convertedFraction"] - first["damage.convertedFraction"]
-    if breach_mass is None:
-        breach_mass = 0.01 * structure_mass(scene)
+    zones = zone_names(last)
+    if zones:
+        row["damage_depth_m"] = max(last[f"load.{z}.damageDepth"] for z in zones)
+        row["initial_damage_depth_m"] = max(first[f"load.{z}.damageDepth"] for z in zones)
+        row["damaged_volume_m3"] = sum(last[f"load.{z}.damagedVolume"] for z in zones)
+        row["breach_zones"] = " ".join(z for z in zones if last[f"load.{z}.breach"] >= 0.5
+                                       and first[f"load.{z}.breach"] < 0.5)
     row["indicator"] = (indicator(last, breach_fraction, breach_mass, first) if not math.isnan(breach_mass)
                         else "unknown")
     row["discards"] = res.discards
