@@ -235,7 +235,7 @@ def test_a_small_dask_sweep_records_every_scenario(tmp_path):
         assert r["indicator"] in ("elastic", "damage", "breach") and r["wall_s"] > 0
     paths = sweep.write(rows, tmp_path)
     text = paths[0].read_text().splitlines()
-    assert len(text) == 3 and text[0].startswith("scene,charge_kg")
+    assert len(text) == 3 and text[0].startswith("case,scene,scene_hash,structure_token,load_token,charge_kg")
     structure = tmp_path / "slab.fmu"
     serial, _ = dam_chain.run_scenario(SLAB, structure, 0.5, [0.3, 0.72], False, tmp_path / "serial", 3e-4, 2e-5)
     for k in dam_chain.SUMMARY + ["peak_pressure_Pa", "max_tresca_ratio", "indicator"]:

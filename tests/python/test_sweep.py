@@ -38,6 +38,12 @@ def test_sweep_outcome_grows_with_the_charge(tmp_path):
         assert all(b > a for a, b in zip(peaks, peaks[1:])), peaks
         assert all(b >= a for a, b in zip(added, added[1:])), added
         assert all(b >= a for a, b in zip(broken, broken[1:])), broken
+        # Issue 19.3: the damage depth under the zone does not fall with the charge either
+        # (0 at 0.1 and 0.5 kg — at 0.5 kg only support elements convert — and the whole
+        # 0.12 m thickness, a breach, at 1 kg).
+        depth = [r["damage_depth_m"] for r in line]
+        assert all(b >= a for a, b in zip(depth, depth[1:])), depth
+        assert depth[-1] > 0.0
         # The slab starts intact: what it converts is what the blast adds.
         assert all(r["initial_convertedFraction"] == 0.0 for r in line)
     classes = {r["indicator"] for r in rows}
