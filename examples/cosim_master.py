@@ -21,6 +21,9 @@ What it does:
 - saves both FMU states before each step; when the structure returns fmi3Discard, restores
   both and retries with half the step (down to `--min-step`), then grows the step back;
 - writes results.csv: time, every structure output, and the pressures applied.
+- `cosimulate(..., load_parameters={"charge.mass": 2.0, "charge.x": ...})` sets a
+  parameterised load FMU's charge before its initialization (one load FMU for many
+  scenarios; a charge it refuses raises CosimError with the FMU's reason).
 
 SSP: FMPy 0.3.32's `simulate_ssp` instantiates every non-FMI-1.0 component as an FMI 2.0 slave
 (`FMU2Slave`), so it cannot run these FMI 3.0 FMUs. `--ssd FILE` writes the connections as an

@@ -299,6 +299,7 @@ impl Instance {
                 field.source
             ),
         );
+        let core = Core::new(start_parameters(&table));
         Ok(Instance {
             tag: TAG,
             name: setup.name,
@@ -306,13 +307,13 @@ impl Instance {
             token,
             kind: Kind::Load(Box::new(field)),
             min_pressure: 0.0,
-            table: table.clone(),
+            table,
             // A load FMU has no inputs to refresh: it never calls back.
             intermediate: None,
             early_return_allowed: setup.early_return_allowed,
             mode: Cell::new(Mode::Instantiated),
             inputs: RefCell::new(vec![]),
-            core: RefCell::new(Core::new(start_parameters(&table))),
+            core: RefCell::new(core),
         })
     }
 
