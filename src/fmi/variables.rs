@@ -14,6 +14,7 @@
 //! | 2000…  | the 19 scalar outputs of [`crate::outputs::SCALARS`], in order (4 counts are UInt64) |
 //! | 2100…  | `monitor.<name>.displacement.x|y|z`, monitor m axis a at 2100 + 3 m + a     |
 //! | 3000…  | `load.<zone>.normalDisplacement`, `load.<zone>.normalVelocity`, 2 per zone   |
+//! | 5000…  | `load.<zone>.damageDepth`, `damagedVolume`, `breach`, 3 per zone             |
 //!
 //! Parameters have variability `fixed`: the scene (with them applied) is built when the
 //! importer leaves initialization mode, and a built world cannot take another strength or
@@ -41,6 +42,14 @@ pub const VR_OUTPUTS: u32 = 2000;
 pub const VR_MONITORS: u32 = 2100;
 /// First zone output (zone i: `normalDisplacement` 3000 + 2i, `normalVelocity` 3001 + 2i).
 pub const VR_ZONE_OUTPUTS: u32 = 3000;
+
+/// `charge.mass` of a parameterised load FMU (`charge.x|y|z` follow at 2–4).
+pub const VR_CHARGE_MASS: u32 = 1;
+/// `charge.burst` of a parameterised load FMU.
+pub const VR_CHARGE_BURST: u32 = 5;
+
+/// First zone damage output (zone i, output k of [`outputs::ZONE_DAMAGE`]: 5000 + 3i + k).
+pub const VR_ZONE_DAMAGE: u32 = 5000;
 
 /// Declared minimum of `solver.dtSafety` and `solver.switchRatio`, fractions in (0, 1]: FMI 3.0
 /// has no exclusive bound (`min` is inclusive), so a small positive one stands for "> 0" (a
@@ -83,6 +92,7 @@ pub fn base_unit(unit: &str) -> [i32; 3] {
         "kg" => [1, 0, 0],
         "J" => [1, 2, -2],
         "Pa.s" => [1, -1, -1],
+        "m3" => [0, 3, 0],
         _ => [0, 0, 0],
     }
 }
@@ -159,6 +169,15 @@ pub enum Binding {
         /// Index into `scene.zones` (and `World::zones`).
         zone: usize,
     },
+    /// `charge.mass` of a parameterised load FMU.
+    ChargeMass,
+    /// `charge.x|y|z` of a parameterised load FMU.
+    ChargePosition {
+        /// 0, 1, 2.
+        axis: usize,
+    },
+    /// `charge.burst` of a parameterised load FMU: 0 free air, 1 surface.
+    ChargeBurst,
     /// Column `column` of the output row ([`crate::outputs`]).
     Output {
         /// Column.
@@ -395,6 +414,25 @@ impl Table {
                 });
             }
         }
+        let damage0 = zone0 + outputs::ZONE_OUTPUTS.len() * scene.zones.len();
+        for (i, z) in scene.zones.iter().enumerate() {
+            for (k, (_, q, min, max, d)) in outputs::ZONE_DAMAGE.iter().enumerate() {
+                vars.push(Var {
+                    vr: VR_ZONE_DAMAGE + 3 * i as u32 + k as u32,
+                    name: outputs::zone_damage_output(&element(&z.name), k),
+                    description: format!("{d} of load zone {}", z.name),
+                    causality: Causality::Output,
+                    ty: Type::Float64,
+                    quantity: Some(*q),
+                    start: None,
+                    min: *min,
+                    max: *max,
+                    binding: Binding::Output {
+                        column: damage0 + 3 * i + k,
+                    },
+                });
+            }
+        }
         vars.sort_by_key(|v| v.vr);
         let row_len = outputs::row_len(dim, scene.monitors.len(), scene.zones.len());
         Table { vars, row_len }
@@ -403,8 +441,65 @@ impl Table {
     /// The table of a load FMU (`demfem package-load`): `time`, and per zone the outputs
     /// `load.<zone>.pressure` (value reference 1000 + i, as the structure FMU's input of the
     /// same name) and `load.<zone>.impulse` (∫p dt, 2000 + i), functions of time only.
+    ///
+    /// A field made from a charge adds the parameters `charge.mass` (1), `charge.x|y|z`
+    /// (2–4) and `charge.burst` (5, UInt64: 0 free air, 1 surface), start values the
+    /// packaged charge: the zones' histories are made again from them on leaving
+    /// initialization mode.
     pub fn for_load(field: &crate::load::field::LoadField) -> Table {
         let mut vars = vec![Var::time()];
+        if let Some(c) = &field.charge {
+            let param = |vr, name: &str, description: String, ty, quantity, start, binding| Var {
+                vr,
+                name: name.into(),
+                description,
+                causality: Causality::Parameter,
+                ty,
+                quantity,
+                start: Some(start),
+                min: None,
+                max: None,
+                binding,
+            };
+            vars.push(param(
+                VR_CHARGE_MASS,
+                "charge.mass",
+                "TNT-equivalent mass of the charge, > 0 (kg)".into(),
+                Type::Float64,
+                Some(Quantity::Mass),
+                c.mass,
+                Binding::ChargeMass,
+            ));
+            for a in 0..3 {
+                vars.push(param(
+                    VR_CHARGE_MASS + 1 + a as u32,
+                    ["charge.x", "charge.y", "charge.z"][a],
+                    format!(
+                        "{} coordinate of the charge centre, outside the structure (m)",
+                        outputs::AXES[a]
+                    ),
+                    Type::Float64,
+                    Some(Quantity::Length),
+                    c.position[a],
+                    Binding::ChargePosition { axis: a },
+                ));
+            }
+            let mut burst = param(
+                VR_CHARGE_BURST,
+                "charge.burst",
+                "Burst type: 0 spherical free-air burst, 1 hemispherical surface burst".into(),
+                Type::UInt64,
+                None,
+                match c.burst {
+                    crate::load::blast::Burst::FreeAir => 0.0,
+                    crate::load::blast::Burst::Surface => 1.0,
+                },
+                Binding::ChargeBurst,
+            );
+            burst.min = Some(0.0);
+            burst.max = Some(1.0);
+            vars.push(burst);
+        }
         let n = field.zones.len();
         for (i, z) in field.zones.iter().enumerate() {
             for (k, (vr, what, q, d)) in [
