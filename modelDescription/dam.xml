@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="3.0" modelName="dam" instantiationToken="{11a8fd29-6d40-35ed-99f9-c04020620232}" description="demfem adaptive DEM/FEM blast solver, scene &quot;dam&quot; (3D, 1 bodies, 1 load zones, 3 monitors): pressures in, damage and fragment metrics out" author="the demfem developers" version="0.1.0" license="MIT" generationTool="demfem 0.1.0" generationDateAndTime="2026-12-21T18:24:49Z" variableNamingConvention="structured">
+<fmiModelDescription fmiVersion="3.0" modelName="dam" instantiationToken="{11a8fd29-6d40-35ed-99f9-c04020620232}" description="demfem adaptive DEM/FEM blast solver, scene &quot;dam&quot; (3D, 1 bodies, 1 load zones, 3 monitors): pressures in, damage and fragment metrics out" author="the demfem developers" version="0.1.0" license="MIT" generationTool="demfem 0.1.0" generationDateAndTime="2026-12-21T19:11:13Z" variableNamingConvention="structured">
   <CoSimulation modelIdentifier="demfem" needsExecutionTool="false" canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivatives="false" providesAdjointDerivatives="false" providesPerElementDependencies="false" canHandleVariableCommunicationStepSize="true" maxOutputDerivativeOrder="0" providesIntermediateUpdate="true" mightReturnEarlyFromDoStep="true" canReturnEarlyAfterIntermediateUpdate="true" hasEventMode="false" providesEvaluateDiscreteStates="false"/>
   <UnitDefinitions>
     <Unit name="1">
@@ -22,6 +22,9 @@
     <Unit name="m/s">
       <BaseUnit m="1" s="-1"/>
     </Unit>
+    <Unit name="m3">
+      <BaseUnit m="3"/>
+    </Unit>
     <Unit name="s">
       <BaseUnit s="1"/>
       <DisplayUnit name="ms" factor="1000"/>
@@ -37,6 +40,7 @@
     <Float64Type name="Energy" quantity="Energy" unit="J"/>
     <Float64Type name="Fraction" quantity="Fraction" unit="1"/>
     <Float64Type name="Ratio" quantity="Ratio" unit="1"/>
+    <Float64Type name="Volume" quantity="Volume" unit="m3"/>
   </TypeDefinitions>
   <LogCategories>
     <Category name="logEvents" description="Debug: initialization, scene loading, communication steps, early returns, FMU states"/>
@@ -85,6 +89,9 @@
     <Float64 name="monitor.crown_mid.displacement.z" valueReference="2108" description="Displacement along z of monitor point crown_mid at [0.0, 0.0, 15.0]" causality="output" variability="continuous" declaredType="Length" initial="calculated"/>
     <Float64 name="load.crest.normalDisplacement" valueReference="3000" description="Mean normal displacement of the faces of load zone crest, area-weighted, positive along the outward normal (two-way coupling)" causality="output" variability="continuous" declaredType="Length" initial="calculated"/>
     <Float64 name="load.crest.normalVelocity" valueReference="3001" description="Mean normal velocity of the faces of load zone crest, area-weighted, positive along the outward normal (two-way coupling)" causality="output" variability="continuous" declaredType="Velocity" initial="calculated"/>
+    <Float64 name="load.crest.damageDepth" valueReference="5000" description="Depth below the faces (along their inward normal, reference configuration) reached by damaged material (converted elements, particles with broken bonds) contiguous from the face of load zone crest" causality="output" variability="continuous" declaredType="Length" initial="calculated" min="0"/>
+    <Float64 name="load.crest.damagedVolume" valueReference="5001" description="Volume of the converted elements (and broken-bond particles of unmeshed bodies) under the faces of load zone crest" causality="output" variability="continuous" declaredType="Volume" initial="calculated" min="0"/>
+    <Float64 name="load.crest.breach" valueReference="5002" description="1 when damage reaches the opposite free face through the thickness under some face, else 0 of load zone crest" causality="output" variability="continuous" declaredType="Fraction" initial="calculated" min="0" max="1"/>
   </ModelVariables>
   <ModelStructure>
     <Output valueReference="2000" dependencies=""/>
@@ -117,6 +124,9 @@
     <Output valueReference="2108" dependencies=""/>
     <Output valueReference="3000" dependencies=""/>
     <Output valueReference="3001" dependencies=""/>
+    <Output valueReference="5000" dependencies=""/>
+    <Output valueReference="5001" dependencies=""/>
+    <Output valueReference="5002" dependencies=""/>
     <InitialUnknown valueReference="2000"/>
     <InitialUnknown valueReference="2001"/>
     <InitialUnknown valueReference="2002"/>
@@ -147,5 +157,8 @@
     <InitialUnknown valueReference="2108"/>
     <InitialUnknown valueReference="3000"/>
     <InitialUnknown valueReference="3001"/>
+    <InitialUnknown valueReference="5000"/>
+    <InitialUnknown valueReference="5001"/>
+    <InitialUnknown valueReference="5002"/>
   </ModelStructure>
 </fmiModelDescription>
