@@ -237,7 +237,9 @@ pub fn damaged_mass(dem: &Dem, full_mass: Option<&[f64]>) -> f64 {
             Some(&m) if m > 0.0 => m,
             _ => dem.mass[i],
         })
-        .sum()
+        // From +0: an empty f64 sum is −0, and an adaptive body with no damaged particle must
+        // read bit-equal to the same FEM body (tests/adaptive_equivalence.rs).
+        .fold(0.0, |a, m| a + m)
 }
 
 /// Fragment metrics of the particles.
