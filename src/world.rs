@@ -56,6 +56,21 @@ pub enum Source {
 /// A particle and its share of a loaded area (area vector, m²).
 pub type AreaShare = (u32, Vector3<f64>);
 
+/// A zone face of an adaptive body waiting for its element's particles.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct PendingFace {
+    /// Index of the face in `Zone::faces` (and `Zone::face_particles`).
+    pub face: u32,
+    /// Outward unit normal.
+    pub normal: Vector3<f64>,
+    /// Length (2D) or area (3D) of the face.
+    pub measure: f64,
+    /// Particle radius of the body (m).
+    pub radius: f64,
+    /// Thickness factor of the area vectors (2D thickness, 1 in 3D).
+    pub scale: f64,
+}
+
 /// A load zone: faces of the mesh and/or surface particles, each with an area vector A·n
 /// (outward normal), pressed by −p A n.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -69,6 +84,10 @@ pub struct Zone {
     pub face_particles: Vec<(u32, Vec<AreaShare>)>,
     /// Surface particles and their area vectors (m²).
     pub particles: Vec<(u32, Vector3<f64>)>,
+    /// Faces of an adaptive body whose particle shares (`face_particles`) are not computed
+    /// yet: they are, once the element's particles exist ([`crate::scene::build::resolve_pending_faces`]).
+    #[serde(default)]
+    pub pending: Vec<PendingFace>,
     /// Pressure source.
     pub source: Source,
     /// Pressure applied in the last subcycle (step average, Pa).

@@ -1,7 +1,7 @@
 //! Oracles: adaptive ≡ fem bit for bit below the trigger (reference solution: the FEM run).
 //!
 //! An `adaptive` body under a load too small to trigger any conversion is exactly the `fem`
-//! body: its dormant packing (generated, bonded, every particle inactive) and the coupling
+//! body: its lazy packing (no particle created until an element converts) and the coupling
 //! state must not change a single bit of the FEM solution or of the outputs.
 //!
 //! Each case builds two scenes that differ only in `method` (and in `particle_radius`, which
@@ -11,7 +11,7 @@
 //! external forces, masses and element stresses bit for bit, and every entry of `outputs()`
 //! (names and bits). The Friedlander pulse keeps `damage.maxTrescaRatio` below the 0.9
 //! switch ratio throughout (asserted), the adaptive world's `damage.convertedFraction` stays 0,
-//! and its DEM part holds dormant particles only.
+//! and its DEM part holds no particle.
 
 use demfem::scene::{build::build, Scene};
 use demfem::step::Stepper;
@@ -179,15 +179,22 @@ fn check(header: &str, body: &str, radius: f64, steps: usize) {
         let d = ada
             .dem
             .as_ref()
-            .expect("the adaptive body has a dormant packing");
-        assert!(d.len() > 100, "dormant particles: {}", d.len());
-        assert_eq!(d.active_count(), 0, "all particles dormant");
-        assert!(d.bond_stats.initial > 0 && d.bonds.len() == d.bond_stats.initial);
+            .expect("the adaptive body has a (lazy) DEM part");
+        // Nothing dormant is held: the packing is a function of position whose particles
+        // are created when their element converts; the bond count of the full packing is
+        // still known (the denominator of damage.brokenBondFraction).
+        assert_eq!(d.len(), 0, "particles created before any conversion");
+        assert!(d.bonds.is_empty());
+        assert!(
+            d.bond_stats.initial > 100,
+            "bonds of the packing: {}",
+            d.bond_stats.initial
+        );
         println!(
-            "{} elements, {} dormant particles, {} bonds",
+            "{} elements, {} particles, {} bonds of the lazy packing",
             ada.elements(),
             d.len(),
-            d.bonds.len()
+            d.bond_stats.initial
         );
     }
     compare(&fem, &ada, 0);

@@ -585,7 +585,9 @@ fn loaded_wave(zero_shear: bool) -> (f64, f64, World) {
         let d = probe.dem.as_mut().unwrap();
         for b in 0..d.bonds.len() {
             let (i, j) = (d.bonds[b].i as usize, d.bonds[b].j as usize);
-            if !(d.active[i] && d.active[j]) || was[i] || was[j] {
+            // Particles created by this batch (lazy packing) were not active before it.
+            let was_active = |k: usize| was.get(k).copied().unwrap_or(false);
+            if !(d.active[i] && d.active[j]) || was_active(i) || was_active(j) {
                 continue;
             }
             let du = eps * (d.x_ref[j] - d.x_ref[i]);

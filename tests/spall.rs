@@ -160,6 +160,7 @@ fn chain_world(sigma_t: f64, rise_d: f64) -> World {
         name: "end".into(),
         faces: vec![],
         face_particles: vec![],
+        pending: vec![],
         // Outward normal −x: the pressure −p·(−A x̂) pushes particle 0 into the chain.
         particles: vec![(0, Vector3::new(-A, 0.0, 0.0))],
         source: Source::History(History::Triangle {

@@ -73,6 +73,7 @@ struct Before {
 /// Applies the queued conversions at time `time`. Returns the number of elements converted
 /// (queued ones and those left with α = 1 at every node).
 pub fn convert(cpl: &mut Coupling, fem: &mut Fem, dem: &mut Dem, time: f64) -> usize {
+    super::lazy::materialise(cpl, fem, dem);
     if cpl.queue.is_empty() {
         return 0;
     }

@@ -2,8 +2,8 @@
 //! bridging-domain overlap that couples the two (Oñate, Labra, Zárate & Rojek 2012; Xiao &
 //! Belytschko 2004; Rojek & Oñate 2007). Built only for scenes with `adaptive` bodies.
 //!
-//! At build time every adaptive element owns the dormant particles whose centres it holds, and
-//! has carriers for its mass: its own particles, or (when it holds none, as happens when
+//! Every adaptive element owns the particles whose centres it holds (created by [`lazy`] when
+//! the element is about to need them, not at build time), and has carriers for its mass: its own particles, or (when it holds none, as happens when
 //! particles are as large as elements) the particle of its body nearest to its centroid. A
 //! particle's mass is Σ over the elements it carries of α_c(e)·ρV_e/(carriers of e), so the
 //! particles weigh exactly ∫ρα and, with the FEM masses ∫ρ(1 − α)N_J, the body's mass is
@@ -33,6 +33,7 @@
 //! This module knows the FEM and DEM parts only, not the world that holds them.
 
 pub mod conversion;
+pub mod lazy;
 pub mod spectral;
 
 use crate::dem::Dem;
@@ -86,12 +87,19 @@ pub struct Coupling {
     pub adaptive: Vec<bool>,
     /// Per element: first index into `owned`.
     pub own_start: Vec<u32>,
-    /// Owned particles, grouped by element.
+    /// Per element: number of owned particles (0 until they are created).
+    pub own_len: Vec<u32>,
+    /// Owned particles, grouped by element (in the order the elements' particles were
+    /// created).
     pub owned: Vec<u32>,
     /// Per element: first index into `carry`.
     pub carry_start: Vec<u32>,
+    /// Per element: number of mass carriers (0 until they are created).
+    pub carry_len: Vec<u32>,
     /// Mass carriers (particle, share of the element's mass), grouped by element.
     pub carry: Vec<(u32, f64)>,
+    /// The lazy packings of the adaptive bodies, which create the particles above.
+    pub lattice: lazy::Lattice,
     /// Per particle: owner element (u32::MAX if not adaptive).
     pub owner: Vec<u32>,
     /// Per particle: shape-function values in the owner at the reference position.
@@ -190,108 +198,26 @@ fn nearest_element(
     best
 }
 
-/// Mass carriers of every adaptive element: (element, particle, share), grouped by element.
-fn carriers(
-    fem: &Fem,
-    dem: &Dem,
-    adaptive: &[bool],
-    lists: &[Vec<u32>],
-) -> (Vec<u32>, Vec<(u32, f64)>) {
-    let npe = fem.npe();
-    let mut start = Vec::with_capacity(fem.elems.len() + 1);
-    let mut items = Vec::new();
-    // Particles per body, for the nearest-particle fallback.
-    let mut by_body: std::collections::BTreeMap<u32, Vec<u32>> = Default::default();
-    for (e, l) in lists.iter().enumerate() {
-        if adaptive[e] {
-            by_body
-                .entry(fem.elems[e].body)
-                .or_default()
-                .extend_from_slice(l);
-        }
-    }
-    for (e, el) in fem.elems.iter().enumerate() {
-        start.push(items.len() as u32);
-        if !adaptive[e] {
-            continue;
-        }
-        if !lists[e].is_empty() {
-            let share = 1.0 / lists[e].len() as f64;
-            items.extend(lists[e].iter().map(|&p| (p, share)));
-        } else {
-            let xc: Vector3<f64> = el.nodes[..npe]
-                .iter()
-                .map(|&n| fem.x0[n as usize])
-                .sum::<Vector3<f64>>()
-                / npe as f64;
-            let best = by_body.get(&el.body).and_then(|ps| {
-                ps.iter().copied().min_by(|&a, &b| {
-                    let da = (dem.x_ref[a as usize] - xc).norm_squared();
-                    let db = (dem.x_ref[b as usize] - xc).norm_squared();
-                    da.total_cmp(&db).then(a.cmp(&b))
-                })
-            });
-            if let Some(p) = best {
-                items.push((p, 1.0));
-            }
-        }
-    }
-    start.push(items.len() as u32);
-    (start, items)
-}
-
 impl Coupling {
-    /// Sets up the coupling for the adaptive elements `adaptive` (per element), given each
-    /// dormant particle's owner element (`owner[p]`, u32::MAX for particles of pure DEM bodies).
+    /// Sets up the coupling for the adaptive elements `adaptive` (per element) with the lazy
+    /// packings `lattice` (no particle of an adaptive body exists yet; `dem` holds the pure DEM
+    /// bodies' particles).
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         fem: &Fem,
-        dem: &mut Dem,
+        dem: &Dem,
         adaptive: Vec<bool>,
-        owner: Vec<u32>,
+        lattice: lazy::Lattice,
         layers: usize,
         beta: f64,
         max_per_step: usize,
     ) -> Self {
         let ne = fem.elems.len();
         let np = dem.len();
-        let mut lists: Vec<Vec<u32>> = vec![Vec::new(); ne];
-        for (p, &e) in owner.iter().enumerate() {
-            if e != u32::MAX {
-                lists[e as usize].push(p as u32);
-            }
-        }
-        let mut own_start = Vec::with_capacity(ne + 1);
-        let mut owned = Vec::new();
-        for l in &lists {
-            own_start.push(owned.len() as u32);
-            owned.extend_from_slice(l);
-        }
-        own_start.push(owned.len() as u32);
-        let mut bary = vec![[0.0; 4]; np];
-        let mut adaptive_volume = 0.0;
-        for e in 0..ne {
-            if !adaptive[e] {
-                continue;
-            }
-            adaptive_volume += fem.elems[e].volume;
-            for &p in &lists[e] {
-                bary[p as usize] = shape_at(fem, e, &dem.x_ref[p as usize]);
-            }
-        }
-        let (carry_start, carry) = carriers(fem, dem, &adaptive, &lists);
-        let mut full_mass = vec![0.0; np];
-        for e in 0..ne {
-            let me = fem.materials[fem.elems[e].material as usize].density * fem.elems[e].volume;
-            for &(p, share) in &carry[carry_start[e] as usize..carry_start[e + 1] as usize] {
-                full_mass[p as usize] += me * share;
-            }
-        }
-        for p in 0..np {
-            if owner[p] != u32::MAX {
-                dem.active[p] = false;
-            }
-        }
+        let adaptive_volume = (0..ne)
+            .filter(|&e| adaptive[e])
+            .map(|e| fem.elems[e].volume)
+            .sum();
         Coupling {
             layers: layers.max(1),
             beta,
@@ -305,13 +231,16 @@ impl Coupling {
             alpha_min: 0.4,
             max_per_step: max_per_step.max(1),
             adaptive,
-            own_start,
-            owned,
-            carry_start,
-            carry,
-            owner,
-            bary,
-            full_mass,
+            own_start: vec![0; ne],
+            own_len: vec![0; ne],
+            owned: vec![],
+            carry_start: vec![0; ne],
+            carry_len: vec![0; ne],
+            carry: vec![],
+            lattice,
+            owner: vec![u32::MAX; np],
+            bary: vec![[0.0; 4]; np],
+            full_mass: vec![0.0; np],
             palpha: vec![0.0; np],
             alpha: vec![0.0; fem.x0.len()],
             point_mass: vec![0.0; fem.x0.len()],
@@ -328,12 +257,14 @@ impl Coupling {
 
     /// The particles owned by element `e`.
     pub fn owned_by(&self, e: usize) -> &[u32] {
-        &self.owned[self.own_start[e] as usize..self.own_start[e + 1] as usize]
+        let s = self.own_start[e] as usize;
+        &self.owned[s..s + self.own_len[e] as usize]
     }
 
     /// The mass carriers of element `e`: (particle, share of the element's mass).
     pub fn carriers(&self, e: usize) -> &[(u32, f64)] {
-        &self.carry[self.carry_start[e] as usize..self.carry_start[e + 1] as usize]
+        let s = self.carry_start[e] as usize;
+        &self.carry[s..s + self.carry_len[e] as usize]
     }
 
     /// Queues the intact adaptive elements whose centroid Tresca stress reached

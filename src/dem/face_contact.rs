@@ -124,9 +124,15 @@ pub(crate) fn closest_triangle(
 impl FaceContact {
     /// Contact between the particles and the mesh, if both exist with different bodies.
     pub fn new(fem: &Fem, dem: &Dem) -> Option<Self> {
+        Self::for_bodies(fem, dem.body.iter().copied().collect())
+    }
+
+    /// [`FaceContact::new`] for particles of the bodies `bodies` (those with particles now or
+    /// later: adaptive bodies create theirs as they convert).
+    pub fn for_bodies(fem: &Fem, bodies: std::collections::BTreeSet<u32>) -> Option<Self> {
         let fem_bodies: std::collections::BTreeSet<u32> =
             fem.elems.iter().map(|e| e.body).collect();
-        let other = (0..dem.len()).any(|i| fem_bodies.iter().any(|&b| b != dem.body[i]));
+        let other = bodies.iter().any(|&pb| fem_bodies.iter().any(|&b| b != pb));
         if !other {
             return None;
         }

@@ -5,6 +5,7 @@
 use super::Dem;
 use crate::mesh::Mesh;
 use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
 
 /// A generated particle centre and the mesh cell holding it.
 #[derive(Clone, Debug)]
@@ -97,19 +98,26 @@ pub fn fcc_points(a: f64, lo: Vector3<f64>, hi: Vector3<f64>) -> Vec<Vector3<f64
     pts
 }
 
-/// Barycentric test: the cell of `mesh` containing `p`, if any (on an edge: the first found).
-pub struct Locator<'a> {
-    mesh: &'a Mesh,
-    lo: Vector3<f64>,
-    h: f64,
-    dims: [usize; 3],
-    start: Vec<usize>,
-    items: Vec<usize>,
+/// Uniform bins of a mesh's cells (their bounding boxes), indexed by local cell: the point
+/// location of [`Locator`] without the mesh, kept by the lazy packings of adaptive bodies
+/// ([`crate::coupling::lazy`]).
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct CellBins {
+    /// Lower corner of the grid (m).
+    pub lo: Vector3<f64>,
+    /// Bin size (m).
+    pub h: f64,
+    /// Bins per axis.
+    pub dims: [usize; 3],
+    /// Per bin: first index into `items`.
+    pub start: Vec<u32>,
+    /// Cells, grouped by bin, increasing within a bin.
+    pub items: Vec<u32>,
 }
 
-impl<'a> Locator<'a> {
+impl CellBins {
     /// Bins the cells' bounding boxes on a uniform grid.
-    pub fn new(mesh: &'a Mesh) -> Self {
+    pub fn new(mesh: &Mesh) -> Self {
         let (lo, hi) = mesh.bounds();
         let nc = mesh.cells.len().max(1);
         let span = hi - lo;
@@ -119,27 +127,55 @@ impl<'a> Locator<'a> {
         for k in 0..mesh.dim {
             dims[k] = ((span[k] / h).floor() as usize + 1).min(4096);
         }
-        let lin = |c: [usize; 3]| c[0] + dims[0] * (c[1] + dims[1] * c[2]);
-        let cell_of = |p: &Vector3<f64>| {
-            let mut c = [0usize; 3];
-            for k in 0..mesh.dim {
-                c[k] = (((p[k] - lo[k]) / h).floor().max(0.0) as usize).min(dims[k] - 1);
-            }
-            c
+        let mut bins = CellBins {
+            lo,
+            h,
+            dims,
+            start: vec![],
+            items: vec![],
         };
-        let mut lists: Vec<Vec<usize>> = vec![Vec::new(); dims[0] * dims[1] * dims[2]];
-        for c in 0..mesh.cells.len() {
+        let boxes = (0..mesh.cells.len()).map(|c| {
             let mut a = Vector3::repeat(f64::INFINITY);
             let mut b = Vector3::repeat(f64::NEG_INFINITY);
             for &n in mesh.cell_nodes(c) {
                 a = a.inf(&mesh.nodes[n]);
                 b = b.sup(&mesh.nodes[n]);
             }
-            let (ca, cb) = (cell_of(&a), cell_of(&b));
+            (a, b)
+        });
+        let (start, items) = bins.bin_boxes(mesh.dim, boxes);
+        bins.start = start;
+        bins.items = items;
+        bins
+    }
+
+    /// The bin holding `p`, clamped to the grid.
+    pub fn clamped(&self, dim: usize, p: &Vector3<f64>) -> [usize; 3] {
+        let mut c = [0usize; 3];
+        for k in 0..dim {
+            c[k] = (((p[k] - self.lo[k]) / self.h).floor().max(0.0) as usize).min(self.dims[k] - 1);
+        }
+        c
+    }
+
+    /// Linear index of a bin.
+    pub fn lin(&self, c: [usize; 3]) -> usize {
+        c[0] + self.dims[0] * (c[1] + self.dims[1] * c[2])
+    }
+
+    /// CSR lists (start, items) of the boxes (index in iteration order) overlapping each bin.
+    pub fn bin_boxes(
+        &self,
+        dim: usize,
+        boxes: impl Iterator<Item = (Vector3<f64>, Vector3<f64>)>,
+    ) -> (Vec<u32>, Vec<u32>) {
+        let mut lists: Vec<Vec<u32>> = vec![Vec::new(); self.dims[0] * self.dims[1] * self.dims[2]];
+        for (i, (a, b)) in boxes.enumerate() {
+            let (ca, cb) = (self.clamped(dim, &a), self.clamped(dim, &b));
             for z in ca[2]..=cb[2] {
                 for y in ca[1]..=cb[1] {
                     for x in ca[0]..=cb[0] {
-                        lists[lin([x, y, z])].push(c);
+                        lists[self.lin([x, y, z])].push(i as u32);
                     }
                 }
             }
@@ -148,32 +184,47 @@ impl<'a> Locator<'a> {
         let mut items = Vec::new();
         for l in lists {
             items.extend(l);
-            start.push(items.len());
+            start.push(items.len() as u32);
         }
+        (start, items)
+    }
+
+    /// The cells whose box may hold `p` (none when `p` is more than a bin outside the grid).
+    pub fn candidates(&self, dim: usize, p: &Vector3<f64>) -> &[u32] {
+        let mut c = [0usize; 3];
+        for k in 0..dim {
+            let f = ((p[k] - self.lo[k]) / self.h).floor();
+            if f < -1.0 || f > self.dims[k] as f64 {
+                return &[];
+            }
+            c[k] = (f.max(0.0) as usize).min(self.dims[k] - 1);
+        }
+        let l = self.lin(c);
+        &self.items[self.start[l] as usize..self.start[l + 1] as usize]
+    }
+}
+
+/// Barycentric test: the cell of `mesh` containing `p`, if any (on an edge: the first found).
+pub struct Locator<'a> {
+    mesh: &'a Mesh,
+    bins: CellBins,
+}
+
+impl<'a> Locator<'a> {
+    /// Bins the cells' bounding boxes on a uniform grid.
+    pub fn new(mesh: &'a Mesh) -> Self {
         Locator {
             mesh,
-            lo,
-            h,
-            dims,
-            start,
-            items,
+            bins: CellBins::new(mesh),
         }
     }
 
     /// The cell containing `p` (tolerance `tol` in barycentric coordinates).
     pub fn locate(&self, p: &Vector3<f64>, tol: f64) -> Option<usize> {
-        let mut c = [0usize; 3];
-        for k in 0..self.mesh.dim {
-            let f = ((p[k] - self.lo[k]) / self.h).floor();
-            if f < -1.0 || f > self.dims[k] as f64 {
-                return None;
-            }
-            c[k] = (f.max(0.0) as usize).min(self.dims[k] - 1);
-        }
-        let l = c[0] + self.dims[0] * (c[1] + self.dims[1] * c[2]);
-        self.items[self.start[l]..self.start[l + 1]]
+        self.bins
+            .candidates(self.mesh.dim, p)
             .iter()
-            .copied()
+            .map(|&c| c as usize)
             .find(|&cell| barycentric(self.mesh, cell, p).iter().all(|&b| b >= -tol))
     }
 }
@@ -181,20 +232,25 @@ impl<'a> Locator<'a> {
 /// Barycentric coordinates of `p` in cell `c` (3 or 4 values; the unused 4th is 0 in 2D).
 pub fn barycentric(mesh: &Mesh, c: usize, p: &Vector3<f64>) -> [f64; 4] {
     let n = mesh.cell_nodes(c);
-    let x0 = mesh.nodes[n[0]];
-    if mesh.dim == 2 {
-        let (a, b) = (mesh.nodes[n[1]] - x0, mesh.nodes[n[2]] - x0);
+    let mut x = [Vector3::zeros(); 4];
+    for (k, &i) in n.iter().enumerate().take(mesh.dim + 1) {
+        x[k] = mesh.nodes[i];
+    }
+    barycentric_of(mesh.dim, &x, p)
+}
+
+/// Barycentric coordinates of `p` in the simplex of vertices `x` (the first dim + 1).
+pub fn barycentric_of(dim: usize, x: &[Vector3<f64>; 4], p: &Vector3<f64>) -> [f64; 4] {
+    let x0 = x[0];
+    if dim == 2 {
+        let (a, b) = (x[1] - x0, x[2] - x0);
         let q = p - x0;
         let det = a.x * b.y - a.y * b.x;
         let l1 = (q.x * b.y - q.y * b.x) / det;
         let l2 = (a.x * q.y - a.y * q.x) / det;
         [1.0 - l1 - l2, l1, l2, 0.0]
     } else {
-        let m = nalgebra::Matrix3::from_columns(&[
-            mesh.nodes[n[1]] - x0,
-            mesh.nodes[n[2]] - x0,
-            mesh.nodes[n[3]] - x0,
-        ]);
+        let m = nalgebra::Matrix3::from_columns(&[x[1] - x0, x[2] - x0, x[3] - x0]);
         let l = m.try_inverse().map(|mi| mi * (p - x0)).unwrap_or_default();
         [1.0 - l.x - l.y - l.z, l.x, l.y, l.z]
     }
@@ -260,7 +316,7 @@ pub fn clear_of_boundary(mesh: &Mesh, sites: Vec<Site>, r: f64) -> Vec<Site> {
 }
 
 /// Parameters of the bonds of one body.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
 pub struct BondSpec {
     /// Normal stiffness (N/m).
     pub kn: f64,

@@ -11,7 +11,7 @@ use crate::dem::{lattice, ContactMaterial, Dem, Wall};
 use crate::error::{Error, Result};
 use crate::fem::{Elastic, Fem};
 use crate::mesh::{generators, gmsh, BoundaryFace, Mesh, NONE};
-use crate::world::{Monitor, Settings, Source, Target, World, Zone};
+use crate::world::{Monitor, PendingFace, Settings, Source, Target, World, Zone};
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
 
@@ -213,8 +213,23 @@ pub fn select_faces(
 
 /// Points sampling a face at spacing ≤ `h`, each with its share of the face measure.
 fn sample_face(mesh: &Mesh, f: &BoundaryFace, h: f64) -> Vec<(Vector3<f64>, f64)> {
-    if mesh.dim == 2 {
-        let (a, b) = (mesh.nodes[f.nodes[0]], mesh.nodes[f.nodes[1]]);
+    let mut x = [Vector3::zeros(); 3];
+    for k in 0..mesh.dim {
+        x[k] = mesh.nodes[f.nodes[k]];
+    }
+    sample_face_at(mesh.dim, &x, f.measure, h)
+}
+
+/// [`sample_face`] of the face of vertices `x` (the first `dim`) and measure `measure`.
+fn sample_face_at(
+    dim: usize,
+    x: &[Vector3<f64>; 3],
+    measure: f64,
+    h: f64,
+) -> Vec<(Vector3<f64>, f64)> {
+    let f = Measure { measure };
+    if dim == 2 {
+        let (a, b) = (x[0], x[1]);
         let k = ((f.measure / h).ceil() as usize).max(1);
         (0..k)
             .map(|i| {
@@ -225,11 +240,7 @@ fn sample_face(mesh: &Mesh, f: &BoundaryFace, h: f64) -> Vec<(Vector3<f64>, f64)
             })
             .collect()
     } else {
-        let (a, b, c) = (
-            mesh.nodes[f.nodes[0]],
-            mesh.nodes[f.nodes[1]],
-            mesh.nodes[f.nodes[2]],
-        );
+        let (a, b, c) = (x[0], x[1], x[2]);
         let lmax = (b - a).norm().max((c - b).norm()).max((a - c).norm());
         let k = ((lmax / h).ceil() as usize).max(1);
         // k² sub-triangles, sampled at their centroids.
@@ -249,6 +260,48 @@ fn sample_face(mesh: &Mesh, f: &BoundaryFace, h: f64) -> Vec<(Vector3<f64>, f64)
             }
         }
         pts
+    }
+}
+
+struct Measure {
+    measure: f64,
+}
+
+/// Computes the particle shares of the zone faces of adaptive bodies whose element's
+/// particles now exist: each face's area vector goes to the element's mass carriers, to the
+/// nearest of each sample point (spacing r/2). Called after every conversion batch.
+pub fn resolve_pending_faces(world: &mut World) {
+    let (Some(fem), Some(dem), Some(cpl)) = (&world.fem, &world.dem, &world.coupling) else {
+        return;
+    };
+    for z in &mut world.zones {
+        if z.pending.is_empty() {
+            continue;
+        }
+        let pending = std::mem::take(&mut z.pending);
+        for pf in pending {
+            let k = pf.face as usize;
+            let e = z.face_particles[k].0 as usize;
+            if !cpl.lattice.done[e] {
+                z.pending.push(pf);
+                continue;
+            }
+            let r = pf.radius;
+            let carriers: Vec<usize> = cpl.carriers(e).iter().map(|c| c.0 as usize).collect();
+            let near = Nearest::new(&dem.x_ref, carriers.iter().copied(), 2.0 * r);
+            let nodes = z.faces[k].0;
+            let mut x = [Vector3::zeros(); 3];
+            for (j, &n) in nodes.iter().enumerate().take(world.dim) {
+                x[j] = fem.x0[n as usize];
+            }
+            let mut share: BTreeMap<usize, Vector3<f64>> = BTreeMap::new();
+            for (p, w) in sample_face_at(world.dim, &x, pf.measure, 0.5 * r) {
+                if let Some((i, _)) = near.nearest(&p) {
+                    *share.entry(i).or_default() += pf.normal * w * pf.scale;
+                }
+            }
+            z.face_particles[k].1 = share.into_iter().map(|(i, a)| (i as u32, a)).collect();
+        }
     }
 }
 
@@ -310,20 +363,24 @@ fn stiffness(
     k.map_err(|msg| Error::scene(&scene.path, format!("material[{mi}].poisson"), msg))
 }
 
-/// Packs body `bi` (lattice inside its mesh), bonds it when the body is bonded (dormant packings
-/// of adaptive bodies always are), and records each particle's owner element (`elem0` + cell
-/// for adaptive bodies, none otherwise). Returns the particles added.
-#[allow(clippy::too_many_arguments)]
-fn pack_body(
+/// What the particles of body `bi` are made of: radius, lattice mass, contact stiffnesses and
+/// bond parameters; checks that the lattice over the mesh's bounding box fits the size limit.
+struct Proto {
+    r: f64,
+    mass: f64,
+    kn: f64,
+    ks: f64,
+    spec: BondSpec,
+}
+
+fn particle_proto(
     scene: &Scene,
-    dem: &mut Dem,
-    owner: &mut Vec<u32>,
+    dem_len: usize,
     mesh: &Mesh,
     (bi, b): (usize, &Body),
     (mi, m): (usize, &super::Material),
     e: &Elastic,
-    elem0: Option<usize>,
-) -> Result<std::ops::Range<usize>> {
+) -> Result<Proto> {
     let dim = scene.scene.dimension;
     let t = if dim == 2 { scene.scene.thickness } else { 1.0 };
     let r = b.particle_radius.expect("validated");
@@ -343,13 +400,12 @@ fn pack_body(
         super::ParticleMass::Sphere => 4.0 / 3.0 * std::f64::consts::PI * r * r * r,
     };
     let mass = m.density * volume;
-    let p0 = dem.len();
     // The lattice covers the mesh's bounding box: bound its size before generating it.
     let (lo, hi) = mesh.bounds();
     let lattice = (0..dim).map(|k| (hi[k] - lo[k]) / d + 2.0).product::<f64>()
         * if dim == 2 { 2.0 / 3f64.sqrt() } else { 4.0 };
     let (_, max) = super::size_limits();
-    if !(lattice.is_finite() && p0 as f64 + lattice <= max as f64) {
+    if !(lattice.is_finite() && dem_len as f64 + lattice <= max as f64) {
         return Err(Error::scene(
             &scene.path,
             format!("body[{bi}].particle_radius"),
@@ -359,45 +415,61 @@ fn pack_body(
             ),
         ));
     }
-    let mut sites = packing::pack_mesh(mesh, r, b.lattice_constant);
-    if elem0.is_some() {
-        sites = packing::clear_of_boundary(mesh, sites, r);
-    }
-    for site in sites {
-        dem.add_particle(site.x, r, mass, k.kn, k.ks, mi as u32, bi as u32);
-        owner.push(elem0.map_or(u32::MAX, |e0| (e0 + site.cell) as u32));
+    let (rn, rt) = lattice::strengths(
+        dim,
+        e.lambda,
+        e.mu,
+        k,
+        d,
+        m.tensile_strength.unwrap_or(f64::INFINITY),
+        m.shear_strength.unwrap_or(f64::INFINITY),
+    );
+    Ok(Proto {
+        r,
+        mass,
+        kn: k.kn,
+        ks: k.ks,
+        spec: BondSpec {
+            kn: k.kn,
+            ks: k.ks,
+            damping_ratio: m.damping_ratio,
+            friction: m.friction,
+            rn,
+            rt,
+        },
+    })
+}
+
+/// Packs the pure DEM body `bi` (lattice inside its mesh) and bonds it when the body is
+/// bonded. Returns the particles added.
+fn pack_body(
+    scene: &Scene,
+    dem: &mut Dem,
+    mesh: &Mesh,
+    (bi, b): (usize, &Body),
+    (mi, m): (usize, &super::Material),
+    e: &Elastic,
+) -> Result<std::ops::Range<usize>> {
+    let pr = particle_proto(scene, dem.len(), mesh, (bi, b), (mi, m), e)?;
+    let p0 = dem.len();
+    for site in packing::pack_mesh(mesh, pr.r, b.lattice_constant) {
+        dem.add_particle(site.x, pr.r, pr.mass, pr.kn, pr.ks, mi as u32, bi as u32);
     }
     if dem.len() == p0 {
-        return Err(Error::scene(
-            &scene.path,
-            format!("body[{bi}].particle_radius"),
-            format!("no particle of radius {r} m fits in the body's mesh"),
-        ));
+        return Err(no_fit(scene, bi, pr.r));
     }
-    if b.bonded || elem0.is_some() {
-        let (rn, rt) = lattice::strengths(
-            dim,
-            e.lambda,
-            e.mu,
-            k,
-            d,
-            m.tensile_strength.expect("validated"),
-            m.shear_strength.expect("validated"),
-        );
-        dem.bond_body(
-            bi as u32,
-            1e-6,
-            BondSpec {
-                kn: k.kn,
-                ks: k.ks,
-                damping_ratio: m.damping_ratio,
-                friction: m.friction,
-                rn,
-                rt,
-            },
-        );
+    if b.bonded {
+        dem.bond_body(bi as u32, 1e-6, pr.spec);
     }
     Ok(p0..dem.len())
+}
+
+fn no_fit(scene: &Scene, bi: usize, r: f64) -> Error {
+    Error::scene(
+        &scene.path,
+        format!("body[{bi}].particle_radius"),
+        format!("no particle of radius {r} m fits in the body's mesh"),
+    )
 }
 
 /// Builds the world of a validated scene.
@@ -459,22 +531,10 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
             damping_ratio: m.damping_ratio,
         })
         .collect();
-    let mut owner: Vec<u32> = Vec::new();
-    let mut dormant: Vec<(usize, std::ops::Range<usize>)> = Vec::new();
+    // Adaptive bodies: (body, first node, element range); their packings are lazy.
+    let mut dormant: Vec<(usize, usize, std::ops::Range<usize>)> = Vec::new();
     for (bi, (b, mesh)) in scene.bodies.iter().zip(&meshes).enumerate() {
         let (mi, m) = scene.material(&b.material).expect("validated");
-        let pack = |dem: &mut Dem, owner: &mut Vec<u32>, elem0: Option<usize>| {
-            pack_body(
-                scene,
-                dem,
-                owner,
-                mesh,
-                (bi, b),
-                (mi, m),
-                &elastic[mi],
-                elem0,
-            )
-        };
         match b.method {
             Method::Fem | Method::Adaptive => {
                 let node0 = nodes.len();
@@ -492,14 +552,13 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
                     elems: e0..cells.len(),
                 });
                 if b.method == Method::Adaptive {
-                    // The dormant packing: generated once, bonded, each particle owned by the
-                    // element holding its centre; woken by conversion.
-                    let range = pack(&mut dem, &mut owner, Some(e0))?;
-                    dormant.push((bi, range));
+                    // The packing is a function of position: its particles and bonds are
+                    // created when their element is about to convert (coupling::lazy).
+                    dormant.push((bi, node0, e0..cells.len()));
                 }
             }
             Method::Dem => {
-                let range = pack(&mut dem, &mut owner, None)?;
+                let range = pack_body(scene, &mut dem, mesh, (bi, b), (mi, m), &elastic[mi])?;
                 let v0 = b.initial_velocity.as_deref().map(vec3).unwrap_or_default();
                 for p in range.clone() {
                     dem.v[p] = v0;
@@ -529,11 +588,64 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
         }
         world.fem = Some(fem);
     }
-    if !dem.is_empty() {
-        let r_min = dem.radius.iter().copied().fold(f64::INFINITY, f64::min);
+    if !dem.is_empty() || !dormant.is_empty() {
+        let r_min = dem
+            .radius
+            .iter()
+            .copied()
+            .chain(
+                dormant
+                    .iter()
+                    .map(|d| scene.bodies[d.0].particle_radius.expect("validated")),
+            )
+            .fold(f64::INFINITY, f64::min);
         dem.skin = scene.solver.verlet_skin * r_min;
         if !dormant.is_empty() {
             let fem = world.fem.as_ref().expect("adaptive bodies have elements");
+            let max_particles = scene.solver.max_particles.unwrap_or(super::size_limits().1);
+            let mut lat = crate::coupling::lazy::Lattice::new(
+                fem.elems.len(),
+                max_particles,
+                scene.path.display().to_string(),
+            );
+            for (bi, node0, elems) in &dormant {
+                let b = &scene.bodies[*bi];
+                let (mi, m) = scene.material(&b.material).expect("validated");
+                let mesh = &meshes[*bi];
+                let pr = particle_proto(scene, dem.len(), mesh, (*bi, b), (mi, m), &elastic[mi])?;
+                let (lo, hi) = mesh.bounds();
+                let count = lat.add_body(
+                    fem,
+                    mesh,
+                    *node0,
+                    crate::coupling::lazy::BodyLattice {
+                        body: *bi as u32,
+                        name: b.name.clone(),
+                        elems: (elems.start as u32, elems.end as u32),
+                        dim,
+                        r: pr.r,
+                        fcc: b.lattice_constant,
+                        lo,
+                        hi,
+                        mass: pr.mass,
+                        kn: pr.kn,
+                        ks: pr.ks,
+                        material: mi as u32,
+                        spec: pr.spec,
+                        bins: Default::default(),
+                        faces: vec![],
+                        face_start: vec![],
+                        face_items: vec![],
+                    },
+                );
+                if count.sites == 0 {
+                    return Err(no_fit(scene, *bi, pr.r));
+                }
+                // Bonds of the full packing, as if it were held: the denominator of
+                // damage.brokenBondFraction.
+                dem.bond_stats.initial += count.bonds;
+            }
+            lat.finish(fem);
             let mut adaptive = vec![false; fem.elems.len()];
             for (bi, pl) in placement.iter().enumerate() {
                 if let (Placement::Fem { elems, .. }, Method::Adaptive) =
@@ -550,9 +662,9 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
                 .max(1);
             world.coupling = Some(crate::coupling::Coupling::new(
                 fem,
-                &mut dem,
+                &dem,
                 adaptive,
-                owner,
+                lat,
                 scene.solver.bridge_layers,
                 scene.solver.penalty_beta,
                 burst,
@@ -570,7 +682,15 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
     }
     preconvert(scene, &mut world, &built)?;
     if let (Some(f), Some(d)) = (&world.fem, &world.dem) {
-        world.contact = crate::dem::face_contact::FaceContact::new(f, d);
+        // Bodies with particles now or later (adaptive bodies create theirs as they convert).
+        let lazy = world
+            .coupling
+            .iter()
+            .flat_map(|c| c.lattice.bodies.iter().map(|b| b.body));
+        world.contact = crate::dem::face_contact::FaceContact::for_bodies(
+            f,
+            d.body.iter().copied().chain(lazy).collect(),
+        );
     }
     crate::step::prime(&mut world);
     Ok((world, built))
@@ -611,7 +731,7 @@ fn preconvert(scene: &Scene, world: &mut World, built: &Built) -> Result<()> {
         .expect("adaptive bodies are coupled")
         .queue = queue;
     crate::step::apply_conversions(world);
-    Ok(())
+    crate::step::growth_error(world)
 }
 
 fn resolve_zones(scene: &Scene, world: &mut World, built: &Built) -> Result<()> {
@@ -626,6 +746,7 @@ fn resolve_zones(scene: &Scene, world: &mut World, built: &Built) -> Result<()> 
             faces: vec![],
             particles: vec![],
             face_particles: vec![],
+            pending: vec![],
             source: match &z.history {
                 Some(hist) => Source::History(hist.clone()),
                 None => Source::Held(0.0),
@@ -646,28 +767,19 @@ fn resolve_zones(scene: &Scene, world: &mut World, built: &Built) -> Result<()> 
                 }
                 if b.method == Method::Adaptive {
                     // Each face's load passes, once its element converts, to the particles
-                    // under it (nearest particle of each sample point; same total area).
-                    let dem = world.dem.as_ref().expect("adaptive bodies have particles");
-                    let cpl = world.coupling.as_ref().expect("adaptive coupling");
+                    // under it; they are found once the element's particles exist
+                    // (`resolve_pending_faces`).
                     let r = b.particle_radius.expect("validated");
-                    let _ = (r, elems.end);
-                    for f in &faces {
-                        // The face's element carries its load once converted: its mass
-                        // carriers share the face's area vector, nearest sample points first.
-                        let e = f.cell + elems.start;
-                        let carriers: Vec<usize> =
-                            cpl.carriers(e).iter().map(|c| c.0 as usize).collect();
-                        let near = Nearest::new(&dem.x_ref, carriers.iter().copied(), 2.0 * r);
-                        let mut share: BTreeMap<usize, Vector3<f64>> = BTreeMap::new();
-                        for (p, w) in sample_face(mesh, f, 0.5 * r) {
-                            if let Some((i, _)) = near.nearest(&p) {
-                                *share.entry(i).or_default() += f.normal * w * scale;
-                            }
-                        }
-                        zone.face_particles.push((
-                            e as u32,
-                            share.into_iter().map(|(i, a)| (i as u32, a)).collect(),
-                        ));
+                    for (k, f) in faces.iter().enumerate() {
+                        zone.face_particles
+                            .push(((f.cell + elems.start) as u32, vec![]));
+                        zone.pending.push(PendingFace {
+                            face: k as u32,
+                            normal: f.normal,
+                            measure: f.measure,
+                            radius: r,
+                            scale,
+                        });
                     }
                 }
             }

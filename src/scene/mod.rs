@@ -177,6 +177,11 @@ pub struct Solver {
     /// docs/verification.md STB-6); at least one element.
     #[serde(default = "default_burst")]
     pub max_conversion_fraction: f64,
+    /// Largest number of particles the run may hold (pure DEM bodies and the particles adaptive
+    /// bodies create as they convert); default: the scene size limit. A conversion that would
+    /// pass it stops the run with an error naming the body and the sizes.
+    #[serde(default)]
+    pub max_particles: Option<usize>,
 }
 
 fn default_layers() -> usize {
@@ -223,6 +228,7 @@ impl Default for Solver {
             bridge_layers: default_layers(),
             penalty_beta: default_beta(),
             max_conversion_fraction: default_burst(),
+            max_particles: None,
         }
     }
 }
@@ -659,6 +665,9 @@ impl Scene {
             return Err(self.err("solver.bridge_layers", "expected at least 1 layer"));
         }
         positive(self, "solver.penalty_beta", s.penalty_beta)?;
+        if s.max_particles == Some(0) {
+            return Err(self.err("solver.max_particles", "expected at least 1 particle"));
+        }
         if !(s.max_conversion_fraction > 0.0 && s.max_conversion_fraction <= 1.0) {
             return Err(self.err(
                 "solver.max_conversion_fraction",

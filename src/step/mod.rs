@@ -95,6 +95,23 @@ pub fn prime(world: &mut World) {
     world.dt_next = world.step_size();
 }
 
+/// The error of a conversion batch whose particles could not be created (the particle limit,
+/// or memory that could not be reserved); the batch was not applied.
+pub fn growth_error(world: &World) -> Result<()> {
+    match world
+        .coupling
+        .as_ref()
+        .and_then(|c| c.lattice.error.as_ref())
+    {
+        Some((key, msg)) => Err(crate::error::Error::scene(
+            &world.coupling.as_ref().expect("coupled").lattice.scene,
+            key,
+            format!("at t = {:.6e} s: {msg}", world.time),
+        )),
+        None => Ok(()),
+    }
+}
+
 /// Applies the queued conversions of `world` to its FEM and DEM parts
 /// ([`crate::coupling::conversion::convert`]); the stepper does it at the start of the
 /// subcycle after the trigger, and the scene builder for a body's initial discrete region.
@@ -108,7 +125,9 @@ pub fn apply_conversions(world: &mut World) -> usize {
     ) else {
         return 0;
     };
-    crate::coupling::conversion::convert(cpl, fem, dem, time)
+    let n = crate::coupling::conversion::convert(cpl, fem, dem, time);
+    crate::scene::build::resolve_pending_faces(world);
+    n
 }
 
 impl Stepper {
@@ -172,6 +191,7 @@ impl Stepper {
         update_neighbours(world);
         self.timers.neighbours += t0.elapsed();
         let (dt, jump) = self.apply_queued_conversions(world, dt);
+        growth_error(world)?;
         let ev = self.evaluate(world, dt);
         let t4 = Instant::now();
         trigger_conversions(world);

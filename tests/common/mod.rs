@@ -187,6 +187,7 @@ pub fn zone(name: &str, faces: Vec<([u32; 3], Vector3<f64>)>, history: History) 
         name: name.into(),
         faces,
         face_particles: vec![],
+        pending: vec![],
         particles: vec![],
         source: Source::History(history),
         applied: 0.0,
