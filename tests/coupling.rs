@@ -908,6 +908,500 @@ fn diff_world(a: &World, b: &World) -> World {
     }
     d
 }
+
+/// Sets a plane P-wave u_x = A exp(−((x − x0)/w)²) travelling in direction `dir` (±1) at c:
+/// v_x = −dir c ∂u/∂x on nodes and integrated particles (slaves follow the mesh), with the
+/// bonds' tangential springs loaded by the field (their history is incremental).
+fn set_pulse(world: &mut World, x0: f64, w: f64, dir: f64, c: f64) {
+    let amp = 1e-6;
+    let u = |x: f64| amp * (-((x - x0) / w).powi(2)).exp();
+    let du = |x: f64| -2.0 * (x - x0) / (w * w) * u(x);
+    let fem = world.fem.as_mut().unwrap();
+    for j in 0..fem.x0.len() {
+        let x = fem.x0[j].x;
+        fem.u[j] = Vector3::new(u(x), 0.0, 0.0);
+        fem.v[j] = Vector3::new(-dir * c * du(x), 0.0, 0.0);
+    }
+    let dem = world.dem.as_mut().unwrap();
+    for p in 0..dem.len() {
+        if dem.active[p] && !dem.slave[p] {
+            let x = dem.x_ref[p].x;
+            dem.x[p] = dem.x_ref[p] + Vector3::new(u(x), 0.0, 0.0);
+            dem.v[p] = Vector3::new(-dir * c * du(x), 0.0, 0.0);
+            dem.w[p] = Vector3::zeros();
+        }
+    }
+    world.coupling.as_ref().unwrap().prepare(fem, dem);
+    let mut bonds = std::mem::take(&mut dem.bonds);
+    for b in bonds.iter_mut() {
+        let (i, j) = (b.i as usize, b.j as usize);
+        if dem.active[i] && dem.active[j] {
+            let d = dem.x[j] - dem.x[i];
+            let n = d / d.norm();
+            let rel = (dem.x[j] - dem.x_ref[j]) - (dem.x[i] - dem.x_ref[i]);
+            b.ft = (rel - rel.dot(&n) * n) * (b.ks * b.weight);
+            b.gap = b.l0 - d.norm();
+        }
+    }
+    dem.bonds = bonds;
+    demfem::step::prime(world);
+}
+
+/// What a pulse run leaves: the worlds at tⁿ and tⁿ⁺¹ after transit.
+struct Wave {
+    prev: World,
+    cur: World,
+    a: f64,
+    b: f64,
+    from_dem: bool,
+    steps: usize,
+    dt: f64,
+}
+
+/// How a strip is split.
+#[derive(Clone, Copy, PartialEq)]
+enum Split {
+    /// DEM on [0, a], overlap [a, b], FEM beyond.
+    Coupled,
+    /// Everything converted (reference from the DEM side).
+    AllDem,
+    /// Nothing converted (reference from the FEM side).
+    AllFem,
+}
+
+/// A pulse of width w = `w_h`·h from the DEM side (`from_dem`) or the FEM side of an
+/// overlap of `layers` elements, ν = 0 strip of k·`ny` particle rows; run until the pulse
+/// centre is 4w past the far edge of the overlap. DEM on [0, a] with a = L_o + 8w: the
+/// reflected pulse is still inside [0, a] at the end (and mirror-wise on the FEM side).
+fn pulse_run(
+    k: usize,
+    ny: usize,
+    layers: usize,
+    beta: f64,
+    w_h: f64,
+    from_dem: bool,
+    split: Split,
+) -> Wave {
+    let h = k as f64 * D;
+    let w = w_h * h;
+    let lo = layers as f64 * h;
+    let a = ((lo + 8.0 * w) / h).round() * h;
+    let b = a + lo;
+    let ncol = ((b + lo + 8.0 * w) / h).ceil() as usize;
+    let s = Strip {
+        k,
+        ncol,
+        ny,
+        nu: 0.0,
+        beta,
+        layers,
+    };
+    let mut world = build_strip(&s);
+    match split {
+        Split::Coupled => convert(&mut world, |c| c.x < a),
+        Split::AllDem => convert(&mut world, |_| true),
+        Split::AllFem => {}
+    }
+    // ν = 0, plane stress: λ* = 0, ρc² = E on both sides (the lattice's by construction).
+    let c = (E / RHO).sqrt();
+    let (x0, dir) = if from_dem {
+        (a - 4.0 * w, 1.0)
+    } else {
+        (b + 4.0 * w, -1.0)
+    };
+    set_pulse(&mut world, x0, w, dir, c);
+    let dt = world.step_size();
+    let steps = ((lo + 8.0 * w) / c / dt).ceil() as usize;
+    let mut st = demfem::Stepper::new();
+    for _ in 0..steps {
+        st.subcycle(&mut world, dt).expect("stable run");
+    }
+    let prev = world.clone();
+    st.subcycle(&mut world, dt).expect("stable run");
+    Wave {
+        prev,
+        cur: world,
+        a,
+        b,
+        from_dem,
+        steps,
+        dt,
+    }
+}
+
+impl Wave {
+    fn total(&self) -> f64 {
+        region_energy(&self.prev, &self.cur, f64::NEG_INFINITY, f64::INFINITY)
+    }
+    /// Protocol R_E: energy on the incident side of the overlap / incident energy.
+    fn r_raw(&self) -> f64 {
+        let e = if self.from_dem {
+            region_energy(&self.prev, &self.cur, f64::NEG_INFINITY, self.a)
+        } else {
+            region_energy(&self.prev, &self.cur, self.b, f64::INFINITY)
+        };
+        e / self.total()
+    }
+    /// T_E: energy beyond the overlap / incident energy.
+    fn t_e(&self) -> f64 {
+        let e = if self.from_dem {
+            region_energy(&self.prev, &self.cur, self.b, f64::INFINITY)
+        } else {
+            region_energy(&self.prev, &self.cur, f64::NEG_INFINITY, self.a)
+        };
+        e / self.total()
+    }
+    /// R_E of the difference from the homogeneous reference run on the incident side
+    /// (DEM side: x < a − d, where masses and bond weights are those of the reference).
+    fn r_diff(&self, reference: &Wave) -> f64 {
+        let dp = diff_world(&self.prev, &reference.prev);
+        let dc = diff_world(&self.cur, &reference.cur);
+        let e = if self.from_dem {
+            region_energy(&dp, &dc, f64::NEG_INFINITY, self.a - D)
+        } else {
+            region_energy(&dp, &dc, self.b, f64::INFINITY)
+        };
+        e / self.total()
+    }
+    fn balance(&self) -> f64 {
+        self.cur.energy.balance_error()
+    }
+}
+
+/// Energy reflection of the strip's own impedance mismatch: the hex strip of n rows has the
+/// axial stiffness of (n − ⅓) rows of the continuum (its surface rows have 4 bonds, not 6) and
+/// the mass of the mesh's height, (n − 1)·dy + d.
+fn strip_mismatch(rows: usize) -> f64 {
+    let n = rows as f64;
+    let z = ((n - 1.0 / 3.0) / (n - 1.0 + 2.0 / 3f64.sqrt())).sqrt();
+    ((1.0 - z) / (1.0 + z)).powi(2)
+}
+
+/// One line of the CPL-REFL table: (R_E diff, R_E raw, T_E) for both directions.
+struct ReflRow {
+    w_h: f64,
+    dem_fem: (f64, f64, f64),
+    fem_dem: (f64, f64, f64),
+}
+
+fn refl_rows(k: usize, ny: usize, layers: usize, beta: f64, widths: &[f64]) -> Vec<ReflRow> {
+    widths
+        .iter()
+        .map(|&w_h| {
+            let mut row = ReflRow {
+                w_h,
+                dem_fem: (0.0, 0.0, 0.0),
+                fem_dem: (0.0, 0.0, 0.0),
+            };
+            for from_dem in [true, false] {
+                let c = pulse_run(k, ny, layers, beta, w_h, from_dem, Split::Coupled);
+                let reference = if from_dem {
+                    Split::AllDem
+                } else {
+                    Split::AllFem
+                };
+                let r = pulse_run(k, ny, layers, beta, w_h, from_dem, reference);
+                assert!(
+                    c.balance().abs() < 1e-6,
+                    "energy balance {:.2e}",
+                    c.balance()
+                );
+                let v = (c.r_diff(&r), c.r_raw(), c.t_e());
+                if from_dem {
+                    row.dem_fem = v;
+                } else {
+                    row.fem_dem = v;
+                }
+            }
+            row
+        })
+        .collect()
+}
+
+fn print_rows(title: &str, rows: &[ReflRow], reference: &[f64]) {
+    println!("{title}");
+    println!("  w     DEM→FEM R_E (raw)   T_E       FEM→DEM R_E (raw)   T_E       1D penalty ref");
+    for (i, r) in rows.iter().enumerate() {
+        println!(
+            "  {:<4} {:.2e} ({:.1e})  {:.5}   {:.2e} ({:.1e})  {:.5}   {}",
+            format!("{}h", r.w_h),
+            r.dem_fem.0,
+            r.dem_fem.1,
+            r.dem_fem.2,
+            r.fem_dem.0,
+            r.fem_dem.1,
+            r.fem_dem.2,
+            reference
+                .get(i)
+                .filter(|v| v.is_finite())
+                .map_or("—".to_string(), |v| format!("{v:.1e}"))
+        );
+    }
+}
+
+/// CPL-REFL at the defaults (β = 4, 2 bridge layers: L_o = 2h), h = 2d, 32 particle rows, both
+/// directions. Asserted: R_E + T_E ≤ 1.001 for every w (no amplification, also for the
+/// expected failure w = h, which must reflect: R_E > 1e-2); the "acceptable" band R_E ≤ 1e-2
+/// for w ≥ 2h; the project's goal R_E ≤ 1e-3 at w = 4h; and R_E ≤ 2 × the 1D penalty
+/// reference of §3.3 (h = 2d, L_o = 2h, β = 4) for w ≥ 2h — one-sided: the 2D strip reflects
+/// less than the 1D chain at w = 4h (it is not within a factor 2 below). For w ≥ 4h the 2D
+/// value is floored by the strip's own impedance mismatch (`strip_mismatch`, 1.5e-5 for 32
+/// rows; 2.4e-4 for 8 rows).
+#[test]
+fn cpl_refl_default_penalty() {
+    let (k, ny) = (2, 16);
+    let widths = [1.0, 2.0, 4.0, 8.0];
+    let reference = [f64::NAN, 1.6e-3, 4.9e-4, 1.1e-4];
+    let rows = refl_rows(k, ny, 2, 4.0, &widths);
+    print_rows(
+        &format!(
+            "CPL-REFL h = 2d, L_o = 2h, β = 4, {} rows (strip mismatch alone {:.1e}); R_E = energy of the difference from the homogeneous run, raw = protocol energy on the incident side:",
+            k * ny,
+            strip_mismatch(k * ny)
+        ),
+        &rows,
+        &reference,
+    );
+    for (r, &rf) in rows.iter().zip(&reference) {
+        for (dir, (rd, _, te)) in [("DEM→FEM", r.dem_fem), ("FEM→DEM", r.fem_dem)] {
+            assert!(
+                rd + te <= 1.001,
+                "{dir} w = {}h: R_E + T_E = {}",
+                r.w_h,
+                rd + te
+            );
+            if r.w_h == 1.0 {
+                assert!(rd > 1e-2, "{dir} w = h must reflect, R_E = {rd:.2e}");
+            } else {
+                assert!(rd <= 1e-2, "{dir} w = {}h: R_E {rd:.2e} > 1e-2", r.w_h);
+                assert!(
+                    rd <= 2.0 * rf,
+                    "{dir} w = {}h: R_E {rd:.2e} > 2 × {rf:.1e}",
+                    r.w_h
+                );
+            }
+            if r.w_h == 4.0 {
+                assert!(rd <= 1e-3, "{dir} w = 4h: R_E {rd:.2e} > 1e-3");
+            }
+        }
+    }
+}
+
+/// CPL-REFL against the other rows of the §3.3 penalty table (L_o = 4h with h = 2d and 4d,
+/// β = 1, 4, 16; L_o = 2h with β = 1), 32 particle rows. Asserted: R_E + T_E ≤ 1.001, the
+/// "acceptable" band R_E ≤ 1e-2 for w ≥ 2h (the 1D reference itself is above the "good" 1e-3
+/// for L_o = 2h, β = 1), and §3.3's "2D R_E within a factor 2 of the 1D value" (one-sided:
+/// reflecting less is no failure), every violation listed at the end. FAILS (documented,
+/// issue 20) on 11 of 84 values: β = 16 at w ≥ 4h (2.3–6.9×) and β = 4 at w = 8h (2.0–2.2×),
+/// both h = 2d and 4d with L_o = 4h; every other row holds. Measured when first asserted:
+/// the ratio is 0.2–0.8 for β ≤ 4 (h = 2d) and β = 1 (h = 4d), but the 2D strip's reflection of long pulses is not
+/// monotone in β — smallest near β = 4, growing towards a Lagrange-like limit (h = 2d,
+/// L_o = 4h, w = 8h: 9.3e-5, 5.6e-5, 1.1e-4, 1.35e-4 for β = 1, 4, 16, 100) — so β = 16 is
+/// 1.7–6.3× the 1D values at w ≥ 4h (and h = 4d, β = 4 is 1.1–2.1×). About 90 s in release:
+/// ignored by default.
+#[test]
+#[ignore = "about 90 s in release; run with --ignored"]
+fn cpl_refl_penalty_table() {
+    let widths = [2.0, 4.0, 8.0];
+    let table: [(usize, usize, f64, [f64; 3]); 7] = [
+        (2, 4, 1.0, [1.2e-3, 5.3e-4, 3.9e-4]),
+        (2, 4, 4.0, [7.5e-4, 9.5e-5, 4.4e-5]),
+        (2, 4, 16.0, [7.0e-4, 5.4e-5, 1.8e-5]),
+        (4, 4, 1.0, [8.5e-4, 9.2e-5, 4.0e-5]),
+        (4, 4, 4.0, [8.9e-4, 3.9e-5, 1.4e-5]),
+        (4, 4, 16.0, [1.1e-3, 3.0e-5, 9.5e-6]),
+        (2, 2, 1.0, [6.6e-3, 3.7e-3, 1.2e-3]),
+    ];
+    let mut violations = vec![];
+    for (k, layers, beta, reference) in table {
+        let rows = refl_rows(k, 32 / k, layers, beta, &widths);
+        print_rows(
+            &format!("CPL-REFL h = {k}d, L_o = {layers}h, β = {beta}:"),
+            &rows,
+            &reference,
+        );
+        for (r, &rf) in rows.iter().zip(&reference) {
+            for (dir, (rd, _, te)) in [("DEM→FEM", r.dem_fem), ("FEM→DEM", r.fem_dem)] {
+                println!(
+                    "    {dir} w = {}h: R_E / 1D reference = {:.2}",
+                    r.w_h,
+                    rd / rf
+                );
+                assert!(rd + te <= 1.001, "w = {}h: R_E + T_E = {}", r.w_h, rd + te);
+                assert!(rd <= 1e-2, "w = {}h: R_E {rd:.2e} > 1e-2", r.w_h);
+                oracle::report_row(
+                    "CPL-REFL",
+                    &format!(
+                        "cpl_refl_penalty_table:h={k}d,L={layers}h,beta={beta},w={}h,{dir}",
+                        r.w_h
+                    ),
+                    "R_E/ref≤2",
+                    format!("{:.2}", rd / rf),
+                    rd <= 2.0 * rf,
+                );
+                // §3.3: the 2D R_E within a factor 2 of the 1D value (one-sided, as in
+                // cpl_refl_default_penalty: reflecting less is not a failure).
+                if rd > 2.0 * rf {
+                    violations.push(format!(
+                        "h = {k}d, L_o = {layers}h, β = {beta}, {dir}, w = {}h: R_E {rd:.2e} = {:.2} × the 1D {rf:.1e}",
+                        r.w_h,
+                        rd / rf
+                    ));
+                }
+            }
+        }
+    }
+    assert!(
+        violations.is_empty(),
+        "2D R_E above 2 × the 1D reference (docs/verification.md §3.3):\n{}",
+        violations.join("\n")
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// CPL-DT
+
+/// The coupled operator's ω_max and the code's step, for half of a strip converted.
+struct DtCase {
+    code: f64,
+    lanczos: f64,
+    power: f64,
+    world: World,
+}
+
+fn dt_case(k: usize, layers: usize, beta: f64, nu: f64, all: bool) -> DtCase {
+    let s = Strip {
+        k,
+        ncol: 40 / k,
+        ny: 8 / k,
+        nu,
+        beta,
+        layers,
+    };
+    let lx = s.lx();
+    let mut world = build_strip(&s);
+    convert(&mut world, |c| all || c.x < 0.5 * lx);
+    let mut op = Op::new(&world);
+    let (lan, rq) = omega2_max(&mut op, 300);
+    DtCase {
+        code: world.stable_dt_raw(),
+        lanczos: 2.0 / lan.sqrt(),
+        power: 2.0 / rq.sqrt(),
+        world,
+    }
+}
+
+/// Largest displacement of nodes and integrated particles.
+fn max_disp(world: &World) -> f64 {
+    let f = world.fem.as_ref().unwrap();
+    let d = world.dem.as_ref().unwrap();
+    let a = f.u.iter().map(|u| u.norm()).fold(0.0, f64::max);
+    (0..d.len())
+        .filter(|&p| d.active[p])
+        .map(|p| (d.x[p] - d.x_ref[p]).norm())
+        .fold(a, f64::max)
+}
+
+/// Runs `steps` subcycles of `dt` from a small random state; returns max|u| / initial max|u|
+/// (or ∞ when the run stops on a guard).
+fn growth(mut world: World, dt: f64, steps: usize) -> f64 {
+    let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+    {
+        let f = world.fem.as_mut().unwrap();
+        for j in 0..f.x0.len() {
+            if f.mass[j] > 0.0 {
+                f.u[j] = Vector3::new(rng.uniform() - 0.5, rng.uniform() - 0.5, 0.0) * 1e-9;
+            }
+        }
+        let d = world.dem.as_mut().unwrap();
+        for p in 0..d.len() {
+            if d.active[p] && !d.slave[p] {
+                d.x[p] =
+                    d.x_ref[p] + Vector3::new(rng.uniform() - 0.5, rng.uniform() - 0.5, 0.0) * 1e-9;
+            }
+        }
+        let (f, d) = (world.fem.as_ref().unwrap(), world.dem.as_mut().unwrap());
+        world.coupling.as_ref().unwrap().prepare(f, d);
+    }
+    demfem::step::prime(&mut world);
+    let u0 = max_disp(&world);
+    let mut st = demfem::Stepper::new();
+    let mut worst: f64 = 1.0;
+    for _ in 0..steps {
+        if st.subcycle(&mut world, dt).is_err() {
+            return f64::INFINITY;
+        }
+        worst = worst.max(max_disp(&world) / u0);
+        if !worst.is_finite() || worst > 1e12 {
+            return worst;
+        }
+    }
+    worst
+}
+
+/// CPL-DT: the code's stable step (`stable_dt_raw`) against 2/ω_max of the linearised
+/// coupled operator (this file's own operator, Lanczos to 300 steps). The code estimates
+/// ω_max² of the structure (FEM elements, bonds, ties, slaves) by its own Lanczos run after
+/// each conversion batch, with a 3 % margin, and bounds the contacts apart (Weyl). docs/verification.md
+/// §3.4: within 5 % and never above. Then the exact 2/ω_max is shown to be the stability
+/// limit of the code's integrator: at 1.02× it diverges, at 0.98× it stays bounded.
+#[test]
+fn cpl_dt_against_coupled_operator() {
+    let cases: [(usize, usize, f64, f64); 9] = [
+        (2, 2, 4.0, 0.0),
+        (2, 2, 4.0, 0.2),
+        (1, 2, 4.0, 0.2),
+        (4, 2, 4.0, 0.2),
+        (2, 1, 4.0, 0.2),
+        (2, 4, 4.0, 0.2),
+        (2, 2, 1.0, 0.2),
+        (2, 2, 16.0, 0.2),
+        (1, 1, 16.0, 0.0),
+    ];
+    println!("CPL-DT: code Δt vs 2/ω_max (Lanczos, power iteration) of the coupled operator:");
+    println!(" h   L   β     ν    code Δt    2/ω_max    power      code/true  true/Δt_DEM");
+    for (k, layers, beta, nu) in cases {
+        let c = dt_case(k, layers, beta, nu, false);
+        let dem = dt_case(k, layers, beta, nu, true);
+        let ratio = c.code / c.lanczos;
+        println!(
+            "{k}d  {layers}  {beta:>4}  {nu:.1}  {:.4e}  {:.4e}  {:.4e}  {ratio:.3}      {:.3}",
+            c.code,
+            c.lanczos,
+            c.power,
+            c.lanczos / dem.lanczos
+        );
+        // Both approach ω_max from below (2/ω from above); Lanczos converges faster.
+        assert!(
+            c.lanczos <= c.power * (1.0 + 1e-9) && c.power < 1.01 * c.lanczos,
+            "Lanczos and power iteration disagree: {:e} vs {:e}",
+            c.lanczos,
+            c.power
+        );
+        assert!(
+            ratio <= 1.0,
+            "the code's step is above the stability limit: {ratio}"
+        );
+        assert!(
+            ratio >= 0.95,
+            "the code's step is more than 5 % below the limit: {ratio}"
+        );
+    }
+    let c = dt_case(2, 2, 4.0, 0.2, false);
+    let above = growth(c.world.clone(), 1.02 * c.lanczos, 400);
+    let below = growth(c.world, 0.98 * c.lanczos, 400);
+    println!("growth of max|u| over 400 steps: 1.02 × 2/ω_max: {above:.2e}; 0.98 ×: {below:.2}");
+    assert!(
+        above > 1e6,
+        "1.02 × 2/ω_max did not diverge: growth {above:e}"
+    );
+    assert!(
+        below < 10.0,
+        "0.98 × 2/ω_max is not bounded: growth {below}"
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
 // STB-4
 
 /// STB-4: a penalty factor far too large (β = 1e4) and far too small (β = 1e-3). Large: the
