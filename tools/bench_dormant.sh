@@ -13,7 +13,8 @@ BIN=${1:-target/release/demfem}
 REPEAT=${2:-3}
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 TMP=$(mktemp -d /tmp/bench_dormant.XXXXXX)
-trap 'rm -rf "$TMP"' EXIT
+# KEEP=1 keeps the scenes and outputs (printed folder).
+if [ -n "${KEEP:-}" ]; then echo "scratch: $TMP"; else trap 'rm -rf "$TMP"' EXIT; fi
 
 bar() { # method
     local extra=""

@@ -108,9 +108,13 @@ impl BodyLattice {
     /// Centre of the site `key`, if the lattice holds it (the expressions of
     /// [`crate::dem::packing::lattice_points`] and [`crate::dem::packing::fcc_points`]).
     pub fn position(&self, key: Key) -> Option<Vector3<f64>> {
+        self.position_in(&self.extent(), key)
+    }
+
+    /// [`BodyLattice::position`] given the lattice's extent.
+    fn position_in(&self, n: &[i64; 3], key: Key) -> Option<Vector3<f64>> {
         let (lo, hi, r) = (self.lo, self.hi, self.r);
         let d = 2.0 * r;
-        let n = self.extent();
         let [i, j, k, b] = key;
         if i < 0 || j < 0 || k < 0 || (j as i64) >= n[1] {
             return None;
@@ -144,49 +148,59 @@ impl BodyLattice {
     }
 
     /// Visits, in lattice order, the sites of the lattice whose centres may lie in the box
-    /// [a, b] (a margin of one lattice step around it).
+    /// [a, b] (index ranges rounded outwards, with a margin of 1e-6 lattice steps).
     pub fn for_each_in_box(
         &self,
         a: &Vector3<f64>,
         b: &Vector3<f64>,
         mut f: impl FnMut(Key, Vector3<f64>),
     ) {
+        let n = self.extent();
+        self.keys_in_box(a, b, |key| {
+            if let Some(p) = self.position_in(&n, key) {
+                f(key, p);
+            }
+        });
+    }
+
+    /// The keys [`BodyLattice::for_each_in_box`] visits, and a few beyond the lattice's edge
+    /// (whose position is None).
+    fn keys_in_box(&self, a: &Vector3<f64>, b: &Vector3<f64>, mut f: impl FnMut(Key)) {
         let d = 2.0 * self.r;
         let n = self.extent();
-        let range = |lo: f64, hi: f64, step: f64, origin: f64, n: i64| {
-            let s = ((lo - origin) / step).floor() - 1.0;
-            let e = ((hi - origin) / step).ceil() + 1.0;
-            let s = s.max(0.0) as i64;
+        // Indices i with origin + (i + shift) step in [lo, hi], shift in [s0, s1].
+        let range = |lo: f64, hi: f64, step: f64, origin: f64, s0: f64, s1: f64, n: i64| {
+            let s = ((lo - origin) / step - s1 - 1e-6).floor().max(0.0);
+            let e = ((hi - origin) / step - s0 + 1e-6).ceil();
             let e = (e.max(-1.0) as i64).min(n.saturating_sub(1));
-            (s, e)
+            (s as i64, e)
         };
         if self.dim == 2 {
             let dy = d * 3f64.sqrt() / 2.0;
-            let (j0, j1) = range(a.y, b.y, dy, self.lo.y + self.r, n[1]);
+            let (j0, j1) = range(a.y, b.y, dy, self.lo.y + self.r, 0.0, 0.0, n[1]);
+            let nx = ((self.hi.x - self.lo.x - 2.0 * self.r) / d)
+                .floor()
+                .max(-1.0) as i64
+                + 1;
             for j in j0..=j1 {
-                let (i0, i1) = range(a.x, b.x, d, self.lo.x, i64::MAX);
+                let (i0, i1) = range(a.x, b.x, d, self.lo.x + self.r, 0.0, 0.5, nx);
                 for i in i0..=i1 {
-                    let key = [i as i32, j as i32, 0, 0];
-                    match self.position(key) {
-                        Some(p) => f(key, p),
-                        None if i > 0 => break,
-                        None => {}
-                    }
+                    f([i as i32, j as i32, 0, 0]);
                 }
             }
             return;
         }
-        let step = self.fcc.unwrap_or(d * 2f64.sqrt());
-        let r = |q: usize| range(a[q], b[q], step, self.lo[q], n[q]);
+        let (step, origin) = match self.fcc {
+            Some(a) => (a, self.lo),
+            None => (d * 2f64.sqrt(), self.lo + Vector3::repeat(self.r)),
+        };
+        let r = |q: usize| range(a[q], b[q], step, origin[q], 0.0, 0.5, n[q]);
         let ((i0, i1), (j0, j1), (k0, k1)) = (r(0), r(1), r(2));
         for k in k0..=k1 {
             for j in j0..=j1 {
                 for i in i0..=i1 {
                     for bb in 0..4 {
-                        let key = [i as i32, j as i32, k as i32, bb];
-                        if let Some(p) = self.position(key) {
-                            f(key, p);
-                        }
+                        f([i as i32, j as i32, k as i32, bb]);
                     }
                 }
             }
@@ -207,6 +221,17 @@ impl BodyLattice {
             .iter()
             .map(|&c| self.elems.0 as usize + c as usize)
             .find(|&e| {
+                // Clearly inside or outside (beyond 1e-6, far above the round-off between the
+                // element's shape functions and the barycentric coordinates): decided by the
+                // shape functions; near the boundary by the exact rule of the locator.
+                let n = shape_at(fem, e, p);
+                let min = n[..npe].iter().copied().fold(f64::INFINITY, f64::min);
+                if min >= 1e-6 {
+                    return true;
+                }
+                if min < -1e-6 {
+                    return false;
+                }
                 let el = &fem.elems[e];
                 let mut x = [Vector3::zeros(); 4];
                 for k in 0..npe {
@@ -214,6 +239,25 @@ impl BodyLattice {
                 }
                 barycentric_of(self.dim, &x, p).iter().all(|&b| b >= -1e-9)
             })
+    }
+
+    /// Whether element `e` owns a centre at `p`: [`BodyLattice::owner`] is `e`. Decided by the
+    /// element's own shape functions when `p` is clearly inside or outside it (beyond 1e-6 of
+    /// the element, where no other cell of a conforming mesh of cells within a factor 1000 in
+    /// size can hold it within the 1e-9 tolerance), by the full rule near its boundary.
+    pub fn owns(&self, fem: &Fem, e: usize, p: &Vector3<f64>) -> bool {
+        let n = shape_at(fem, e, p);
+        let min = n[..self.dim + 1]
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min);
+        if min >= 1e-6 {
+            true
+        } else if min < -1e-6 {
+            false
+        } else {
+            self.owner(fem, p) == Some(e)
+        }
     }
 
     /// Whether a particle centred at `p` lies within the domain: at least r (less 1e-6 r) from
@@ -412,28 +456,33 @@ impl Lattice {
         for e in e0..e1 {
             self.elem_body[e] = bi;
         }
-        // One pass over the lattice: the sites (a bit each), their owners' counts.
+        // One pass over the elements: the sites each owns (a bit per lattice point).
         let mut valid = Bits::new(&bl);
-        let (lo, hi) = (bl.lo, bl.hi);
-        bl.for_each_in_box(&lo, &hi, |key, p| {
-            if let Some(e) = bl.owner(fem, &p) {
-                if bl.clear(fem, &p) {
-                    self.sites[e] += 1;
+        for e in e0..e1 {
+            let (a, b) = elem_box(fem, e);
+            let mut n = 0;
+            bl.for_each_in_box(&a, &b, |key, p| {
+                if bl.owns(fem, e, &p) && bl.clear(fem, &p) {
+                    n += 1;
                     valid.set(key);
                 }
-            }
-        });
+            });
+            self.sites[e] = n;
+        }
+        let (lo, hi) = (bl.lo, bl.hi);
         let mut bonds = 0;
+        let ext = bl.extent();
         let lim = (1.0 + BOND_TOL) * 2.0 * r;
         let mut n_sites = 0;
-        bl.for_each_in_box(&lo, &hi, |key, p| {
+        bl.keys_in_box(&lo, &hi, |key| {
             if !valid.get(key) {
                 return;
             }
+            let p = bl.position_in(&ext, key).expect("a site");
             n_sites += 1;
             for n in neighbours(dim, key) {
                 if BodyLattice::order(&n) > BodyLattice::order(&key) && valid.get(n) {
-                    let q = bl.position(n).expect("a site");
+                    let q = bl.position_in(&ext, n).expect("a site");
                     if (q - p).norm() <= lim {
                         bonds += 1;
                     }
@@ -454,14 +503,15 @@ impl Lattice {
                 .map(|&n| fem.x0[n as usize])
                 .sum::<Vector3<f64>>()
                 / npe as f64;
-            let mut reach = 4.0 * r;
+            let mut reach = 2.0 * r;
             loop {
                 let mut best: Option<(f64, Key)> = None;
                 let span = Vector3::repeat(reach);
-                bl.for_each_in_box(&(xc - span), &(xc + span), |key, p| {
+                bl.keys_in_box(&(xc - span), &(xc + span), |key| {
                     if !valid.get(key) {
                         return;
                     }
+                    let p = bl.position_in(&ext, key).expect("a site");
                     let d = (p - xc).norm_squared();
                     if best.is_none_or(|b| {
                         d.total_cmp(&b.0)
@@ -750,7 +800,7 @@ fn create_element(cpl: &mut Coupling, fem: &Fem, dem: &mut Dem, e: usize) {
         if lat.map.contains_key(&(bi, key)) {
             return;
         }
-        if bl.owner(fem, &p) == Some(e) && bl.clear(fem, &p) {
+        if bl.owns(fem, e, &p) && bl.clear(fem, &p) {
             keys.push((key, p));
         }
     });

@@ -270,6 +270,12 @@ impl Coupling {
     /// Queues the intact adaptive elements whose centroid Tresca stress reached
     /// `ratio`·strength (strongest first, at most `max_per_step`).
     pub fn trigger(&mut self, fem: &Fem, strength: &[f64], ratio: f64) {
+        // No element near the switch ratio (the bound of the last force pass, with a margin far
+        // above the round-off of its division): nothing to visit.
+        if !fem.trigger_inv.is_empty() && fem.trigger_peak * (1.0 + 1e-9) < ratio {
+            self.queue.clear();
+            return;
+        }
         let mut hits: Vec<(f64, u32)> = Vec::new();
         for (e, el) in fem.elems.iter().enumerate() {
             if !el.active || !self.adaptive[e] {

@@ -259,9 +259,12 @@ pub fn omega2_max(
     if let Some(w) = mode
         .0
         .as_ref()
-        .filter(|w| w.node.len() == nn && w.pu.len() == np)
+        .filter(|w| w.node.len() == nn && w.pu.len() <= np && w.pt.len() == w.pu.len())
     {
+        // Particles created since the last estimate (lazy packings) start at zero.
         let mut w = w.clone();
+        w.pu.resize(np, Vector3::zeros());
+        w.pt.resize(np, Vector3::zeros());
         sc.mask(&mut w);
         let nw = w.dot(&w).sqrt();
         if nw > 0.0 {

@@ -187,6 +187,15 @@ pub struct Fem {
     /// Node → element-slot gather (slot = 4·element + local node).
     #[serde(skip)]
     pub gather: Gather,
+    /// Per material: 1 / Tresca strength of the conversion trigger (0: never converts); empty
+    /// without adaptive bodies. When set, [`Fem::internal_forces`] also records `trigger_peak`.
+    #[serde(default)]
+    pub trigger_inv: Vec<f64>,
+    /// Largest 2√J₂ / strength over the active elements at the last internal-force evaluation
+    /// (an upper bound of every element's Tresca ratio), so that the trigger can skip its pass
+    /// over the elements while no element is near the switch ratio.
+    #[serde(default)]
+    pub trigger_peak: f64,
 }
 
 /// Geometry of a simplex: gradients, volume (> 0 for either orientation), safe length. `x`
@@ -279,6 +288,8 @@ impl Fem {
             materials,
             viscosity,
             gather: Gather::default(),
+            trigger_inv: vec![],
+            trigger_peak: f64::INFINITY,
         };
         fem.rebuild_mass();
         fem.rebuild_gather();
@@ -349,7 +360,25 @@ impl Fem {
             }
             *f = s;
         });
-        self.state.iter().map(|s| s.visc_work).sum()
+        if self.trigger_inv.is_empty() {
+            return self.state.iter().map(|s| s.visc_work).sum();
+        }
+        // The trigger's bound, in the same pass over the states.
+        let inv = &self.trigger_inv;
+        let mut peak: f64 = 0.0;
+        let work = self
+            .state
+            .iter()
+            .zip(&self.elems)
+            .map(|(s, e)| {
+                if e.active {
+                    peak = peak.max(tresca_upper(&s.stress) * inv[e.material as usize]);
+                }
+                s.visc_work
+            })
+            .sum();
+        self.trigger_peak = peak;
+        work
     }
 
     /// K·du of the active (weighted) elements for a displacement perturbation `du`: the

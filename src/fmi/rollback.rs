@@ -89,6 +89,8 @@ fn copy_fem(d: &mut Fem, s: &Fem) {
             materials,
             viscosity,
             gather,
+            trigger_inv,
+            trigger_peak,
         }
     );
 }

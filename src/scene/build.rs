@@ -646,6 +646,17 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
                 dem.bond_stats.initial += count.bonds;
             }
             lat.finish(fem);
+            let inv: Vec<f64> = world
+                .tresca_strength
+                .iter()
+                .map(|&s| {
+                    if s.is_finite() && s > 0.0 {
+                        1.0 / s
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
             let mut adaptive = vec![false; fem.elems.len()];
             for (bi, pl) in placement.iter().enumerate() {
                 if let (Placement::Fem { elems, .. }, Method::Adaptive) =
@@ -669,6 +680,7 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
                 scene.solver.penalty_beta,
                 burst,
             ));
+            world.fem.as_mut().expect("elements").trigger_inv = inv;
         }
         world.dem = Some(dem);
     }
