@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
 # Cost of an adaptive body that never converts, against the same body as plain FEM
-# (issue 14 item 2): wall time and peak RSS (`/usr/bin/time -v`) of `demfem run` on
+# (issue 14 item 2): CPU time (user + system) and peak RSS (`/usr/bin/time -v`) of `demfem run` on
 #   - bar: a steel-like strip 1 m × 0.01 m, 400 × 4 cells, particle radius h/2 = 1.25 mm,
 #     strengths 1e12 Pa (never converts), a cos-bell end load, 1 ms (~5 transits);
 #   - dam: examples/scenes/dam.toml with its `discrete_region` removed and the Tresca strength
 #     raised to 1e12 Pa (never converts), against the same scene with method = "fem".
 # Each pair runs side by side (fem, adaptive, fem, adaptive, … REPEAT times; the minimum
-# time and the largest RSS are kept), one thread (`--threads 1`), in a scratch folder.
+# CPU time and the largest RSS are kept), one thread (`--threads 1`), in a scratch folder.
 # Usage: tools/bench_dormant.sh [DEMFEM] [REPEAT]   (default target/release/demfem, 3)
 set -euo pipefail
 BIN=${1:-target/release/demfem}
@@ -77,10 +77,10 @@ print(text)
 EOF
 }
 
-measure() { # scene-file → "seconds kB"
+measure() { # scene-file → "CPU-seconds kB" (user + system: the machine is shared, wall time is noisy)
     /usr/bin/time -v "$BIN" run "$1" --out "$TMP/out" --quiet --threads 1 >/dev/null 2>"$TMP/time.txt"
     local s kb
-    s=$(awk -F': ' '/Elapsed \(wall clock\)/ {n = split($2, t, ":"); v = 0; for (i = 1; i <= n; i++) v = v * 60 + t[i]; print v}' "$TMP/time.txt")
+    s=$(awk -F': ' '/User time|System time/ {v += $2} END {print v}' "$TMP/time.txt")
     kb=$(awk -F': ' '/Maximum resident set size/ {print $2}' "$TMP/time.txt")
     echo "$s $kb"
 }
