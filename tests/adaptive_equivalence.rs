@@ -181,15 +181,10 @@ fn check(header: &str, body: &str, radius: f64, steps: usize) {
             .as_ref()
             .expect("the adaptive body has a (lazy) DEM part");
         // Nothing dormant is held: the packing is a function of position whose particles
-        // are created when their element converts; the bond count of the full packing is
-        // still known (the denominator of damage.brokenBondFraction).
+        // are created when their element converts (its lattice is counted at the first
+        // conversion).
         assert_eq!(d.len(), 0, "particles created before any conversion");
-        assert!(d.bonds.is_empty());
-        assert!(
-            d.bond_stats.initial > 100,
-            "bonds of the packing: {}",
-            d.bond_stats.initial
-        );
+        assert!(d.bonds.is_empty() && d.bond_stats.initial == 0);
         println!(
             "{} elements, {} particles, {} bonds of the lazy packing",
             ada.elements(),

@@ -90,6 +90,10 @@ fn same_as_eager(text: &str) -> usize {
     let fem = world.fem.as_ref().unwrap();
     let cpl = world.coupling.as_ref().unwrap();
     let bl = &cpl.lattice.bodies[0];
+    assert!(
+        !cpl.lattice.counted[0],
+        "the lattice pass waits for a conversion"
+    );
     let mut lazy = Vec::new();
     bl.for_each_in_box(&bl.lo, &bl.hi, |key, _| {
         if let Some((e, p)) = bl.site(fem, key) {
@@ -117,10 +121,6 @@ fn same_as_eager(text: &str) -> usize {
     let bonds = dem.bond_body(0, 1e-6, spec);
     let d = world.dem.as_ref().unwrap();
     assert_eq!(d.len(), 0, "no particle before a conversion");
-    assert_eq!(
-        d.bond_stats.initial, bonds,
-        "bond count of the full packing"
-    );
     // Converting everything creates exactly the eager packing.
     let ne = fem.elems.len();
     let body_mass: f64 = fem
@@ -135,6 +135,10 @@ fn same_as_eager(text: &str) -> usize {
     let cpl = world.coupling.as_ref().unwrap();
     assert_eq!(d.len(), eager.len(), "particles created");
     assert_eq!(d.bonds.len(), bonds, "bonds created");
+    assert_eq!(
+        d.bond_stats.initial, bonds,
+        "bond count of the full packing"
+    );
     let mut created: Vec<[u64; 3]> = d
         .x_ref
         .iter()

@@ -14,10 +14,11 @@
 //! bonded to the existing particles at neighbouring lattice coordinates (found through
 //! [`Lattice::map`]) whose distance is within the bonding tolerance.
 //!
-//! At build time one pass over the lattice (no particle stored; a transient bit per lattice
-//! point) counts the sites of every element, the bonds of the full packing (so that
-//! `damage.brokenBondFraction` keeps its denominator), and, for an element that holds no site,
-//! the site nearest its centroid (its mass carrier). All of it is FEM-sized.
+//! At the first conversion one pass over the lattice (no particle stored; a transient bit per
+//! lattice point) counts the sites of every element, the bonds of the full packing (added to
+//! `bond_stats.initial`, so that `damage.brokenBondFraction` keeps its denominator), and, for
+//! an element that holds no site, the site nearest its centroid (its mass carrier). All of it
+//! is FEM-sized. The build only checks that some particle fits.
 //!
 //! [`materialise`] is called at the start of every conversion batch: it predicts the batch's
 //! converted set (the queue and the elements it leaves with α = 1 at every node), takes the
@@ -390,14 +391,8 @@ pub struct Lattice {
     pub scene: String,
     /// Set when a batch could not create its particles: (scene key, message).
     pub error: Option<(String, String)>,
-}
-
-/// What the build pass of one body found.
-pub struct BodyCount {
-    /// Sites of the full packing.
-    pub sites: usize,
-    /// Bonds of the full packing.
-    pub bonds: usize,
+    /// Per body: its lattice pass ([`Lattice::count_body`]) is done.
+    pub counted: Vec<bool>,
 }
 
 impl Lattice {
@@ -416,13 +411,7 @@ impl Lattice {
     /// Adds the adaptive body whose elements start at `e0` (its mesh `mesh`, nodes from
     /// `node0`): bins, boundary faces, and the build pass (site counts, bond count, carriers of
     /// siteless elements).
-    pub fn add_body(
-        &mut self,
-        fem: &Fem,
-        mesh: &Mesh,
-        node0: usize,
-        mut bl: BodyLattice,
-    ) -> BodyCount {
+    pub fn add_body(&mut self, fem: &Fem, mesh: &Mesh, node0: usize, mut bl: BodyLattice) -> bool {
         let dim = mesh.dim;
         let r = bl.r;
         bl.bins = CellBins::new(mesh);
@@ -456,6 +445,29 @@ impl Lattice {
         for e in e0..e1 {
             self.elem_body[e] = bi;
         }
+        // Whether any particle fits (the first element holding a site ends the scan); the
+        // full pass waits for the first conversion ([`Lattice::count_body`]).
+        let fits = (e0..e1).any(|e| {
+            let (a, b) = elem_box(fem, e);
+            let mut any = false;
+            bl.for_each_in_box(&a, &b, |_, p| {
+                any = any || (bl.owns(fem, e, &p) && bl.clear(fem, &p));
+            });
+            any
+        });
+        self.bodies.push(bl);
+        self.counted.push(false);
+        fits
+    }
+
+    /// The pass over body `bi`'s lattice, at its first conversion: the sites of every element,
+    /// the carrier of each element that holds none, and the number of bonds of the full
+    /// packing (returned).
+    fn count_body(&mut self, fem: &Fem, bi: u32) -> usize {
+        let bl = self.bodies[bi as usize].clone();
+        let dim = bl.dim;
+        let r = bl.r;
+        let (e0, e1) = (bl.elems.0 as usize, bl.elems.1 as usize);
         // One pass over the elements: the sites each owns (a bit per lattice point).
         let mut valid = Bits::new(&bl);
         for e in e0..e1 {
@@ -473,13 +485,11 @@ impl Lattice {
         let mut bonds = 0;
         let ext = bl.extent();
         let lim = (1.0 + BOND_TOL) * 2.0 * r;
-        let mut n_sites = 0;
         bl.keys_in_box(&lo, &hi, |key| {
             if !valid.get(key) {
                 return;
             }
             let p = bl.position_in(&ext, key).expect("a site");
-            n_sites += 1;
             for n in neighbours(dim, key) {
                 if BodyLattice::order(&n) > BodyLattice::order(&key) && valid.get(n) {
                     let q = bl.position_in(&ext, n).expect("a site");
@@ -534,12 +544,8 @@ impl Lattice {
                 reach *= 2.0;
             }
         }
-        let count = BodyCount {
-            sites: n_sites,
-            bonds,
-        };
-        self.bodies.push(bl);
-        count
+        self.counted[bi as usize] = true;
+        bonds
     }
 
     /// Node → adaptive element adjacency (after every body is added).
@@ -680,6 +686,12 @@ fn needed(cpl: &Coupling, fem: &Fem, queue: &[u32]) -> BTreeSet<u32> {
 pub fn materialise(cpl: &mut Coupling, fem: &Fem, dem: &mut Dem) {
     if cpl.queue.is_empty() || cpl.lattice.bodies.is_empty() {
         return;
+    }
+    for bi in 0..cpl.lattice.bodies.len() {
+        if !cpl.lattice.counted[bi] {
+            let bonds = cpl.lattice.count_body(fem, bi as u32);
+            dem.bond_stats.initial += bonds;
+        }
     }
     let want = needed(cpl, fem, &cpl.queue);
     let lat = &cpl.lattice;

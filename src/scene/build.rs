@@ -614,7 +614,7 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
                 let mesh = &meshes[*bi];
                 let pr = particle_proto(scene, dem.len(), mesh, (*bi, b), (mi, m), &elastic[mi])?;
                 let (lo, hi) = mesh.bounds();
-                let count = lat.add_body(
+                let fits = lat.add_body(
                     fem,
                     mesh,
                     *node0,
@@ -638,12 +638,9 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
                         face_items: vec![],
                     },
                 );
-                if count.sites == 0 {
+                if !fits {
                     return Err(no_fit(scene, *bi, pr.r));
                 }
-                // Bonds of the full packing, as if it were held: the denominator of
-                // damage.brokenBondFraction.
-                dem.bond_stats.initial += count.bonds;
             }
             lat.finish(fem);
             let inv: Vec<f64> = world
