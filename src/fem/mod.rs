@@ -364,20 +364,27 @@ impl Fem {
             return self.state.iter().map(|s| s.visc_work).sum();
         }
         // The trigger's bound, in the same pass over the states.
+        // max (2√J₂ / strength)² without a square root per element: 2 s:s of the deviator,
+        // s:s = σ:σ − (tr σ)²/3.
         let inv = &self.trigger_inv;
-        let mut peak: f64 = 0.0;
+        let mut peak2: f64 = 0.0;
         let work = self
             .state
             .iter()
             .zip(&self.elems)
             .map(|(s, e)| {
                 if e.active {
-                    peak = peak.max(tresca_upper(&s.stress) * inv[e.material as usize]);
+                    let m = s.stress.trace();
+                    let dev2 = (s.stress.norm_squared() - m * m / 3.0).max(0.0);
+                    let w = inv[e.material as usize];
+                    peak2 = peak2.max(2.0 * dev2 * w * w);
                 }
                 s.visc_work
             })
             .sum();
-        self.trigger_peak = peak;
+        // The difference from tresca_upper's rounding is far below the trigger's 1e-9 margin
+        // (except for stresses whose deviator is ~1e-8 of their mean, far from any trigger).
+        self.trigger_peak = peak2.sqrt();
         work
     }
 
