@@ -844,7 +844,10 @@ fn region_energy(prev: &World, cur: &World, x1: f64, x2: f64) -> f64 {
     e
 }
 
-/// A copy of `a` whose fields are the differences a − b (same structure).
+/// A copy of `a` whose fields are the differences a − b. Particles are matched by their
+/// reference position (adaptive bodies create their particles in conversion order, so two
+/// worlds number them differently), bonds by their two ends; a particle or bond `b` has not
+/// created is at rest in its reference state.
 fn diff_world(a: &World, b: &World) -> World {
     let mut d = a.clone();
     {
@@ -863,13 +866,45 @@ fn diff_world(a: &World, b: &World) -> World {
         a.dem.as_ref().unwrap(),
         b.dem.as_ref().unwrap(),
     );
+    let key = |x: &Vector3<f64>| [x.x.to_bits(), x.y.to_bits(), x.z.to_bits()];
+    let in_b: std::collections::HashMap<[u64; 3], usize> =
+        (0..gb.len()).map(|q| (key(&gb.x_ref[q]), q)).collect();
+    let of_b = |p: usize| in_b.get(&key(&ga.x_ref[p])).copied();
     for p in 0..g.len() {
-        g.x[p] = g.x_ref[p] + (ga.x[p] - gb.x[p]);
-        g.v[p] = ga.v[p] - gb.v[p];
-        g.w[p] = ga.w[p] - gb.w[p];
+        let (xb, vb, wb) = match of_b(p) {
+            Some(q) => (gb.x[q], gb.v[q], gb.w[q]),
+            None => (ga.x_ref[p], Vector3::zeros(), Vector3::zeros()),
+        };
+        g.x[p] = g.x_ref[p] + (ga.x[p] - xb);
+        g.v[p] = ga.v[p] - vb;
+        g.w[p] = ga.w[p] - wb;
     }
+    let bonds_b: std::collections::HashMap<(usize, usize), usize> = gb
+        .bonds
+        .iter()
+        .enumerate()
+        .map(|(k, bd)| {
+            let (i, j) = (bd.i as usize, bd.j as usize);
+            ((i.min(j), i.max(j)), k)
+        })
+        .collect();
     for k in 0..g.bonds.len() {
-        g.bonds[k].ft = ga.bonds[k].ft - gb.bonds[k].ft;
+        let (i, j) = (ga.bonds[k].i as usize, ga.bonds[k].j as usize);
+        let ftb = match (of_b(i), of_b(j)) {
+            (Some(qi), Some(qj)) => bonds_b
+                .get(&(qi.min(qj), qi.max(qj)))
+                .map(|&kb| {
+                    // The same bond may run the other way in `b`: ft acts on its first end.
+                    if gb.bonds[kb].i as usize == qi {
+                        gb.bonds[kb].ft
+                    } else {
+                        -gb.bonds[kb].ft
+                    }
+                })
+                .unwrap_or_default(),
+            _ => Vector3::zeros(),
+        };
+        g.bonds[k].ft = ga.bonds[k].ft - ftb;
     }
     d
 }

@@ -305,6 +305,7 @@ impl Totals {
 /// (queued ones and those left with α = 1 at every node). The DEM neighbour list is not
 /// rebuilt here: the caller does it (woken particles clear `Dem::x_build`).
 pub fn convert(cpl: &mut Coupling, fem: &mut Fem, dem: &mut Dem, time: f64) -> usize {
+    super::lazy::materialise(cpl, fem, dem);
     if cpl.queue.is_empty() {
         return 0;
     }

@@ -187,6 +187,15 @@ pub struct Fem {
     /// Node → element-slot gather (slot = 4·element + local node).
     #[serde(skip)]
     pub gather: Gather,
+    /// Per material: 1 / Tresca strength of the conversion trigger (0: never converts); empty
+    /// without adaptive bodies. When set, [`Fem::internal_forces`] also records `trigger_peak`.
+    #[serde(default)]
+    pub trigger_inv: Vec<f64>,
+    /// Largest 2√J₂ / strength over the active elements at the last internal-force evaluation
+    /// (an upper bound of every element's Tresca ratio), so that the trigger can skip its pass
+    /// over the elements while no element is near the switch ratio.
+    #[serde(default)]
+    pub trigger_peak: f64,
 }
 
 /// Geometry of a simplex: gradients, volume (> 0 for either orientation), safe length. `x`
@@ -279,6 +288,8 @@ impl Fem {
             materials,
             viscosity,
             gather: Gather::default(),
+            trigger_inv: vec![],
+            trigger_peak: f64::INFINITY,
         };
         fem.rebuild_mass();
         fem.rebuild_gather();
@@ -381,7 +392,32 @@ impl Fem {
             }
             *f = s;
         });
-        self.state.iter().map(|s| s.visc_work).sum()
+        if self.trigger_inv.is_empty() {
+            return self.state.iter().map(|s| s.visc_work).sum();
+        }
+        // The trigger's bound, in the same pass over the states.
+        // max (2√J₂ / strength)² without a square root per element: 2 s:s of the deviator,
+        // s:s = σ:σ − (tr σ)²/3.
+        let inv = &self.trigger_inv;
+        let mut peak2: f64 = 0.0;
+        let work = self
+            .state
+            .iter()
+            .zip(&self.elems)
+            .map(|(s, e)| {
+                if e.active {
+                    let m = s.stress.trace();
+                    let dev2 = (s.stress.norm_squared() - m * m / 3.0).max(0.0);
+                    let w = inv[e.material as usize];
+                    peak2 = peak2.max(2.0 * dev2 * w * w);
+                }
+                s.visc_work
+            })
+            .sum();
+        // The difference from tresca_upper's rounding is far below the trigger's 1e-9 margin
+        // (except for stresses whose deviator is ~1e-8 of their mean, far from any trigger).
+        self.trigger_peak = peak2.sqrt();
+        work
     }
 
     /// K·du of the active (weighted) elements for a displacement perturbation `du`: the
