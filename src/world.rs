@@ -24,8 +24,11 @@ pub struct Settings {
     pub energy_guard: f64,
     /// Energies below this (J) are too small for the balance check.
     pub energy_floor: f64,
-    /// Conversion trigger: fraction of the Tresca strength.
+    /// Conversion trigger: fraction of the criterion's strength.
     pub switch_ratio: f64,
+    /// Conversion trigger: criterion and the strengths it needs (`solver.trigger`).
+    #[serde(default)]
+    pub trigger: crate::coupling::trigger::Trigger,
     /// Smallest detached piece counted as a fragment, in particles.
     pub min_particles: usize,
 }
@@ -39,6 +42,7 @@ impl Default for Settings {
             energy_guard: 0.05,
             energy_floor: 0.0,
             switch_ratio: 0.9,
+            trigger: Default::default(),
             min_particles: 2,
         }
     }

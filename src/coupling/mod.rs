@@ -13,8 +13,9 @@
 //! - `prepare` (before the forces): slaves take the FE motion (rotation ½ curl v);
 //! - `forces` (after the DEM forces): tie forces on particles and nodes, slave forces and
 //!   torques to nodes;
-//! - `trigger` (after the forces): an intact adaptive element whose centroid Tresca stress
-//!   reaches `switch_ratio`·σ_f is queued;
+//! - `trigger` (after the forces): an intact adaptive element whose centroid stress reaches
+//!   `switch_ratio` × the strength of the `solver.trigger` criterion (Tresca σ₁ − σ₃ against
+//!   σ_f by default; [`trigger`]) is queued;
 //! - [`conversion::convert`] (at the start of the next subcycle, before its forces): the queued
 //!   elements leave the FEM assembly; the nodal weight α is recomputed (1 on converted
 //!   elements, falling by 1/`layers` per element layer); FEM stiffness is weighted by 1 − α at
@@ -34,6 +35,7 @@
 
 pub mod conversion;
 pub mod spectral;
+pub mod trigger;
 
 use crate::dem::Dem;
 use crate::fem::Fem;
@@ -336,23 +338,20 @@ impl Coupling {
         &self.carry[self.carry_start[e] as usize..self.carry_start[e + 1] as usize]
     }
 
-    /// Queues the intact adaptive elements whose centroid Tresca stress reached
-    /// `ratio`·strength (strongest first, at most `max_per_step`).
-    pub fn trigger(&mut self, fem: &Fem, strength: &[f64], ratio: f64) {
+    /// Queues the intact adaptive elements whose centroid stress reached `ratio` × the
+    /// strength of the `trigger`'s criterion ([`trigger::Trigger::ratio`]; `strength` is the
+    /// Tresca strength per material), strongest first, at most `max_per_step`.
+    pub fn trigger(&mut self, fem: &Fem, strength: &[f64], ratio: f64, trig: &trigger::Trigger) {
         let mut hits: Vec<(f64, u32)> = Vec::new();
         for (e, el) in fem.elems.iter().enumerate() {
             if !el.active || !self.adaptive[e] {
                 continue;
             }
-            let s = strength[el.material as usize];
-            let st = &fem.state[e].stress;
-            // 2√J₂ bounds the Tresca stress (with a round-off allowance for pure shear).
-            if crate::fem::tresca_upper(st) * (1.0 + 1e-12) < ratio * s {
-                continue;
-            }
-            let r = crate::fem::tresca(st) / s;
-            if r >= ratio {
-                hits.push((r, e as u32));
+            let m = el.material as usize;
+            if let Some(r) = trig.ratio(&fem.state[e].stress, m, strength[m], ratio) {
+                if r >= ratio {
+                    hits.push((r, e as u32));
+                }
             }
         }
         hits.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));

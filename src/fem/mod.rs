@@ -508,15 +508,15 @@ impl std::ops::AddAssign for Kinetics {
     }
 }
 
-/// Tresca equivalent stress max|σ_i − σ_j| of a symmetric stress (principal values of the
-/// full 3×3 tensor, so the out-of-plane σ_zz of plane strain counts).
-pub fn tresca(s: &Matrix3<f64>) -> f64 {
+/// Smallest and largest principal values (σ₃, σ₁) of a symmetric stress (of the full 3×3
+/// tensor, so the out-of-plane σ_zz of plane strain counts).
+pub fn principal_extremes(s: &Matrix3<f64>) -> (f64, f64) {
     if s[(0, 2)] == 0.0 && s[(1, 2)] == 0.0 && s[(2, 0)] == 0.0 && s[(2, 1)] == 0.0 {
         // In-plane block and σ_zz (every 2D stress): closed form, c ± r and σ_zz.
         let c = 0.5 * (s[(0, 0)] + s[(1, 1)]);
         let r = (0.25 * (s[(0, 0)] - s[(1, 1)]).powi(2) + s[(0, 1)] * s[(1, 0)]).sqrt();
         let z = s[(2, 2)];
-        return (c + r).max(z) - (c - r).min(z);
+        return ((c - r).min(z), (c + r).max(z));
     }
     let e = s.symmetric_eigenvalues();
     let (mut lo, mut hi) = (e[0], e[0]);
@@ -524,6 +524,13 @@ pub fn tresca(s: &Matrix3<f64>) -> f64 {
         lo = lo.min(e[k]);
         hi = hi.max(e[k]);
     }
+    (lo, hi)
+}
+
+/// Tresca equivalent stress max|σ_i − σ_j| of a symmetric stress (principal values of the
+/// full 3×3 tensor, so the out-of-plane σ_zz of plane strain counts).
+pub fn tresca(s: &Matrix3<f64>) -> f64 {
+    let (lo, hi) = principal_extremes(s);
     hi - lo
 }
 
@@ -534,6 +541,15 @@ pub fn tresca_upper(s: &Matrix3<f64>) -> f64 {
     let m = s.trace() / 3.0;
     let d = s - Matrix3::identity() * m;
     (2.0 * d.norm_squared()).sqrt()
+}
+
+/// Mean stress σ_m = tr σ / 3 and √J₂ of a symmetric stress, for cheap bounds of principal
+/// values: the largest deviatoric principal value is at most (2/√3)√J₂ (equality for
+/// uniaxial tension), the middle one at most √(J₂/3) in magnitude.
+pub fn mean_and_sqrt_j2(s: &Matrix3<f64>) -> (f64, f64) {
+    let m = s.trace() / 3.0;
+    let d = s - Matrix3::identity() * m;
+    (m, (0.5 * d.norm_squared()).sqrt())
 }
 
 #[allow(clippy::too_many_arguments)]

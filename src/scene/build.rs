@@ -413,6 +413,7 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
         energy_guard: scene.solver.energy_guard,
         energy_floor: 0.0,
         switch_ratio: scene.solver.switch_ratio,
+        trigger: crate::coupling::trigger::Trigger::of_scene(scene),
         min_particles: scene.fragments.min_particles,
     };
     if let Some(g) = &h.gravity {

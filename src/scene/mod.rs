@@ -144,9 +144,12 @@ pub struct Solver {
     /// A fixed step (s) replacing the estimate, for verification runs.
     #[serde(default)]
     pub dt: Option<f64>,
-    /// Conversion trigger as a fraction of the Tresca strength (default 0.9, the paper's).
+    /// Conversion trigger as a fraction of the criterion's strength (default 0.9, the paper's).
     #[serde(default = "default_switch")]
     pub switch_ratio: f64,
+    /// Conversion criterion: "tresca" (default, the paper's), "rankine" or "mohr_coulomb".
+    #[serde(default)]
+    pub trigger: crate::coupling::trigger::Criterion,
     /// Bulk viscosity coefficients.
     #[serde(default)]
     pub bulk_viscosity: BulkViscosity,
@@ -214,6 +217,7 @@ impl Default for Solver {
             dt_safety: default_safety(),
             dt: None,
             switch_ratio: default_switch(),
+            trigger: Default::default(),
             bulk_viscosity: BulkViscosity::default(),
             energy_guard: default_guard(),
             parallel: true,
@@ -265,6 +269,10 @@ pub struct Material {
     /// Shear strength of the bonded packing (Pa).
     #[serde(default)]
     pub shear_strength: Option<f64>,
+    /// Friction angle φ (degrees, 0 ≤ φ < 90) of the `mohr_coulomb` conversion trigger
+    /// (unrelated to the contact `friction` coefficient).
+    #[serde(default)]
+    pub friction_angle: Option<f64>,
     /// Coulomb friction coefficient of contacts (default 0.5).
     #[serde(default = "default_friction")]
     pub friction: f64,
@@ -720,6 +728,14 @@ impl Scene {
                 }
             }
             nonneg(self, &k("friction"), m.friction)?;
+            if let Some(a) = m.friction_angle {
+                if !(0.0..90.0).contains(&a) {
+                    return Err(self.err(
+                        k("friction_angle"),
+                        format!("expected an angle 0 ≤ φ < 90 (degrees), got {a}"),
+                    ));
+                }
+            }
             if !(m.damping_ratio >= 0.0 && m.damping_ratio < 1.0) {
                 return Err(self.err(
                     k("damping_ratio"),
@@ -852,6 +868,34 @@ impl Scene {
                         m.name
                     ),
                 ));
+            }
+            if b.method == Method::Adaptive {
+                use crate::coupling::trigger::Criterion;
+                let need = match self.solver.trigger {
+                    Criterion::Tresca => None,
+                    Criterion::Rankine => {
+                        m.tensile_strength.is_none().then_some("tensile_strength")
+                    }
+                    Criterion::MohrCoulomb => {
+                        if m.friction_angle.is_none() {
+                            Some("friction_angle")
+                        } else {
+                            m.tensile_strength.is_none().then_some("tensile_strength")
+                        }
+                    }
+                };
+                if let Some(key) = need {
+                    let (mi, _) = self.material(&b.material).unwrap();
+                    return Err(self.err(
+                        format!("material[{mi}].{key}"),
+                        format!(
+                            "solver.trigger = \"{}\" needs {key} in material \"{}\" (of adaptive body \"{}\")",
+                            self.solver.trigger.name(),
+                            m.name,
+                            b.name
+                        ),
+                    ));
+                }
             }
         }
         if let (Some(lo), Some(hi)) = (

@@ -288,11 +288,17 @@ fn update_neighbours(world: &mut World) {
     }
 }
 
-/// Queues the intact adaptive elements whose centroid Tresca stress reached the switch ratio;
+/// Queues the intact adaptive elements whose centroid stress reached the switch ratio of the
+/// trigger criterion;
 /// the next subcycle converts them.
 fn trigger_conversions(world: &mut World) {
     if let (Some(c), Some(f)) = (&mut world.coupling, &world.fem) {
-        c.trigger(f, &world.tresca_strength, world.settings.switch_ratio);
+        c.trigger(
+            f,
+            &world.tresca_strength,
+            world.settings.switch_ratio,
+            &world.settings.trigger,
+        );
     }
 }
 
