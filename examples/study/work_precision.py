@@ -4,6 +4,7 @@ adaptive DEM/FEM on four problems, each at several resolutions.
 
     python3 examples/study/work_precision.py [--quick] [--problems bar,lattice,spall,wall]
                                              [--repeats 3] [--out out/study] [--docs]
+                                             [--triggers tresca,rankine]
 
 For every (problem, method, resolution) the script writes a scene into OUT/scenes/, runs
 `target/release/demfem run SCENE --out DIR --quiet` (release build, default thread count of the
@@ -30,7 +31,8 @@ Problems and error measures:
   20 µs and a decay over 200 µs (λ = cτ ≈ 0.7 m), tensile strength σ_t = σ0/2 (bonds calibrated
   on the lattice). Metrics: scab velocity (fragments.maxSpeed at the end) against the analytic
   (2σ0 − σ_t)/(ρc); ejected mass against the scab mass ρ·x_s·H·t, x_s = σ_t λ/(2σ0). Methods:
-  dem, adaptive (FEM strip that converts where the Tresca stress reaches 0.9 σ_f).
+  dem, adaptive (FEM strip that converts where the trigger reaches 0.9 of its strength:
+  `--triggers` picks `solver.trigger`, default tresca, σ_f = σ0; rankine fires at 0.9 σ_t).
 * wall: the wall scene (examples/scenes/wall.toml) with the wall's particle radius r and element
   size 2r refined (the box is kept at r = 10 mm, so the problem's box fragments are the same at
   every resolution). Methods: dem (wall body method = "dem") and adaptive. Reference: the finest
@@ -241,10 +243,12 @@ SP_E, SP_RHO, SP_S0, SP_RISE, SP_DUR, SP_L, SP_H, SP_T = 30e9, 2400.0, 20e6, 2.0
 SP_ST = 0.5 * SP_S0
 
 
-def spall_scene(method, r):
+def spall_scene(method, r, trigger="tresca"):
     h = 2 * r
     n = round(SP_L / h)
     m = round(SP_H / h)
+    # mohr_coulomb needs a friction angle (30°, a concrete-like value); the others ignore it.
+    phi = "friction_angle = 30.0" if trigger == "mohr_coulomb" else ""
     return f"""[scene]
 name = "wp_spall_{method}_{n}"
 dimension = 2
@@ -256,6 +260,7 @@ vtk_interval = 0.0
 
 [solver]
 parallel = false
+trigger = "{trigger}"
 
 [fragments]
 min_particles = 2
@@ -270,6 +275,7 @@ tensile_strength = {SP_ST}
 shear_strength = {4 * SP_ST}
 friction = 0.5
 damping_ratio = 0.0
+{phi}
 
 [[body]]
 name = "strip"
@@ -355,6 +361,9 @@ def main():
     ap.add_argument("--quick", action="store_true", help="coarse resolutions only (CI size)")
     ap.add_argument("--problems", default="bar,lattice,spall,wall")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--triggers", default="tresca",
+                    help="solver.trigger values of the adaptive spall runs, comma-separated "
+                         "(tresca, rankine, mohr_coulomb); tresca's rows are labelled 'adaptive', the others 'adaptive (NAME)'")
     ap.add_argument("--out", default=str(ROOT / "out" / "study"))
     ap.add_argument("--plots", action="store_true",
                     help="write the wp_*.png plots: into docs/figures (the committed ones), or into --out with --quick")
@@ -391,9 +400,12 @@ def main():
                 record("lattice", method, f"r = {r * 1e3:g} mm", rows, wall, work, summ, path, h=r, error=lattice_error(rows, x))
     if "spall" in probs:
         rs = [0.01, 0.005] if args.quick else [0.01, 0.005, 0.0025]
-        for method in ["dem", "adaptive"]:
+        runs = [("dem", "tresca")] + [("adaptive", t) for t in args.triggers.split(",")]
+        for base, trig in runs:
+            method = base if trig == "tresca" else f"{base} ({trig})"
             for r in rs:
-                rows, wall, work, summ, path = run_scene(spall_scene(method, r), f"spall_{method}_{r}", out, args.repeats)
+                name = f"spall_{base}_{r}" if trig == "tresca" else f"spall_{base}_{trig}_{r}"
+                rows, wall, work, summ, path = run_scene(spall_scene(base, r, trig), name, out, args.repeats)
                 met = spall_metrics(rows)
                 record("spall", method, f"r = {r * 1e3:g} mm", rows, wall, work, summ, path, h=r, error=met["err_v"], **met)
     if "wall" in probs:

@@ -79,7 +79,13 @@ impl Trigger {
 
     /// r(σ) of the criterion for an element of material `mat` (tresca strength `sf`), or None
     /// when the cheap bound already shows r < `ratio`.
-    pub fn ratio(&self, s: &nalgebra::Matrix3<f64>, mat: usize, sf: f64, ratio: f64) -> Option<f64> {
+    pub fn ratio(
+        &self,
+        s: &nalgebra::Matrix3<f64>,
+        mat: usize,
+        sf: f64,
+        ratio: f64,
+    ) -> Option<f64> {
         use crate::fem::{mean_and_sqrt_j2, principal_extremes, tresca, tresca_upper};
         match self.criterion {
             Criterion::Tresca => {
