@@ -18,7 +18,7 @@ use demfem::fmi::sys::*;
 use demfem::fmi::token::token;
 use demfem::fmi::variables::{
     Causality, Table, Type, Var, VR_DT_SAFETY, VR_INPUTS, VR_MIN_PARTICLES, VR_MONITORS,
-    VR_OUTPUTS, VR_SWITCH_RATIO, VR_TIME,
+    VR_OUTPUTS, VR_SWITCH_RATIO, VR_TIME, VR_TRIGGER,
 };
 use demfem::scene::Scene;
 #[path = "common/scratch.rs"]
@@ -1429,6 +1429,78 @@ fn tresca_strength_and_switch_ratio_parameters_take_effect() {
         first == 0 || rc[first - 1] < 0.5,
         "converted before the trigger was due"
     );
+}
+
+fn set_trigger(fmu: &Fmu, n: u64) {
+    let (vr, v) = ([VR_TRIGGER], [n]);
+    // SAFETY: arrays of length 1.
+    assert_eq!(
+        unsafe { fmi3SetUInt64(fmu.inst, vr.as_ptr(), 1, v.as_ptr(), 1) },
+        OK
+    );
+}
+
+/// `solver.trigger` (UInt64, 0 tresca, 1 rankine, 2 mohr_coulomb) reaches the trigger: the
+/// small adaptive plate (no slug) under a held 6 MPa blast pressure with trescaStrength
+/// lowered to 1 kPa converts under tresca within 5 communication steps of 8 µs; under rankine
+/// with tensileStrength raised to 1e12 Pa (no principal stress gets near it) nothing converts.
+/// An unknown code and mohr_coulomb without the scene's friction_angle are refused at
+/// exit-initialization, naming the parameter and the key.
+#[test]
+fn trigger_parameter_takes_effect_and_bad_codes_are_refused() {
+    let text = std::fs::read_to_string(root().join("tests/scenes/good/adaptive_impact_small.toml"))
+        .unwrap();
+    let cut = text.find("[[body]]\nname = \"slug\"").unwrap();
+    let rest = &text[cut..];
+    let text = format!(
+        "{}{}",
+        &text[..cut],
+        &rest[rest.find("[[zone]]").unwrap()..]
+    );
+    let table = table_of(&text);
+    let v = table
+        .by_name("solver.trigger")
+        .expect("solver.trigger parameter");
+    assert_eq!(
+        (v.vr, v.start, v.min, v.max),
+        (VR_TRIGGER, Some(0.0), Some(0.0), Some(2.0))
+    );
+    let (res, tok) = resources_with("trigger", &text);
+    let (vr_sf, vr_st, vr_conv) = (
+        vr_of(&table, "material.masonry.trescaStrength"),
+        vr_of(&table, "material.masonry.tensileStrength"),
+        vr_of(&table, "damage.convertedFraction"),
+    );
+    let run = |code: u64| {
+        let fmu = Fmu::new(&res, &tok);
+        set_trigger(&fmu, code);
+        assert_eq!(fmu.set(&[vr_sf, vr_st], &[1e3, 1e12]), OK);
+        fmu.init();
+        assert_eq!(fmu.set(&[VR_INPUTS], &[6e6]), OK);
+        for k in 0..5 {
+            let (s, _, _) = fmu.step(k as f64 * 8e-6, 8e-6);
+            assert_eq!(s, OK, "{}", fmu.log_text());
+        }
+        fmu.get(&[vr_conv], 1).1[0]
+    };
+    let (tresca, rankine) = (run(0), run(1));
+    println!("solver.trigger: converted fraction tresca {tresca:.4}, rankine {rankine:.4}");
+    assert!(tresca > 0.0, "tresca at 1 kPa converts nothing");
+    assert_eq!(rankine, 0.0, "rankine converted below 1e12 Pa");
+    for (code, want) in [
+        (
+            3u64,
+            "solver.trigger = 3: expected 0 (tresca), 1 (rankine) or 2 (mohr_coulomb)",
+        ),
+        (2, "friction_angle"),
+    ] {
+        let fmu = Fmu::new(&res, &tok);
+        set_trigger(&fmu, code);
+        assert_eq!(fmu.enter(None), OK);
+        assert_eq!(fmu.exit(), ERROR, "code {code}");
+        let log = fmu.log_text();
+        assert!(log.contains(want), "code {code}: {log}");
+    }
 }
 
 /// `material.<m>.tensileStrength` / `shearStrength` reach the bonds: the lattice strip under a

@@ -42,6 +42,25 @@ impl Criterion {
             Criterion::MohrCoulomb => "mohr_coulomb",
         }
     }
+
+    /// Every criterion, in the order of [`Criterion::code`].
+    pub const ALL: [Criterion; 3] = [
+        Criterion::Tresca,
+        Criterion::Rankine,
+        Criterion::MohrCoulomb,
+    ];
+
+    /// The code of the FMU parameter `solver.trigger`: 0 tresca, 1 rankine, 2 mohr_coulomb.
+    pub fn code(self) -> u64 {
+        Criterion::ALL.iter().position(|&c| c == self).unwrap() as u64
+    }
+
+    /// The criterion of a code, None for an unknown one.
+    pub fn from_code(n: u64) -> Option<Criterion> {
+        usize::try_from(n)
+            .ok()
+            .and_then(|i| Criterion::ALL.get(i).copied())
+    }
 }
 
 /// The trigger of a world: criterion and the per-material strengths it needs beyond the Tresca

@@ -477,6 +477,15 @@ impl Instance {
                     s.fragments.min_particles = usize::try_from(n)
                         .map_err(|_| Failure::error(format!("{} = {n} is too large", v.name)))?
                 }
+                (Binding::Trigger, Value::U64(n)) => {
+                    s.solver.trigger = crate::coupling::trigger::Criterion::from_code(n)
+                        .ok_or_else(|| {
+                            Failure::error(format!(
+                                "{} = {n}: expected 0 (tresca), 1 (rankine) or 2 (mohr_coulomb)",
+                                v.name
+                            ))
+                        })?
+                }
                 (Binding::Strength { material, kind }, Value::F64(x)) => {
                     kind.set(&mut s.materials[material], x)
                 }

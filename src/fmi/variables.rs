@@ -8,7 +8,7 @@
 //! | block  | variables                                                                  |
 //! |--------|----------------------------------------------------------------------------|
 //! | 0      | `time` (independent)                                                       |
-//! | 1–3    | `solver.dtSafety`, `solver.switchRatio`, `fragments.minParticles`          |
+//! | 1–4    | `solver.dtSafety`, `solver.switchRatio`, `fragments.minParticles`, `solver.trigger` |
 //! | 10…    | `material.<name>.{trescaStrength,tensileStrength,shearStrength}`, 3 per material, for the strengths the material sets |
 //! | 1000…  | `load.<zone>.pressure`, one per zone                                       |
 //! | 2000…  | the 17 scalar outputs of [`crate::outputs::SCALARS`], in order (4 counts are UInt64) |
@@ -31,6 +31,8 @@ pub const VR_DT_SAFETY: u32 = 1;
 pub const VR_SWITCH_RATIO: u32 = 2;
 /// `fragments.minParticles`.
 pub const VR_MIN_PARTICLES: u32 = 3;
+/// `solver.trigger` (UInt64: 0 tresca, 1 rankine, 2 mohr_coulomb).
+pub const VR_TRIGGER: u32 = 4;
 /// First material strength parameter (material i, strength k: 10 + 3 i + k).
 pub const VR_MATERIALS: u32 = 10;
 /// First input (zone i: 1000 + i).
@@ -112,7 +114,7 @@ impl Strength {
     fn what(self) -> &'static str {
         match self {
             Strength::Tresca => "Tresca strength (conversion trigger and damage.maxTrescaRatio)",
-            Strength::Tensile => "tensile strength of the bonds of the particle packing",
+            Strength::Tensile => "tensile strength of the bonds of the particle packing (and of the rankine and mohr_coulomb conversion triggers)",
             Strength::Shear => "shear strength of the bonds of the particle packing",
         }
     }
@@ -147,6 +149,8 @@ pub enum Binding {
     SwitchRatio,
     /// `scene.fragments.min_particles`.
     MinParticles,
+    /// `scene.solver.trigger`, by [`crate::coupling::trigger::Criterion::code`].
+    Trigger,
     /// A strength of material `material`.
     Strength {
         /// Index into `scene.materials`.
@@ -276,7 +280,7 @@ impl Table {
         vars.push(param(
             VR_SWITCH_RATIO,
             "solver.switchRatio".into(),
-            "Conversion trigger of adaptive bodies: fraction of the Tresca strength, in (0, 1]"
+            "Conversion trigger of adaptive bodies: fraction of the strength of solver.trigger's criterion, in (0, 1]"
                 .into(),
             Type::Float64,
             Some(Quantity::Ratio),
@@ -295,6 +299,17 @@ impl Table {
             None,
             None,
             Binding::MinParticles,
+        ));
+        vars.push(param(
+            VR_TRIGGER,
+            "solver.trigger".into(),
+            "Conversion criterion of adaptive bodies: 0 = tresca (Tresca stress against trescaStrength), 1 = rankine (largest principal stress against tensileStrength), 2 = mohr_coulomb (needs the scene's friction_angle)".into(),
+            Type::UInt64,
+            None,
+            scene.solver.trigger.code() as f64,
+            Some(0.0),
+            Some((crate::coupling::trigger::Criterion::ALL.len() - 1) as f64),
+            Binding::Trigger,
         ));
         for (i, m) in scene.materials.iter().enumerate() {
             for (k, s) in Strength::ALL.iter().enumerate() {
