@@ -274,3 +274,36 @@ fn cheap_bounds_never_skip_a_firing_element() {
         }
     }
 }
+
+/// A compressive pulse in a free strip (1D uniaxial stress, ν = 0): 20 MPa peak = σ_f, rise
+/// 20 µs, run until the front is 0.2 m in (60 µs, c = 3536 m/s; its reflection from the far
+/// end at 0.4 m has not started). Tresca fires on the compression (σ₁ − σ₃ = 20 MPa ≥ 0.9 σ_f);
+/// Rankine sees σ₁ = max(σ_yy, σ_zz) ≈ 0 against 0.9 σ_t = 9 MPa and converts nothing, as no
+/// tension exists before the reflection (the FEM ringing behind the front is far below 9 MPa).
+#[test]
+fn a_compressive_pulse_converts_under_tresca_only() {
+    let run = |trigger: &str| {
+        let text = scene_text(trigger, ST, None).replace(
+            "size = [0.04, 0.01], cells = [4, 1]",
+            "size = [0.4, 0.02], cells = [80, 4]",
+        ) + r#"
+[[zone]]
+name = "end"
+body = "strip"
+faces = { group = "left" }
+history = { triangle = { peak = 20e6, duration = 2.2e-4, rise = 2.0e-5 } }
+"#;
+        let s = Scene::parse(&text, Path::new("<test>")).expect("pulse scene parses");
+        let mut w = build(&s).expect("pulse scene builds").0;
+        demfem::step::prime(&mut w);
+        demfem::step::Stepper::new()
+            .advance(&mut w, 6.0e-5)
+            .expect("pulse run is stable");
+        let c = w.coupling.as_ref().unwrap();
+        c.converted_volume / c.adaptive_volume
+    };
+    let (tresca, rankine) = (run("tresca"), run("rankine"));
+    println!("compressive pulse: converted fraction tresca {tresca:.4}, rankine {rankine:.4}");
+    assert!(tresca > 0.1, "tresca converted only {tresca}");
+    assert_eq!(rankine, 0.0, "rankine converted on compression");
+}
