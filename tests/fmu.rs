@@ -1380,7 +1380,9 @@ fn set_min_particles(fmu: &Fmu, n: u64) {
     // SAFETY: arrays of length 1.
     assert_eq!(
         unsafe { fmi3SetUInt64(fmu.inst, vr.as_ptr(), 1, v.as_ptr(), 1) },
-        OK
+        OK,
+        "{}",
+        fmu.log_text()
     );
 }
 
@@ -1469,7 +1471,9 @@ fn set_trigger(fmu: &Fmu, n: u64) {
     // SAFETY: arrays of length 1.
     assert_eq!(
         unsafe { fmi3SetUInt64(fmu.inst, vr.as_ptr(), 1, v.as_ptr(), 1) },
-        OK
+        OK,
+        "{}",
+        fmu.log_text()
     );
 }
 
@@ -1477,8 +1481,8 @@ fn set_trigger(fmu: &Fmu, n: u64) {
 /// small adaptive plate (no slug) under a held 6 MPa blast pressure with trescaStrength
 /// lowered to 1 kPa converts under tresca within 5 communication steps of 8 µs; under rankine
 /// with tensileStrength raised to 1e12 Pa (no principal stress gets near it) nothing converts.
-/// An unknown code and mohr_coulomb without the scene's friction_angle are refused at
-/// exit-initialization, naming the parameter and the key.
+/// An unknown code is refused when it is set (outside the declared range), and mohr_coulomb
+/// without the scene's friction_angle at exit-initialization, naming the parameter and the key.
 #[test]
 fn trigger_parameter_takes_effect_and_bad_codes_are_refused() {
     let text = std::fs::read_to_string(root().join("tests/scenes/good/adaptive_impact_small.toml"))
@@ -1520,20 +1524,29 @@ fn trigger_parameter_takes_effect_and_bad_codes_are_refused() {
     println!("solver.trigger: converted fraction tresca {tresca:.4}, rankine {rankine:.4}");
     assert!(tresca > 0.0, "tresca at 1 kPa converts nothing");
     assert_eq!(rankine, 0.0, "rankine converted below 1e12 Pa");
-    for (code, want) in [
-        (
-            3u64,
-            "solver.trigger = 3: expected 0 (tresca), 1 (rankine) or 2 (mohr_coulomb)",
-        ),
-        (2, "friction_angle"),
-    ] {
+    // An unknown code is refused when it is set (the declared range is [0, 2]), naming the
+    // parameter; the instance stays usable and the parameter keeps its value.
+    {
         let fmu = Fmu::new(&res, &tok);
-        set_trigger(&fmu, code);
-        assert_eq!(fmu.enter(None), OK);
-        assert_eq!(fmu.exit(), ERROR, "code {code}");
+        let (vr, v) = ([VR_TRIGGER], [3u64]);
+        // SAFETY: arrays of length 1.
+        let status = unsafe { fmi3SetUInt64(fmu.inst, vr.as_ptr(), 1, v.as_ptr(), 1) };
+        assert_eq!(status, ERROR);
         let log = fmu.log_text();
-        assert!(log.contains(want), "code {code}: {log}");
+        assert!(
+            log.contains("solver.trigger: 3 is outside its range [0, 2]"),
+            "code 3: {log}"
+        );
+        assert_eq!(fmu.enter(None), OK);
+        assert_eq!(fmu.exit(), OK, "{}", fmu.log_text());
     }
+    // mohr_coulomb without the scene's friction angle is refused at exit-initialization.
+    let fmu = Fmu::new(&res, &tok);
+    set_trigger(&fmu, 2);
+    assert_eq!(fmu.enter(None), OK);
+    assert_eq!(fmu.exit(), ERROR, "code 2");
+    let log = fmu.log_text();
+    assert!(log.contains("friction_angle"), "code 2: {log}");
 }
 
 /// `material.<m>.tensileStrength` / `shearStrength` reach the bonds: the lattice strip under a
