@@ -101,7 +101,10 @@ fn a_cli_run_that_goes_unstable_stops_with_a_message_and_writes_no_nan() {
     // A fixed step 50× the stable one: central differences blow up within a few steps.
     let text = std::fs::read_to_string(root().join("tests/scenes/good/adaptive_impact_small.toml"))
         .unwrap()
-        .replace("[scene]", "[solver]\ndt = 1e-5\n\n[scene]");
+        .replace(
+            "[scene]",
+            "[solver]\ndt = 1e-5\nallow_unstable_dt = true\n\n[scene]",
+        );
     let scene = d.join("unstable.toml");
     std::fs::write(&scene, text).unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_demfem"))
