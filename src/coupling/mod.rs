@@ -290,16 +290,6 @@ impl Coupling {
     /// strength of the `trigger`'s criterion ([`trigger::Trigger::ratio`]; `strength` is the
     /// Tresca strength per material), strongest first, at most `max_per_step`.
     pub fn trigger(&mut self, fem: &Fem, strength: &[f64], ratio: f64, trig: &trigger::Trigger) {
-        // Tresca: no element near the switch ratio (the 2√J₂/strength bound of the last force
-        // pass, with a margin far above the round-off of its division): nothing to visit. The
-        // bound is Tresca's; the other criteria visit the elements with their own pre-checks.
-        if trig.criterion == trigger::Criterion::Tresca
-            && !fem.trigger_inv.is_empty()
-            && fem.trigger_peak * (1.0 + 1e-9) < ratio
-        {
-            self.queue.clear();
-            return;
-        }
         let mut hits: Vec<(f64, u32)> = Vec::new();
         for (e, el) in fem.elems.iter().enumerate() {
             if !el.active || !self.adaptive[e] {
@@ -315,6 +305,17 @@ impl Coupling {
         hits.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
         hits.truncate(self.max_per_step);
         self.queue = hits.into_iter().map(|h| h.1).collect();
+    }
+
+    /// Whether the last force pass proved that no element can reach `ratio` under `trig`: for
+    /// Tresca, the force pass's largest 2√J₂/strength over the adaptive elements
+    /// (`Fem::trigger_peak`, with a margin far above the round-off of its division) is below
+    /// the ratio. The other criteria have no such bound and always visit the elements (with
+    /// their own per-element pre-checks).
+    pub fn nothing_can_trigger(fem: &Fem, ratio: f64, trig: &trigger::Trigger) -> bool {
+        trig.criterion == trigger::Criterion::Tresca
+            && !fem.trigger_inv.is_empty()
+            && fem.trigger_peak * (1.0 + 1e-9) < ratio
     }
 
     /// Slaves take the FE motion, rotation rate ½ curl v included (before the forces of a

@@ -325,12 +325,13 @@ fn update_neighbours(world: &mut World) {
 /// the next subcycle converts them.
 fn trigger_conversions(world: &mut World) {
     if let (Some(c), Some(f)) = (&mut world.coupling, &world.fem) {
-        c.trigger(
-            f,
-            &world.tresca_strength,
-            world.settings.switch_ratio,
-            &world.settings.trigger,
-        );
+        let (ratio, trig) = (world.settings.switch_ratio, &world.settings.trigger);
+        // The force pass just bounded the stresses: an element pass that cannot fire is skipped.
+        if crate::coupling::Coupling::nothing_can_trigger(f, ratio, trig) {
+            c.queue.clear();
+        } else {
+            c.trigger(f, &world.tresca_strength, ratio, trig);
+        }
     }
 }
 
