@@ -167,22 +167,6 @@ fn zone(world: &World, z: &Zone, converted: &[Converted], broken: &[Broken]) -> 
     let mut intervals: Vec<(f64, f64)> = Vec::new();
     for col in &cols {
         let gap = 0.25 * col.r;
-        // Thickness: the deepest material of the column.
-        let mut thick: f64 = 0.0;
-        if let Some(f) = &world.fem {
-            for x in &f.x0 {
-                if let Some(s) = col.depth(x, 0.0) {
-                    thick = thick.max(s);
-                }
-            }
-        }
-        if let Some(d) = &world.dem {
-            for (x, r) in d.x_ref.iter().zip(&d.radius) {
-                if let Some(s) = col.depth(x, 0.0) {
-                    thick = thick.max(s + r);
-                }
-            }
-        }
         intervals.clear();
         for (v, c, _) in converted {
             if col.depth(c, 0.0).is_some() {
@@ -212,6 +196,23 @@ fn zone(world: &World, z: &Zone, converted: &[Converted], broken: &[Broken]) -> 
         }
         if !touched {
             continue;
+        }
+        // Thickness: the deepest material of the column (only for a column damage reaches: the
+        // scan over every node and particle is the cost of this function).
+        let mut thick: f64 = 0.0;
+        if let Some(f) = &world.fem {
+            for x in &f.x0 {
+                if let Some(s) = col.depth(x, 0.0) {
+                    thick = thick.max(s);
+                }
+            }
+        }
+        if let Some(d) = &world.dem {
+            for (x, r) in d.x_ref.iter().zip(&d.radius) {
+                if let Some(s) = col.depth(x, 0.0) {
+                    thick = thick.max(s + r);
+                }
+            }
         }
         let depth = reach.clamp(0.0, thick.max(0.0));
         out.depth = out.depth.max(depth);
