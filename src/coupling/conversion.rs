@@ -315,7 +315,12 @@ pub fn convert(cpl: &mut Coupling, fem: &mut Fem, dem: &mut Dem, time: f64) -> u
     // local, so a resumed run repeats the uninterrupted one bit for bit.
     let (mut loc, full) = match cpl.local.take() {
         Some(l) if l.fits(fem, dem) => (l, false),
-        _ => {
+        // Particles or bonds were created since the last batch (lazy packings): the caches do
+        // not know them, and a batch that is local to the α change would leave a new particle
+        // of an element already in the bridge undecided. A full pass then (the lists are
+        // rebuilt over what exists, not over the whole lattice).
+        Some(_) => (Local::new(fem, dem, cpl), true),
+        None => {
             let mut l = Local::new(fem, dem, cpl);
             let full = cpl.events.is_empty();
             if !full {
