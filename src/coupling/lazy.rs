@@ -32,7 +32,7 @@
 use super::{shape_at, Coupling};
 use crate::dem::grid::min_image;
 use crate::dem::packing::{barycentric_of, BondSpec, CellBins};
-use crate::dem::{Bond, Dem};
+use crate::dem::Dem;
 use crate::fem::Fem;
 use crate::mesh::{Mesh, NONE};
 use nalgebra::Vector3;
@@ -862,22 +862,7 @@ fn create_element(cpl: &mut Coupling, fem: &Fem, dem: &mut Dem, e: usize) {
                 continue;
             }
             let meff = mass * mass / (mass + mass);
-            dem.bonds.push(Bond {
-                i: q,
-                j: p32,
-                kn: spec.kn,
-                ks: spec.ks,
-                cn: 2.0 * spec.damping_ratio * (meff * spec.kn).sqrt(),
-                mu: spec.friction,
-                rn: spec.rn,
-                rt: spec.rt,
-                l0: l,
-                ft: Vector3::zeros(),
-                gap: 0.0,
-                fd: 0.0,
-                broken: false,
-                weight: 1.0,
-            });
+            dem.bonds.push(spec.bond(q, p32, l, meff));
         }
         cpl.lattice.map.insert((bi, key), p32);
     }

@@ -332,6 +332,29 @@ pub struct BondSpec {
     pub rt: f64,
 }
 
+impl BondSpec {
+    /// An intact bond i–j of rest length `l0` (zero initial force) between particles of
+    /// effective mass `meff` = m_i m_j/(m_i + m_j), which sets its critical-damping dashpot.
+    pub fn bond(&self, i: u32, j: u32, l0: f64, meff: f64) -> super::Bond {
+        super::Bond {
+            i,
+            j,
+            kn: self.kn,
+            ks: self.ks,
+            cn: 2.0 * self.damping_ratio * (meff * self.kn).sqrt(),
+            mu: self.friction,
+            rn: self.rn,
+            rt: self.rt,
+            l0,
+            ft: Vector3::zeros(),
+            gap: 0.0,
+            fd: 0.0,
+            broken: false,
+            weight: 1.0,
+        }
+    }
+}
+
 impl Dem {
     /// Bonds every pair of active particles of body `body` whose gap is below `tol`·(r_i + r_j),
     /// at their current distance (zero initial force). Returns the number of bonds made.
@@ -364,22 +387,7 @@ impl Dem {
                 continue;
             }
             let meff = self.mass[iu] * self.mass[ju] / (self.mass[iu] + self.mass[ju]);
-            self.bonds.push(super::Bond {
-                i,
-                j,
-                kn: spec.kn,
-                ks: spec.ks,
-                cn: 2.0 * spec.damping_ratio * (meff * spec.kn).sqrt(),
-                mu: spec.friction,
-                rn: spec.rn,
-                rt: spec.rt,
-                l0: l,
-                ft: Vector3::zeros(),
-                gap: 0.0,
-                fd: 0.0,
-                broken: false,
-                weight: 1.0,
-            });
+            self.bonds.push(spec.bond(i, j, l, meff));
             made += 1;
         }
         self.bond_stats.initial += made;
