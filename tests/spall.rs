@@ -1,4 +1,4 @@
-//! Oracles: DEM-SPALL.
+//! Oracles: DEM-SPALL, VAL-SPALL (§5.1 physics-sanity trend x_s ∝ t_d only).
 //!
 //! DEM-SPALL (docs/verification.md §2.7): 1D Hopkinson spall in a bonded chain.
 //!
@@ -47,6 +47,8 @@ use demfem::metrics;
 use demfem::step::{prime, Stepper};
 use demfem::world::{Source, World, Zone};
 use nalgebra::Vector3;
+#[path = "common/oracle.rs"]
+mod oracle;
 
 /// Particle spacing d = 2r (m).
 const D: f64 = 0.01;
@@ -118,6 +120,11 @@ struct Spall {
 /// The chain with bond tensile strength R_n = σ_t A, loaded by a triangle of rise `rise_d`·d/c
 /// and decay λ/c.
 fn chain_world(sigma_t: f64, rise_d: f64) -> World {
+    chain_world_lambda(sigma_t, rise_d, LAMBDA_D)
+}
+
+/// [`chain_world`] with the decay length `lambda_d` (in d) instead of λ = 400 d.
+fn chain_world_lambda(sigma_t: f64, rise_d: f64, lambda_d: f64) -> World {
     let mut dem = Dem::new(3);
     dem.materials.push(ContactMaterial {
         friction: 0.0,
@@ -165,7 +172,7 @@ fn chain_world(sigma_t: f64, rise_d: f64) -> World {
         particles: vec![(0, Vector3::new(-A, 0.0, 0.0))],
         source: Source::History(History::Triangle {
             peak: SIGMA0,
-            duration: LAMBDA_D * D / c,
+            duration: lambda_d * D / c,
             arrival: 0.0,
             rise: rise_d * D / c,
         }),
@@ -184,9 +191,20 @@ fn bond_distance(b: &Bond) -> f64 {
 /// Runs the chain at `dt_factor` times the solver's step (`until_first`: stop at the first
 /// break), measuring x_s and the scab.
 fn spall(sigma_t: f64, rise_d: f64, dt_factor: f64, until_first: bool) -> Spall {
-    let mut world = chain_world(sigma_t, rise_d);
+    spall_lambda(sigma_t, rise_d, LAMBDA_D, dt_factor, until_first)
+}
+
+/// [`spall`] with the decay length `lambda_d` (in d).
+fn spall_lambda(
+    sigma_t: f64,
+    rise_d: f64,
+    lambda_d: f64,
+    dt_factor: f64,
+    until_first: bool,
+) -> Spall {
+    let mut world = chain_world_lambda(sigma_t, rise_d, lambda_d);
     let c = wave_speed();
-    let t_end = ((N - 1) as f64 + RISE_D + LAMBDA_D + 100.0) * D / c;
+    let t_end = ((N - 1) as f64 + RISE_D + lambda_d + 100.0) * D / c;
     let dt = world.step_size() * dt_factor;
     assert!(dt.is_finite() && dt > 0.0);
     let mut stepper = Stepper::new();
@@ -402,4 +420,54 @@ fn dem_spall_sharp_front_breaks_spuriously() {
             }
         }
     }
+}
+
+/// VAL-SPALL, physics-sanity part (docs/verification.md §5.1, last paragraph): the scab
+/// thickness x_s ≈ σ_t λ/(2σ0) with λ = c t_d is for checking trends, x_s ∝ σ_t and x_s ∝ t_d,
+/// not magnitudes. x_s ∝ σ_t is asserted above (three σ_t at one λ); here t_d is halved
+/// (λ = 400 d → 200 d) at σ_t/σ0 = 0.5. The continuum answer with the smoothed front is still
+/// exactly σ_t λ/(2σ0) (the reflected and incident ramps superpose linearly: checked by hand
+/// for r = 20 d, λ = 200, 400 d); the lattice breaks nearer the free end because its
+/// dispersion spreads the front over the distance travelled (§2.7: offset ≈ r/2 + 2d at
+/// λ = 400 d), so each run's x_s must lie in [σ_t λ/(2σ0) − (r/2 + 3d), σ_t λ/(2σ0)] (50 d and
+/// 100 d here), and the difference x_s(400 d) − x_s(200 d), the trend, is then σ_t Δλ/(2σ0) =
+/// 50 d within the same r/2 + 3d = 13 d. The offset is not the same in both runs (it grows
+/// with the travel), so no tighter bound on the difference follows.
+/// (The class-agreement protocol of §5.1 — ≥ 6 slabs classified against the UFC 3-340-02 /
+/// McVay / Morishita spall and breach curves — needs those curves digitised from the primary
+/// documents, which §5.1 forbids taking from memory; it is not implemented.)
+#[test]
+fn val_spall_scab_thickness_follows_pulse_duration() {
+    let ratio = 0.5;
+    let xs: Vec<f64> = [200.0, LAMBDA_D]
+        .iter()
+        .map(|&lambda| {
+            let s = spall_lambda(ratio * SIGMA0, RISE_D, lambda, 1.0, true);
+            let theory = ratio * lambda / 2.0;
+            println!(
+                "VAL-SPALL trend: λ = {lambda} d (t_d = {:.1} µs), σt/σ0 = {ratio}: x_s = {} d (σ_t λ/(2σ0) = {theory} d)",
+                lambda * D / wave_speed() * 1e6,
+                s.xs
+            );
+            assert!(
+                s.xs <= theory && s.xs >= theory - xs_band(),
+                "λ = {lambda} d: x_s = {} d, analytic {theory} d, band −{} d",
+                s.xs,
+                xs_band()
+            );
+            s.xs
+        })
+        .collect();
+    let diff = xs[1] - xs[0];
+    let want = ratio * (LAMBDA_D - 200.0) / 2.0;
+    oracle::report(
+        "VAL-SPALL",
+        "val_spall_scab_thickness_follows_pulse_duration:Δx_s",
+        format!("{want}±{} d", xs_band()),
+        format!("{diff} d"),
+    );
+    assert!(
+        (diff - want).abs() <= xs_band(),
+        "x_s ∝ t_d: Δx_s = {diff} d, σ_t Δλ/(2σ0) = {want} d"
+    );
 }
