@@ -1157,6 +1157,12 @@ fn dem_el_2d_formula() {
             (c66 - mu) / mu
         );
         assert!((e_f - e_tab).abs() <= 5e-7 && (nu_f - nu_tab).abs() <= 5e-7);
+        oracle::report(
+            "DEM-EL-2D",
+            &format!("dem_el_2d_formula:ks/kn={ks}"),
+            "1e-10",
+            format!("{:.1e}", rel(e_m, e_f).max((nu_m - nu_f).abs())),
+        );
         assert!(rel(e_m, e_f) <= 1e-10 && (nu_m - nu_f).abs() <= 1e-10);
         assert!(
             ((c66 - mu) / mu).abs() <= 1e-10,
@@ -1260,14 +1266,22 @@ fn dem_el_3d_fcc() {
         kf,
         rel(kf, kb)
     );
-    for (a, b) in [
+    let pairs = [
         (c11, o11),
         (c12, o12),
         (c13, o12),
         (c44, o44),
         (kv, kb),
         (gv, gb),
-    ] {
+    ];
+    let worst = pairs.iter().map(|&(a, b)| rel(a, b)).fold(0.0, f64::max);
+    oracle::report(
+        "DEM-EL-3D",
+        "dem_el_3d_fcc",
+        "1e-10",
+        format!("{worst:.1e}"),
+    );
+    for (a, b) in pairs {
         assert!(rel(a, b) <= 1e-10);
     }
     assert!(r1.max(r2) <= 1e-10 && rk <= 1e-10);
@@ -1375,6 +1389,12 @@ fn dem_str_hex_first_failure() {
             sy / oy - 1.0
         );
         assert!((ox / rn - tx).abs() <= 5e-5 && (oy / rn - ty).abs() <= 5e-5);
+        oracle::report(
+            "DEM-STR",
+            &format!("dem_str_hex_first_failure:ks/kn={ks}"),
+            "1e-6",
+            format!("{:.1e}", rel(sx, ox).max(rel(sy, oy))),
+        );
         assert!(rel(sx, ox) <= 1e-6 && rel(sy, oy) <= 1e-6);
         assert!(mx == 1 && my == 1, "tension failures");
     }
@@ -1579,6 +1599,12 @@ fn dem_wave_hex_slab() {
         c / c_l - 1.0
     );
     assert!((c_l - 1.10397).abs() < 5e-6);
+    oracle::report(
+        "DEM-WAVE",
+        "dem_wave_hex_slab",
+        "1e-2",
+        format!("{:.1e}", rel(c, c_l)),
+    );
     assert!(rel(c, c_l) <= 0.01);
 }
 
