@@ -389,8 +389,8 @@ fn standing_wave_omega(mut dem: Dem) -> (f64, f64) {
     let norm: f64 = (0..dem.len())
         .map(|i| dem.mass[i] * modal[i] * modal[i])
         .sum();
-    for i in 0..dem.len() {
-        dem.v[i] = V3::new(amp * modal[i], 0.0, 0.0);
+    for (v, m) in dem.v.iter_mut().zip(&modal) {
+        *v = V3::new(amp * m, 0.0, 0.0);
     }
     let x0 = dem.x.clone();
     let dt = 0.8 * dem.gershgorin_dt();
