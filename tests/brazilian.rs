@@ -27,12 +27,15 @@
 //! lattice fails by bond extension, which the jaws' compression raises through the Poisson
 //! effect, not where the tensile stress peaks), and the peak is reached through progressive,
 //! dynamic cracking: KE/strain energy at the peak up to 1.17 % (bound 1 %), halving v_p changes
-//! σ_t by +5.5 % (bound 2 %; the first-failure load by 0.03 %), and halving d changes σ_t by
-//! −9.4 % (bound 5 %) and the first-failure load by −31 % (jaw depth 1.5 d then, not the same
-//! fraction of D). So this lattice disc has no rate- and resolution-independent Brazilian
-//! strength at these settings; calibrating R_n to a Brazilian σ_t is not yet meaningful.
+//! σ_t by +5.5 % (bound 2 %; the first-failure load by 0.03 %), and halving d (jaws of the
+//! same size) changes σ_t by −11 % (bound 5 %) and the first-failure load by −31 %: the jaw's
+//! edge is a stress concentration that a finer lattice resolves more sharply. So this lattice
+//! disc has no rate- and resolution-independent Brazilian strength at these settings, and
+//! calibrating R_n to a Brazilian σ_t is not yet meaningful. Calibration constant measured:
+//! σ_t d t/R_n = 0.925 (CoV 6.9 % over the 5 orientations) against 1.332 for uniaxial tension
+//! along a bond (§2.6 closed form).
 //!
-//! ≈ 2 min of CPU in release (132 s measured): `#[ignore]`, run by `make validate`.
+//! ≈ 2 min of CPU in release (103 s measured): `#[ignore]`, run by `make validate`.
 
 use demfem::dem::packing::BondSpec;
 use demfem::dem::{ContactMaterial, Dem};
