@@ -17,6 +17,13 @@
 //! broken bonds, neighbour rebuilds). Oracles:
 //! * §5.4: the broken-bond fraction D_b of each 30° sector within 10 % of the ring's D_b;
 //! * §5.3: |D_b(left) − D_b(right)|/D_b ≤ 10 % (and top/bottom), the mirror-exact halves.
+//! * §5.4's 60° symmetry of the whole response, to 1e-6 of the largest displacement (the set-up
+//!   is symmetric to round-off, so the 10 % would let a bias through).
+//!
+//! A second ring, at the default tunnel's resolution (R_in = 60 d, lining 16 d), is packed from
+//! the lattice shifted against the ring's centre, so that it is symmetric only statistically:
+//! there the 10 % of §5.3/§5.4 is the bound for the packing-induced scatter (measured 9.2 %
+//! for the worst sector, 3.3 % between the halves).
 //!
 //! The default tunnel scene (examples/scenes/tunnel.toml) packs the lining from its mesh; its
 //! symmetry depends on the packing being centred on the ring (branch `gmsh-groups`), so it is
@@ -35,6 +42,12 @@ mod oracle;
 /// k_T = 0.25), bonded to its neighbours with tensile strength `rn` and shear strength 2·rn,
 /// bond damping ratio 0.05, contact friction 0.5. Returns it with the inner-surface particles.
 fn ring(r_in: f64, r_out: f64, rn: f64) -> (Dem, Vec<usize>) {
+    ring_shifted(r_in, r_out, rn, Vector3::zeros())
+}
+
+/// [`ring`] from the lattice shifted by `shift` against the ring's centre (no site at the
+/// centre: the ring is then symmetric only statistically).
+fn ring_shifted(r_in: f64, r_out: f64, rn: f64, shift: Vector3<f64>) -> (Dem, Vec<usize>) {
     let (kn, ks) = (1.0, 0.25);
     let mut dem = Dem::new(2);
     let dy = 3f64.sqrt() / 2.0;
@@ -42,8 +55,8 @@ fn ring(r_in: f64, r_out: f64, rn: f64) -> (Dem, Vec<usize>) {
     let mut inner = Vec::new();
     for j in -nj..=nj {
         for i in -ni..=ni {
-            let x = (i as f64 + 0.5 * j as f64) * 1.0;
-            let y = j as f64 * dy;
+            let x = (i as f64 + 0.5 * j as f64) + shift.x;
+            let y = j as f64 * dy + shift.y;
             let r = (x * x + y * y).sqrt();
             if r >= r_in - 1e-9 && r <= r_out + 1e-9 {
                 let k = dem.add_particle(Vector3::new(x, y, 0.0), 0.5, 1.0, kn, ks, 0, 0);
@@ -87,6 +100,98 @@ fn sectors(p: Vector3<f64>) -> [(usize, f64); 2] {
     } else {
         [(s.floor() as usize % 12, 1.0), (0, 0.0)]
     }
+}
+
+/// Runs the ring blast (impulse v0 = 0.03 on the inner layer, three lining transits) and
+/// returns (broken fraction per 30° sector, D_b, (left, right, top, bottom) D_b, the world).
+fn blast(dem: Dem, inner: &[usize]) -> ([f64; 12], f64, [f64; 4], World, Vec<Vector3<f64>>) {
+    let mut dem = dem;
+    for &i in inner {
+        let x = dem.x[i];
+        dem.v[i] = x / x.norm() * 0.03;
+    }
+    let mut total = [0.0f64; 12];
+    let mids: Vec<Vector3<f64>> = dem
+        .bonds
+        .iter()
+        .map(|b| 0.5 * (dem.x[b.i as usize] + dem.x[b.j as usize]))
+        .collect();
+    for m in &mids {
+        for (k, w) in sectors(*m) {
+            total[k] += w;
+        }
+    }
+    let n_bonds = dem.bonds.len();
+    let x0 = dem.x.clone();
+    let r_span = {
+        let r: Vec<f64> = x0.iter().map(|p| p.norm()).collect();
+        r.iter().cloned().fold(0.0, f64::max) - r.iter().cloned().fold(f64::INFINITY, f64::min)
+    };
+    let mut world = World::empty(2, 1.0);
+    world.settings.parallel = false;
+    let dt = 0.5 * dem.gershgorin_dt();
+    world.dem = Some(dem);
+    world.settings.dt_fixed = Some(dt);
+    prime(&mut world);
+    let mut stepper = Stepper::new();
+    let t_end = 3.0 * r_span / 1.1;
+    while world.time < t_end {
+        stepper.subcycle(&mut world, dt).expect("ring blast run");
+    }
+    let d = world.dem.as_ref().unwrap();
+    assert_eq!(d.bonds.len(), n_bonds);
+    assert!(d.non_finite().is_none());
+    let mut broken = [0.0f64; 12];
+    for (b, m) in d.bonds.iter().zip(&mids) {
+        if b.broken {
+            for (k, w) in sectors(*m) {
+                broken[k] += w;
+            }
+        }
+    }
+    let db = broken.iter().sum::<f64>() / n_bonds as f64;
+    let half = |ks: std::ops::Range<usize>| -> f64 {
+        let (b, t) = ks.fold((0.0, 0.0), |a, k| {
+            (a.0 + broken[k % 12], a.1 + total[k % 12])
+        });
+        b / t
+    };
+    let halves = [half(3..9), half(9..15), half(0..6), half(6..12)];
+    let per: [f64; 12] = std::array::from_fn(|k| broken[k] / total[k]);
+    (per, db, halves, world, x0)
+}
+
+#[test]
+fn ring_blast_off_centre_packing() {
+    // The lattice shifted by (0.31, 0.17) d: no lattice symmetry about the ring's centre, so
+    // the sectors differ by the packing alone — the "packing-induced scatter" that §5.3/§5.4's
+    // 10 % is for. The ring has the default tunnel's resolution (inner radius 1.5 m, lining
+    // 0.4 m, particles of 12.5 mm radius: 60 d and 16 d); at 12 d × 12 d a sector holds only
+    // 6 d of the inner surface and the impulse each sector receives varies by the packing.
+    let (dem, inner) = ring_shifted(60.0, 76.0, 2e-3, Vector3::new(0.31, 0.17, 0.0));
+    let (per, db, h, _, _) = blast(dem, &inner);
+    let worst = per.iter().map(|x| (x / db - 1.0).abs()).fold(0.0, f64::max);
+    let lr = (h[0] - h[1]).abs() / db;
+    let tb = (h[2] - h[3]).abs() / db;
+    println!(
+        "DAMAGE-SYMMETRY off-centre packing: D_b {db:.4}; per sector {:?}; worst {worst:.2e}; left/right {lr:.2e}, top/bottom {tb:.2e}",
+        per.iter().map(|x| format!("{x:.4}")).collect::<Vec<_>>()
+    );
+    oracle::report(
+        "DAMAGE-SYMMETRY",
+        "ring_blast_off_centre_packing:sector",
+        "0.1",
+        format!("{worst:.2e}"),
+    );
+    oracle::report(
+        "DAMAGE-SYMMETRY",
+        "ring_blast_off_centre_packing:left/right",
+        "0.1",
+        format!("{:.2e}", lr.max(tb)),
+    );
+    assert!(per.iter().all(|&x| x > 0.0) && db < 0.5);
+    assert!(worst <= 0.1, "D_b per 30° sector within 10 % (§5.4)");
+    assert!(lr <= 0.1 && tb <= 0.1, "§5.3 symmetry metric");
 }
 
 #[test]
