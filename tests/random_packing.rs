@@ -30,7 +30,7 @@
 //! 3 % covers the packing-to-packing scatter of M (CoV ≤ 3 % asserted above, so the bar's own
 //! M is within ≈ 1σ of it) and the non-affine dispersion of a random packing at kd = 0.1.
 //!
-//! Slow (≈ 2 min of CPU in release, 114 s measured): `#[ignore]`, run by `make validate`.
+//! Slow (37–114 s of CPU in release, measured on the loaded machine): `#[ignore]`, run by `make validate`.
 
 use demfem::dem::packing::BondSpec;
 use demfem::dem::{pair_force, ContactMaterial, Dashpot, Dem, Law};
