@@ -148,6 +148,12 @@ pub struct Energy {
     pub friction: f64,
     /// Released by broken bonds.
     pub bonds: f64,
+    /// Released by the bonds the step under way broke, booked into `bonds` with the next
+    /// account: the account stands at tⁿ, where `strain` still holds those bonds' stored
+    /// energy, and the release (their energy at tⁿ plus the half-step work of their force)
+    /// belongs to tⁿ⁺¹. Booked at once, a burst of breaks counted its energy twice for one row
+    /// (STB-7: a transient balance error of 3–9 % that stopped the exploding box by the guard).
+    pub bonds_pending: f64,
     /// Kinetic-energy jumps at conversions (issue of adaptivity).
     pub conversion: f64,
     /// Kinetic energy of the initial state (initial velocities), counted as input (J).

@@ -195,11 +195,8 @@ fn checkpoints_of_other_scenes_versions_or_corrupt_bytes_are_refused() {
     let mut b = bytes.clone();
     b[8..12].copy_from_slice(&99u32.to_le_bytes());
     std::fs::write(&f, &b).unwrap();
-    refused(
-        &scene(),
-        &f,
-        &["checkpoint format version 99", "reads version 2"],
-    );
+    let reads = format!("reads version {}", demfem::checkpoint::FORMAT);
+    refused(&scene(), &f, &["checkpoint format version 99", &reads]);
 
     // Truncated, at several lengths (inside the header, the token, the payload).
     for n in [3, 13, 30, 60, bytes.len() / 2, bytes.len() - 1] {

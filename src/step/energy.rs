@@ -96,6 +96,7 @@ pub(crate) fn book_forces(
     e.input_peak = e.input_peak.max((e.external + e.initial).abs());
     e.damping += visc + ev.damping;
     e.friction += ev.friction;
+    e.bonds += std::mem::take(&mut e.bonds_pending);
     e.strain = ev.strain;
 }
 

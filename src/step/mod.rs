@@ -351,11 +351,11 @@ fn integrate(world: &mut World, dt_prev: f64, dt: f64) {
 }
 
 /// Queued structural changes: the bonds broken by this subcycle's forces, their released
-/// energy booked.
+/// energy booked with the next account (`Energy::bonds_pending`).
 fn apply_breaks(world: &mut World, breaks: &[(usize, u8)], dt: f64) {
     if !breaks.is_empty() {
         if let Some(d) = &mut world.dem {
-            world.energy.bonds += d.apply_breaks(breaks, dt);
+            world.energy.bonds_pending += d.apply_breaks(breaks, dt);
         }
     }
 }
