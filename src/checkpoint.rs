@@ -53,7 +53,7 @@ pub fn scene_identity(scene: &Scene) -> Result<String> {
         .serialize(scene)
         .map_err(|e| Error::scene(&scene.path, "(top level)", e.to_string()))?;
     for b in &scene.bodies {
-        if let MeshCfg::File { path } = &b.mesh {
+        if let MeshCfg::File { path, .. } = &b.mesh {
             let full = scene.resolve(path);
             bytes.extend(std::fs::read(&full).map_err(|e| Error::io(&full, e))?);
         }

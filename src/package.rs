@@ -175,7 +175,7 @@ pub fn resources(scene: &Scene, text: &str) -> Result<Resources> {
     let mut meshes: Vec<(String, PathBuf)> = Vec::new();
     let mut rewrites: Vec<(usize, String)> = Vec::new();
     for (i, b) in scene.bodies.iter().enumerate() {
-        let MeshCfg::File { path } = &b.mesh else {
+        let MeshCfg::File { path, .. } = &b.mesh else {
             continue;
         };
         let src = scene.resolve(path);

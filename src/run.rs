@@ -116,7 +116,10 @@ pub fn run_with(
     let (mut world, mut series, mut frames, first_row, mut next_vtk, mut worst, mut peak) =
         match &opts.resume {
             None => {
-                let (world, _built) = build::build(scene)?;
+                let (world, built) = build::build(scene)?;
+                for w in &built.warnings {
+                    eprintln!("warning: scene {}: {w}", scene.path.display());
+                }
                 let mut series = Series::create(out, &world)?;
                 let compress = scene.scene.vtk_compression == crate::scene::VtkCompression::Zlib;
                 let mut frames = Frames::create(out, compress)?;

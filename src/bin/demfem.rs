@@ -384,7 +384,10 @@ struct CheckBody {
 fn check(scene: &Path, json: bool) -> Outcome {
     let sc = Scene::load(scene).map_err(|e| e.to_string())?;
     let memory = demfem::scene::memory::estimate(&sc).map_err(|e| e.to_string())?;
-    let (w, _) = demfem::scene::build::build(&sc).map_err(|e| e.to_string())?;
+    let (w, built) = demfem::scene::build::build(&sc).map_err(|e| e.to_string())?;
+    for warning in &built.warnings {
+        eprintln!("warning: scene {}: {warning}", sc.path.display());
+    }
     // Mass of the model: nodal masses (dormant packings' carriers included)
     // and integrated particles (kg; per thickness in 2D).
     let mass = w.fem.as_ref().map_or(0.0, |f| f.mass.iter().sum::<f64>())

@@ -408,10 +408,16 @@ impl Lattice {
         }
     }
 
-    /// Adds the adaptive body whose elements start at `e0` (its mesh `mesh`, nodes from
-    /// `node0`): bins, boundary faces, and the build pass (site counts, bond count, carriers of
-    /// siteless elements).
-    pub fn add_body(&mut self, fem: &Fem, mesh: &Mesh, node0: usize, mut bl: BodyLattice) -> bool {
+    /// Adds the adaptive body whose elements start at `e0` (its mesh `mesh`, its node `i` the
+    /// global node `nodes[i]`): bins, boundary faces, and the build pass (site counts, bond
+    /// count, carriers of siteless elements).
+    pub fn add_body(
+        &mut self,
+        fem: &Fem,
+        mesh: &Mesh,
+        nodes: &[usize],
+        mut bl: BodyLattice,
+    ) -> bool {
         let dim = mesh.dim;
         let r = bl.r;
         bl.bins = CellBins::new(mesh);
@@ -422,7 +428,7 @@ impl Lattice {
                 let mut n = [u32::MAX; 3];
                 for (k, &i) in f.nodes.iter().enumerate() {
                     if i != NONE {
-                        n[k] = (i + node0) as u32;
+                        n[k] = nodes[i] as u32;
                     }
                 }
                 n

@@ -98,6 +98,16 @@ pub fn fcc_points(a: f64, lo: Vector3<f64>, hi: Vector3<f64>) -> Vec<Vector3<f64
     pts
 }
 
+/// The box a body's lattice covers: [`lattice_box`] of the mesh's bounding box for touching
+/// spheres, the bounding box itself for a given fcc cube edge `a`.
+pub fn packing_box(mesh: &Mesh, r: f64, a: Option<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    let (lo, hi) = mesh.bounds();
+    match a {
+        Some(_) => (lo, hi),
+        None => lattice_box(mesh.dim, r, lo, hi),
+    }
+}
+
 /// Uniform bins of a mesh's cells (their bounding boxes), indexed by local cell: the point
 /// location of [`Locator`] without the mesh, kept by the lazy packings of adaptive bodies
 /// ([`crate::coupling::lazy`]).
@@ -256,10 +266,55 @@ pub fn barycentric_of(dim: usize, x: &[Vector3<f64>; 4], p: &Vector3<f64>) -> [f
     }
 }
 
-/// Lattice sites of radius `r` whose centres lie inside `mesh`: touching spheres, or the fcc
-/// lattice of cube edge `a` when given ([`fcc_points`], 3D).
+/// The box of the touching-sphere lattice of radius `r` centred on the bounding box
+/// [lo, hi]: [`lattice_points`] over it generates the same number of rows (2D) and of sites
+/// per axis as over [lo, hi], shifted so that the outermost centres are equally far from the
+/// two sides along every axis. The packing is then mirror symmetric about the bounding box's
+/// mid-lines (mid-planes) wherever the lattice is: in 2D about the vertical mid-line always
+/// (even rows centred, odd rows one site shorter, offset by r), about the horizontal one when
+/// the number of rows is odd; in 3D (fcc) about the mid-plane normal to an axis when the
+/// number of half-cube steps along it is even. The box is that span plus 2r, grown by
+/// 1e-9·2r (half on each side) so that the floor of the counts is not at the mercy of
+/// round-off; the centres are off the mid-lines by at most that 5e-10·2r.
+///
+/// The fcc lattice of a given cube edge (`lattice_constant`) keeps its corner at lo (LAMMPS's
+/// `create_atoms`, whole cells of a periodic box): this function is for touching spheres.
+pub fn lattice_box(
+    dim: usize,
+    r: f64,
+    lo: Vector3<f64>,
+    hi: Vector3<f64>,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let d = 2.0 * r;
+    let eps = 1e-9 * d;
+    // Lattice step along each axis between the sites' coordinates: rows dy = √3/2·d and
+    // spacing d in 2D; in 3D the fcc sites' coordinates are multiples of a/2 = d/√2.
+    let steps: [f64; 3] = if dim == 2 {
+        [d, d * 3f64.sqrt() / 2.0, 0.0]
+    } else {
+        let h = d * 2f64.sqrt() / 2.0;
+        [h, h, h]
+    };
+    let (mut a, mut b) = (lo, hi);
+    for k in 0..dim {
+        let span = hi[k] - lo[k] - d;
+        if !(span.is_finite() && span >= 0.0) {
+            continue;
+        }
+        let n = (span / steps[k] + 1e-9).floor();
+        let used = n * steps[k] + d + eps;
+        let mid = 0.5 * (lo[k] + hi[k]);
+        a[k] = mid - 0.5 * used;
+        b[k] = mid + 0.5 * used;
+    }
+    (a, b)
+}
+
+/// Lattice sites of radius `r` whose centres lie inside `mesh`: touching spheres over the
+/// box of [`lattice_box`] (centred on the mesh's bounding box), or the fcc lattice of cube
+/// edge `a` when given ([`fcc_points`], 3D, from the bounding box's corner).
 pub fn pack_mesh(mesh: &Mesh, r: f64, a: Option<f64>) -> Vec<Site> {
-    let (lo, hi) = mesh.bounds();
+    let (lo, hi) = packing_box(mesh, r, a);
     let loc = Locator::new(mesh);
     let pts = match a {
         Some(a) => fcc_points(a, lo, hi),

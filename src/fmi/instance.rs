@@ -527,7 +527,10 @@ impl Instance {
             return Ok(());
         }
         let scene = self.scene_with_parameters(&core.params)?;
-        let (mut world, _) = build::build(&scene).map_err(|e| Failure::error(e.to_string()))?;
+        let (mut world, built) = build::build(&scene).map_err(|e| Failure::error(e.to_string()))?;
+        for w in &built.warnings {
+            self.log.log(Category::Warning, w);
+        }
         world.time = core.start_time;
         self.apply_inputs(&mut world, &self.inputs.borrow())?;
         self.log.log(

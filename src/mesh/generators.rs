@@ -28,11 +28,17 @@ pub enum Diagonal {
     /// are split as in [`Diagonal::Right`], those of the right half along the mirrored
     /// diagonal `(i + 1, j)`–`(i, j + 1)`. Needs an even `nx` (the scene refuses an odd one).
     Mirrored,
+    /// Both diagonals: each quad becomes four triangles around a node at its centre, so the
+    /// mesh is mirror symmetric about both centre lines for any `nx`, `ny` (and about the
+    /// diagonals of square cells). Twice the cells of the other patterns, and the triangles'
+    /// heights are half a cell's diagonal: a smaller stable step for the same cell counts.
+    Crossed,
 }
 
 /// Structured triangle mesh of the axis-aligned rectangle `[x0, x0 + w] × [y0, y0 + h]`
 /// (`origin = [x0, y0]`, `size = [w, h]`, m) made of `cells = [nx, ny]` quads, each split into
-/// two triangles according to `pattern`.
+/// two triangles according to `pattern` (four around a centre node for
+/// [`Diagonal::Crossed`]).
 ///
 /// `hole = Some((hole_origin, hole_size))` (m) cuts out an axis-aligned rectangular cavity: every
 /// quad whose centre lies strictly inside `[hx, hx + hw] × [hy, hy + hh]` is removed, then the
@@ -41,7 +47,8 @@ pub enum Diagonal {
 /// exact shape.
 ///
 /// Nodes are numbered row by row (x fastest), quads likewise, each quad giving two consecutive
-/// cells. Face groups: `"left"` (x = x0), `"right"` (x = x0 + w), `"bottom"` (y = y0), `"top"`
+/// cells (crossed: the quad centres are numbered in the same sweep, in the row of nodes between
+/// the grid rows, and each quad gives four consecutive cells: bottom, right, top, left). Face groups: `"left"` (x = x0), `"right"` (x = x0 + w), `"bottom"` (y = y0), `"top"`
 /// (y = y0 + h) hold the boundary segments lying on each outer side; `"hole"` (only when `hole`
 /// is given, possibly empty) holds every other boundary segment, i.e. the cavity's walls;
 /// `"boundary"` holds all boundary segments. No cell groups.
@@ -64,9 +71,13 @@ pub fn rectangle(
         size.iter().all(|&s| s.is_finite() && s > 0.0) && origin.iter().all(|o| o.is_finite()),
         "rectangle: size must be positive and finite, got origin {origin:?}, size {size:?}"
     );
-    let grid = |i: usize, j: usize| j * (nx + 1) + i;
-    let x_at = |i: usize| origin[0] + size[0] * (i as f64 / nx as f64);
-    let y_at = |j: usize| origin[1] + size[1] * (j as f64 / ny as f64);
+    // Positions on a grid of half cells: grid node (i, j) is (2i, 2j), a quad's centre
+    // (2i + 1, 2j + 1). Only the positions that cells use are kept.
+    let (gx, gy) = (2 * nx + 1, 2 * ny + 1);
+    let half = |i: usize, j: usize| j * gx + i;
+    let grid = |i: usize, j: usize| half(2 * i, 2 * j);
+    let x_at = |i: usize| origin[0] + size[0] * (i as f64 / (2 * nx) as f64);
+    let y_at = |j: usize| origin[1] + size[1] * (j as f64 / (2 * ny) as f64);
     let inside_hole = |i: usize, j: usize| {
         hole.is_some_and(|(ho, hs)| {
             let cx = origin[0] + size[0] * ((i as f64 + 0.5) / nx as f64);
@@ -76,7 +87,8 @@ pub fn rectangle(
     };
 
     // Cells in grid numbering.
-    let mut grid_cells = Vec::with_capacity(2 * nx * ny);
+    let per_quad = if pattern == Diagonal::Crossed { 4 } else { 2 };
+    let mut grid_cells = Vec::with_capacity(per_quad * nx * ny);
     for j in 0..ny {
         for i in 0..nx {
             if inside_hole(i, j) {
@@ -92,6 +104,14 @@ pub fn rectangle(
                 Diagonal::Right => true,
                 Diagonal::Alternating => (i + j) % 2 == 0,
                 Diagonal::Mirrored => 2 * i < nx,
+                Diagonal::Crossed => {
+                    let c = half(2 * i + 1, 2 * j + 1);
+                    grid_cells.push([p00, p10, c, NONE]);
+                    grid_cells.push([p10, p11, c, NONE]);
+                    grid_cells.push([p11, p01, c, NONE]);
+                    grid_cells.push([p01, p00, c, NONE]);
+                    continue;
+                }
             };
             if right {
                 grid_cells.push([p00, p10, p11, NONE]);
@@ -104,9 +124,7 @@ pub fn rectangle(
     }
 
     // Keep the used nodes, in grid order.
-    let (new_index, ij) = compact_nodes(&grid_cells, (nx + 1) * (ny + 1), |g| {
-        [g % (nx + 1), g / (nx + 1), 0]
-    });
+    let (new_index, ij) = compact_nodes(&grid_cells, gx * gy, |g| [g % gx, g / gx, 0]);
     let nodes = ij
         .iter()
         .map(|&[i, j, _]| Vector3::new(x_at(i), y_at(j), 0.0))
@@ -121,11 +139,11 @@ pub fn rectangle(
         let (a, b) = (ij[f[0]], ij[f[1]]);
         if a[0] == 0 && b[0] == 0 {
             "left"
-        } else if a[0] == nx && b[0] == nx {
+        } else if a[0] == 2 * nx && b[0] == 2 * nx {
             "right"
         } else if a[1] == 0 && b[1] == 0 {
             "bottom"
-        } else if a[1] == ny && b[1] == ny {
+        } else if a[1] == 2 * ny && b[1] == 2 * ny {
             "top"
         } else {
             "hole"
@@ -138,6 +156,7 @@ pub fn rectangle(
         face_groups,
         cell_groups: BTreeMap::new(),
         cell_tags: Vec::new(),
+        node_tags: Vec::new(),
     }
 }
 
@@ -157,7 +176,29 @@ pub fn rectangle(
 /// # Panics
 /// If `nr` is 0, `nt < 3`, or not `0 < inner_radius < outer_radius` (finite).
 pub fn annulus(centre: [f64; 2], inner_radius: f64, outer_radius: f64, cells: [usize; 2]) -> Mesh {
+    annulus_with(centre, inner_radius, outer_radius, cells, Diagonal::Right)
+}
+
+/// [`annulus`] with a choice of diagonals: [`Diagonal::Right`] (that of [`annulus`]), or
+/// [`Diagonal::Mirrored`], mirror symmetric about the vertical line through the centre: the
+/// quads of the left half (angles in [π/2, 3π/2)) are split along the other diagonal, from the
+/// inner node at θⱼ₊₁ to the outer one at θⱼ. Node positions are those of [`annulus`].
+///
+/// # Panics
+/// As [`annulus`]; also for a pattern other than these two, or `Mirrored` with `nt` not a
+/// multiple of 4 (the vertical line must run along quad edges; the scene refuses both).
+pub fn annulus_with(
+    centre: [f64; 2],
+    inner_radius: f64,
+    outer_radius: f64,
+    cells: [usize; 2],
+    pattern: Diagonal,
+) -> Mesh {
     let [nr, nt] = cells;
+    assert!(
+        pattern == Diagonal::Right || (pattern == Diagonal::Mirrored && nt % 4 == 0),
+        "annulus: diagonal {pattern:?} with {nt} cells around: expected Right, or Mirrored with a multiple of 4"
+    );
     assert!(
         nr > 0 && nt >= 3,
         "annulus: need at least 1 radial and 3 circumferential cells, got {cells:?}"
@@ -180,8 +221,14 @@ pub fn annulus(centre: [f64; 2], inner_radius: f64, outer_radius: f64, cells: [u
     for j in 0..nt {
         for i in 0..nr {
             let (p00, p10, p11, p01) = (id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1));
-            cells.push([p00, p10, p11, NONE]);
-            cells.push([p00, p11, p01, NONE]);
+            let left = pattern == Diagonal::Mirrored && (nt / 4..3 * nt / 4).contains(&j);
+            if left {
+                cells.push([p00, p10, p01, NONE]);
+                cells.push([p10, p11, p01, NONE]);
+            } else {
+                cells.push([p00, p10, p11, NONE]);
+                cells.push([p00, p11, p01, NONE]);
+            }
         }
     }
     let face_groups = classify(&cells, 2, &["inner", "outer"], |f| {
@@ -198,6 +245,7 @@ pub fn annulus(centre: [f64; 2], inner_radius: f64, outer_radius: f64, cells: [u
         face_groups,
         cell_groups: BTreeMap::new(),
         cell_tags: Vec::new(),
+        node_tags: Vec::new(),
     }
 }
 
@@ -251,6 +299,7 @@ pub fn cuboid(origin: [f64; 3], size: [f64; 3], cells: [usize; 3]) -> Mesh {
         face_groups,
         cell_groups: BTreeMap::new(),
         cell_tags: Vec::new(),
+        node_tags: Vec::new(),
     }
 }
 
@@ -418,6 +467,7 @@ pub fn arch_dam(p: &ArchDam) -> Mesh {
         face_groups,
         cell_groups: BTreeMap::new(),
         cell_tags: Vec::new(),
+        node_tags: Vec::new(),
     }
 }
 

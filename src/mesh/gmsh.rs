@@ -146,145 +146,216 @@ fn check_format_line(bytes: &[u8]) -> std::result::Result<(), String> {
     }
 }
 
-/// Builds the mesh of dimension `dim` from the bytes of an MSH file.
-fn convert(bytes: &[u8], dim: usize) -> std::result::Result<Mesh, String> {
-    if !bytes.trim_ascii_start().starts_with(b"$MeshFormat") {
-        return Err("not a Gmsh MSH file: it does not start with $MeshFormat".into());
-    }
-    check_format_line(bytes)?;
-    let msh = parse(bytes)?;
-    let names = physical_names(bytes)?;
-    let dim_i = dim as i32;
-    let (cell_type, cell_word, cells_word, face_type, face_word) = if dim == 2 {
-        (TRIANGLE, "triangle", "triangles", LINE, "segment")
-    } else {
-        (
-            TETRAHEDRON,
-            "tetrahedron",
-            "tetrahedra",
-            TRIANGLE,
-            "triangle",
-        )
-    };
+/// Element types and words of a mesh of one dimension.
+struct Kinds {
+    dim: usize,
+    cell_type: i32,
+    cell_word: &'static str,
+    cells_word: &'static str,
+    face_type: i32,
+    face_word: &'static str,
+}
 
-    // Physical tags of the entities of dimensions dim − 1 and dim.
-    let mut physical: HashMap<(i32, i32), Vec<i32>> = HashMap::new();
-    if let Some(entities) = &msh.data.entities {
-        let curves = entities.curves.iter().map(|e| (1, e.tag, &e.physical_tags));
-        let surfaces = entities
-            .surfaces
-            .iter()
-            .map(|e| (2, e.tag, &e.physical_tags));
-        let volumes = entities
-            .volumes
-            .iter()
-            .map(|e| (3, e.tag, &e.physical_tags));
-        for (d, tag, tags) in curves.chain(surfaces).chain(volumes) {
-            if (d == dim_i || d == dim_i - 1) && !tags.is_empty() {
-                let list = physical.entry((d, tag)).or_default();
-                list.extend(tags);
-                list.sort_unstable();
-                list.dedup();
+impl Kinds {
+    fn of(dim: usize) -> Self {
+        if dim == 2 {
+            Kinds {
+                dim,
+                cell_type: TRIANGLE,
+                cell_word: "triangle",
+                cells_word: "triangles",
+                face_type: LINE,
+                face_word: "segment",
+            }
+        } else {
+            Kinds {
+                dim,
+                cell_type: TETRAHEDRON,
+                cell_word: "tetrahedron",
+                cells_word: "tetrahedra",
+                face_type: TRIANGLE,
+                face_word: "triangle",
             }
         }
     }
-    let group_name = |d: i32, tag: i32| {
-        names
+}
+
+/// An element as the file gives it: its tag and its node tags.
+type Element = (u64, Vec<u64>);
+
+/// The physical groups of the file that make a mesh of dimension `dim`: the physical tags of
+/// the entities of dimensions `dim − 1` and `dim`, and the group names.
+struct Physical {
+    tags: HashMap<(i32, i32), Vec<i32>>,
+    names: BTreeMap<(i32, i32), String>,
+}
+
+impl Physical {
+    fn of(
+        msh: &mshio::MshFile<u64, i32, f64>,
+        names: BTreeMap<(i32, i32), String>,
+        dim: i32,
+    ) -> Self {
+        let mut tags: HashMap<(i32, i32), Vec<i32>> = HashMap::new();
+        if let Some(entities) = &msh.data.entities {
+            let curves = entities.curves.iter().map(|e| (1, e.tag, &e.physical_tags));
+            let surfaces = entities
+                .surfaces
+                .iter()
+                .map(|e| (2, e.tag, &e.physical_tags));
+            let volumes = entities
+                .volumes
+                .iter()
+                .map(|e| (3, e.tag, &e.physical_tags));
+            for (d, tag, list) in curves.chain(surfaces).chain(volumes) {
+                if (d == dim || d == dim - 1) && !list.is_empty() {
+                    let entry = tags.entry((d, tag)).or_default();
+                    entry.extend(list);
+                    entry.sort_unstable();
+                    entry.dedup();
+                }
+            }
+        }
+        Physical { tags, names }
+    }
+
+    fn name(&self, d: i32, tag: i32) -> String {
+        self.names
             .get(&(d, tag))
             .cloned()
             .unwrap_or_else(|| format!("physical {tag}"))
-    };
-    let mut face_groups: BTreeMap<String, Vec<(u64, Vec<u64>)>> = BTreeMap::new();
-    let mut cell_groups: BTreeMap<String, Vec<usize>> = BTreeMap::new();
-    for (&(d, tag), _) in names.iter().filter(|((d, _), _)| *d == dim_i - 1) {
-        face_groups.entry(group_name(d, tag)).or_default();
-    }
-    for (&(d, tag), _) in names.iter().filter(|((d, _), _)| *d == dim_i) {
-        cell_groups.entry(group_name(d, tag)).or_default();
-    }
-    for (&(d, _), tags) in &physical {
-        for &tag in tags {
-            if d == dim_i {
-                cell_groups.entry(group_name(d, tag)).or_default();
-            } else {
-                face_groups.entry(group_name(d, tag)).or_default();
-            }
-        }
     }
 
-    // Cells (by node tag) and the faces of the face groups, by element block.
-    let mut cells: Vec<(u64, Vec<u64>)> = Vec::new();
-    if let Some(elements) = &msh.data.elements {
-        for block in &elements.element_blocks {
-            let d = block.entity_dim;
-            let ty = block.element_type as i32;
-            let described = || format!("{:?} (Gmsh element type {ty})", block.element_type);
-            if d > dim_i {
+    /// Every group of dimension `d` (named or used by an entity), empty.
+    fn groups<T>(&self, d: i32) -> BTreeMap<String, Vec<T>> {
+        let mut out = BTreeMap::new();
+        for &(dd, tag) in self.names.keys().filter(|(dd, _)| *dd == d) {
+            out.entry(self.name(dd, tag)).or_insert_with(Vec::new);
+        }
+        for (&(dd, _), tags) in self.tags.iter().filter(|((dd, _), _)| *dd == d) {
+            for &tag in tags {
+                out.entry(self.name(dd, tag)).or_insert_with(Vec::new);
+            }
+        }
+        out
+    }
+}
+
+/// The cells (by node tag) of the file, the cell groups (indices into the cells) and the
+/// faces (by node tag) of the face groups, by element block.
+fn collect_elements(
+    msh: &mshio::MshFile<u64, i32, f64>,
+    physical: &Physical,
+    k: &Kinds,
+) -> std::result::Result<
+    (
+        Vec<Element>,
+        BTreeMap<String, Vec<usize>>,
+        BTreeMap<String, Vec<Element>>,
+    ),
+    String,
+> {
+    let dim_i = k.dim as i32;
+    let dim = k.dim;
+    let mut cells: Vec<Element> = Vec::new();
+    let mut cell_groups = physical.groups(dim_i);
+    let mut face_groups = physical.groups(dim_i - 1);
+    let Some(elements) = &msh.data.elements else {
+        return Ok((cells, cell_groups, face_groups));
+    };
+    for block in &elements.element_blocks {
+        let d = block.entity_dim;
+        let ty = block.element_type as i32;
+        let described = || format!("{:?} (Gmsh element type {ty})", block.element_type);
+        let first_tag = || block.elements.first().map_or(0, |e| e.element_tag);
+        if d > dim_i {
+            return Err(format!(
+                "the file has {d}-dimensional elements ({}, entity {}, from Gmsh element {}) \
+                 but a {dim}D mesh was asked for",
+                described(),
+                block.entity_tag,
+                first_tag()
+            ));
+        }
+        if d == dim_i {
+            if ty != k.cell_type {
                 return Err(format!(
-                    "the file has {d}-dimensional elements ({}, entity {}) but a {dim}D mesh \
-                     was asked for",
+                    "unsupported {d}-dimensional element type {} in entity {} (Gmsh element \
+                     {}): only {} (type {}) are supported in {dim}D",
                     described(),
-                    block.entity_tag
+                    block.entity_tag,
+                    first_tag(),
+                    k.cells_word,
+                    k.cell_type
                 ));
             }
-            if d == dim_i {
-                if ty != cell_type {
-                    return Err(format!(
-                        "unsupported {d}-dimensional element type {} in entity {}: only \
-                         {cells_word} (type {cell_type}) are supported in {dim}D",
-                        described(),
-                        block.entity_tag
-                    ));
-                }
-                let first = cells.len();
-                cells.extend(
-                    block
-                        .elements
-                        .iter()
-                        .map(|e| (e.element_tag, e.nodes.clone())),
-                );
-                for &tag in physical.get(&(d, block.entity_tag)).into_iter().flatten() {
-                    cell_groups
-                        .entry(group_name(d, tag))
-                        .or_default()
-                        .extend(first..cells.len());
-                }
-            } else if d == dim_i - 1 {
-                let Some(tags) = physical.get(&(d, block.entity_tag)) else {
-                    continue;
-                };
-                if ty != face_type {
-                    return Err(format!(
-                        "unsupported element type {} in the physical group {} (entity {}): \
-                         faces must be {face_word}s (type {face_type})",
-                        described(),
-                        group_name(d, tags[0]),
-                        block.entity_tag
-                    ));
-                }
-                for &tag in tags {
-                    face_groups.entry(group_name(d, tag)).or_default().extend(
+            let first = cells.len();
+            cells.extend(
+                block
+                    .elements
+                    .iter()
+                    .map(|e| (e.element_tag, e.nodes.clone())),
+            );
+            for &tag in physical
+                .tags
+                .get(&(d, block.entity_tag))
+                .into_iter()
+                .flatten()
+            {
+                cell_groups
+                    .entry(physical.name(d, tag))
+                    .or_default()
+                    .extend(first..cells.len());
+            }
+        } else if d == dim_i - 1 {
+            let Some(tags) = physical.tags.get(&(d, block.entity_tag)) else {
+                continue;
+            };
+            if ty != k.face_type {
+                return Err(format!(
+                    "unsupported element type {} in the physical group {} (entity {}, Gmsh \
+                     element {}): faces must be {}s (type {})",
+                    described(),
+                    physical.name(d, tags[0]),
+                    block.entity_tag,
+                    first_tag(),
+                    k.face_word,
+                    k.face_type
+                ));
+            }
+            for &tag in tags {
+                face_groups
+                    .entry(physical.name(d, tag))
+                    .or_default()
+                    .extend(
                         block
                             .elements
                             .iter()
                             .map(|e| (e.element_tag, e.nodes.clone())),
                     );
-                }
             }
         }
     }
-    if cells.is_empty() {
-        return Err(format!(
-            "no {cells_word} (Gmsh element type {cell_type}, {dim}-dimensional elements) in the \
-             file: nothing to make a {dim}D mesh of"
-        ));
-    }
+    Ok((cells, cell_groups, face_groups))
+}
 
-    // Nodes: tag → position in the file, coordinates in file order.
+/// The nodes of the `$Nodes` section: their tags and coordinates in file order, and the
+/// position of each tag.
+struct FileNodes {
+    tags: Vec<u64>,
+    coordinates: Vec<Vector3<f64>>,
+    index_of_tag: HashMap<u64, usize>,
+}
+
+fn read_nodes(
+    bytes: &[u8],
+    msh: &mshio::MshFile<u64, i32, f64>,
+) -> std::result::Result<FileNodes, String> {
     let mut coordinates = Vec::new();
     let mut index_of_tag: HashMap<u64, usize> = HashMap::new();
+    let mut tags = Vec::new();
     if let Some(nodes) = &msh.data.nodes {
-        let tags = node_tags(bytes, &msh);
+        tags = node_tags(bytes, msh);
         for block in &nodes.node_blocks {
             coordinates.extend(block.nodes.iter().map(|n| Vector3::new(n.x, n.y, n.z)));
         }
@@ -303,88 +374,111 @@ fn convert(bytes: &[u8], dim: usize) -> std::result::Result<Mesh, String> {
             }
         }
     }
+    Ok(FileNodes {
+        tags,
+        coordinates,
+        index_of_tag,
+    })
+}
 
-    // Keep the nodes the cells use, in file order.
-    let mut used = vec![false; coordinates.len()];
-    for (element, nodes) in &cells {
-        for tag in nodes {
-            match index_of_tag.get(tag) {
-                Some(&k) => used[k] = true,
+/// The nodes the cells use, in file order: their coordinates (z = 0 in 2D), their tags, and
+/// the new index of every file node (NONE for those left out).
+fn keep_used_nodes(
+    nodes: &FileNodes,
+    cells: &[Element],
+    k: &Kinds,
+) -> std::result::Result<(Vec<Vector3<f64>>, Vec<u64>, Vec<usize>), String> {
+    let mut used = vec![false; nodes.coordinates.len()];
+    for (element, list) in cells {
+        for tag in list {
+            match nodes.index_of_tag.get(tag) {
+                Some(&i) => used[i] = true,
                 None => {
                     return Err(format!(
-                        "{cell_word} {element} refers to node {tag}, which is not in the \
-                         $Nodes section"
+                        "{} {element} (Gmsh element tag) refers to node {tag}, which is not in \
+                         the $Nodes section",
+                        k.cell_word
                     ))
                 }
             }
         }
     }
-    let mut new_index = vec![NONE; coordinates.len()];
-    let mut mesh_nodes = Vec::new();
-    for (k, x) in coordinates.iter().enumerate().filter(|&(k, _)| used[k]) {
+    let mut new_index = vec![NONE; nodes.coordinates.len()];
+    let mut kept = Vec::new();
+    let mut kept_tags = Vec::new();
+    for (i, x) in nodes
+        .coordinates
+        .iter()
+        .enumerate()
+        .filter(|&(i, _)| used[i])
+    {
         if !x.iter().all(|v| v.is_finite()) {
-            let tag = index_of_tag.iter().find(|&(_, &i)| i == k).map(|(t, _)| *t);
             return Err(format!(
                 "node {} has a non-finite coordinate ({}, {}, {})",
-                tag.unwrap_or(0),
-                x.x,
-                x.y,
-                x.z
+                nodes.tags[i], x.x, x.y, x.z
             ));
         }
-        new_index[k] = mesh_nodes.len();
-        let z = if dim == 2 { 0.0 } else { x.z };
-        mesh_nodes.push(Vector3::new(x.x, x.y, z));
+        new_index[i] = kept.len();
+        let z = if k.dim == 2 { 0.0 } else { x.z };
+        kept.push(Vector3::new(x.x, x.y, z));
+        kept_tags.push(nodes.tags[i]);
     }
-    let local = |tag: &u64| new_index[index_of_tag[tag]];
-    let mesh_cells: Vec<[usize; 4]> = cells
-        .iter()
-        .map(|(_, nodes)| std::array::from_fn(|k| nodes.get(k).map_or(NONE, local)))
-        .collect();
+    Ok((kept, kept_tags, new_index))
+}
 
-    // Faces: made of cell nodes, and each a face of some cell.
-    let mut mesh_face_groups = BTreeMap::new();
+/// The face groups by new node index, each face checked to be made of cell nodes and to be a
+/// face of some cell.
+fn resolve_face_groups(
+    face_groups: BTreeMap<String, Vec<Element>>,
+    nodes: &FileNodes,
+    new_index: &[usize],
+    mesh_cells: &[[usize; 4]],
+    k: &Kinds,
+) -> std::result::Result<BTreeMap<String, Vec<[usize; 3]>>, String> {
+    let (cell_word, face_word, dim) = (k.cell_word, k.face_word, k.dim);
+    let mut by_index = BTreeMap::new();
     for (name, faces) in face_groups {
         let mut group = Vec::with_capacity(faces.len());
-        for (element, nodes) in faces {
+        for (element, list) in faces {
             let mut face = [NONE; 3];
-            for (k, tag) in nodes.iter().enumerate().take(3) {
-                let index = index_of_tag
+            for (slot, tag) in list.iter().enumerate().take(3) {
+                let index = nodes
+                    .index_of_tag
                     .get(tag)
                     .map(|&i| new_index[i])
                     .filter(|&i| i != NONE);
-                face[k] = index.ok_or_else(|| {
-                    let why = if index_of_tag.contains_key(tag) {
+                face[slot] = index.ok_or_else(|| {
+                    let why = if nodes.index_of_tag.contains_key(tag) {
                         format!("belongs to no {cell_word}")
                     } else {
                         "is not in the $Nodes section".into()
                     };
                     format!(
-                        "face group '{name}': {face_word} {element} refers to node {tag}, \
-                         which {why}"
+                        "face group '{name}': {face_word} {element} (Gmsh element tag) refers \
+                         to node {tag}, which {why}"
                     )
                 })?;
             }
             group.push((element, face));
         }
-        mesh_face_groups.insert(name, group);
+        by_index.insert(name, group);
     }
     let sorted = |mut f: [usize; 3]| {
         f.sort_unstable();
         f
     };
-    let mut wanted: HashMap<[usize; 3], bool> = mesh_face_groups
+    let mut wanted: HashMap<[usize; 3], bool> = by_index
         .values()
         .flatten()
         .map(|&(_, f)| (sorted(f), false))
         .collect();
     if !wanted.is_empty() {
-        for c in &mesh_cells {
+        for c in mesh_cells {
             for skip in 0..=dim {
                 let mut f = [NONE; 3];
-                let others = (0..=dim).filter(|&k| k != skip);
-                for (slot, k) in f.iter_mut().zip(others) {
-                    *slot = c[k];
+                let others = (0..=dim).filter(|&j| j != skip);
+                for (slot, j) in f.iter_mut().zip(others) {
+                    *slot = c[j];
                 }
                 if let Some(found) = wanted.get_mut(&sorted(f)) {
                     *found = true;
@@ -392,16 +486,45 @@ fn convert(bytes: &[u8], dim: usize) -> std::result::Result<Mesh, String> {
             }
         }
     }
-    let mut face_groups = BTreeMap::new();
-    for (name, group) in mesh_face_groups {
+    let mut out = BTreeMap::new();
+    for (name, group) in by_index {
         if let Some((element, _)) = group.iter().find(|(_, f)| !wanted[&sorted(*f)]) {
             return Err(format!(
-                "face group '{name}': {face_word} {element} is not a face of any {cell_word}"
+                "face group '{name}': {face_word} {element} (Gmsh element tag) is not a face of \
+                 any {cell_word}"
             ));
         }
-        face_groups.insert(name, group.into_iter().map(|(_, f)| f).collect());
+        out.insert(name, group.into_iter().map(|(_, f)| f).collect());
     }
+    Ok(out)
+}
 
+/// Builds the mesh of dimension `dim` from the bytes of an MSH file.
+fn convert(bytes: &[u8], dim: usize) -> std::result::Result<Mesh, String> {
+    if !bytes.trim_ascii_start().starts_with(b"$MeshFormat") {
+        return Err("not a Gmsh MSH file: it does not start with $MeshFormat".into());
+    }
+    check_format_line(bytes)?;
+    let msh = parse(bytes)?;
+    let kinds = Kinds::of(dim);
+    let physical = Physical::of(&msh, physical_names(bytes)?, dim as i32);
+    let (cells, cell_groups, face_groups) = collect_elements(&msh, &physical, &kinds)?;
+    if cells.is_empty() {
+        return Err(format!(
+            "no {} (Gmsh element type {}, {dim}-dimensional elements) in the file: nothing to \
+             make a {dim}D mesh of",
+            kinds.cells_word, kinds.cell_type
+        ));
+    }
+    let file_nodes = read_nodes(bytes, &msh)?;
+    let (mesh_nodes, node_tags, new_index) = keep_used_nodes(&file_nodes, &cells, &kinds)?;
+    let local = |tag: &u64| new_index[file_nodes.index_of_tag[tag]];
+    let mesh_cells: Vec<[usize; 4]> = cells
+        .iter()
+        .map(|(_, nodes)| std::array::from_fn(|k| nodes.get(k).map_or(NONE, local)))
+        .collect();
+    let face_groups =
+        resolve_face_groups(face_groups, &file_nodes, &new_index, &mesh_cells, &kinds)?;
     Ok(Mesh {
         dim,
         nodes: mesh_nodes,
@@ -409,6 +532,7 @@ fn convert(bytes: &[u8], dim: usize) -> std::result::Result<Mesh, String> {
         face_groups,
         cell_groups,
         cell_tags: cells.iter().map(|(tag, _)| *tag).collect(),
+        node_tags,
     })
 }
 

@@ -29,6 +29,9 @@ pub struct Mesh {
     /// Gmsh element tag of each cell (meshes read from a file; empty for generated ones), for
     /// messages.
     pub cell_tags: Vec<u64>,
+    /// Gmsh node tag of each node (meshes read from a file; empty for generated ones): bodies
+    /// made of groups of one file share the nodes of equal tags.
+    pub node_tags: Vec<u64>,
 }
 
 impl Mesh {
@@ -38,6 +41,122 @@ impl Mesh {
             Some(t) => format!("Gmsh element {t} (cell {c})"),
             None => format!("cell {c}"),
         }
+    }
+}
+
+impl Mesh {
+    /// The names of the cell groups, for messages: `"a", "b"` (or `none`).
+    pub fn cell_group_names(&self) -> String {
+        if self.cell_groups.is_empty() {
+            return "none".into();
+        }
+        let names: Vec<String> = self
+            .cell_groups
+            .keys()
+            .map(|k| format!("\"{k}\""))
+            .collect();
+        names.join(", ")
+    }
+
+    /// The mesh of the cells of the cell group `name`: its nodes (renumbered in their order
+    /// here, keeping their Gmsh tags), its cells (in their order here, keeping their tags),
+    /// the faces of each face group that are faces of its cells, and each other cell group's
+    /// share of its cells. `None` if there is no such group.
+    pub fn cell_group(&self, name: &str) -> Option<Mesh> {
+        let list = self.cell_groups.get(name)?;
+        let mut keep = vec![false; self.cells.len()];
+        for &c in list {
+            keep[c] = true;
+        }
+        let cells: Vec<usize> = (0..self.cells.len()).filter(|&c| keep[c]).collect();
+        let npc = self.nodes_per_cell();
+        let mut new_node = vec![NONE; self.nodes.len()];
+        let mut nodes = Vec::new();
+        let mut node_tags = Vec::new();
+        let mut used = vec![false; self.nodes.len()];
+        for &c in &cells {
+            for &n in &self.cells[c][..npc] {
+                used[n] = true;
+            }
+        }
+        for n in (0..self.nodes.len()).filter(|&n| used[n]) {
+            new_node[n] = nodes.len();
+            nodes.push(self.nodes[n]);
+            if let Some(&t) = self.node_tags.get(n) {
+                node_tags.push(t);
+            }
+        }
+        let mut new_cell = vec![NONE; self.cells.len()];
+        for (k, &c) in cells.iter().enumerate() {
+            new_cell[c] = k;
+        }
+        let sub_cells: Vec<[usize; 4]> = cells
+            .iter()
+            .map(|&c| {
+                std::array::from_fn(|k| {
+                    if k < npc {
+                        new_node[self.cells[c][k]]
+                    } else {
+                        NONE
+                    }
+                })
+            })
+            .collect();
+        // Faces of the kept cells (sorted node lists).
+        let mut own_faces = std::collections::HashSet::new();
+        for cell in &sub_cells {
+            for skip in 0..npc {
+                let mut f: Vec<usize> = (0..npc).filter(|&k| k != skip).map(|k| cell[k]).collect();
+                f.sort_unstable();
+                own_faces.insert(f);
+            }
+        }
+        let face_groups = self
+            .face_groups
+            .iter()
+            .map(|(g, faces)| {
+                let kept = faces
+                    .iter()
+                    .filter_map(|f| {
+                        let mut m = [NONE; 3];
+                        for k in 0..self.dim {
+                            m[k] = new_node[f[k]];
+                            if m[k] == NONE {
+                                return None;
+                            }
+                        }
+                        let mut key: Vec<usize> = m[..self.dim].to_vec();
+                        key.sort_unstable();
+                        own_faces.contains(&key).then_some(m)
+                    })
+                    .collect();
+                (g.clone(), kept)
+            })
+            .collect();
+        let cell_groups = self
+            .cell_groups
+            .iter()
+            .map(|(g, l)| {
+                let kept = l
+                    .iter()
+                    .map(|&c| new_cell[c])
+                    .filter(|&c| c != NONE)
+                    .collect();
+                (g.clone(), kept)
+            })
+            .collect();
+        Some(Mesh {
+            dim: self.dim,
+            nodes,
+            cells: sub_cells,
+            face_groups,
+            cell_groups,
+            cell_tags: cells
+                .iter()
+                .filter_map(|&c| self.cell_tags.get(c).copied())
+                .collect(),
+            node_tags,
+        })
     }
 }
 

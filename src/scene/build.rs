@@ -13,15 +13,17 @@ use crate::fem::{Elastic, Fem};
 use crate::mesh::{generators, gmsh, BoundaryFace, Mesh, NONE};
 use crate::world::{Monitor, PendingFace, Settings, Source, Target, World, Zone};
 use nalgebra::Vector3;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap, HashSet};
+use std::path::PathBuf;
 
 /// How a body ended up in the world.
 #[derive(Clone, Debug)]
 pub enum Placement {
-    /// Elements and nodes of the FEM part: node offset, element range.
+    /// Elements and nodes of the FEM part: global node of each mesh node, element range.
     Fem {
-        /// First global node.
-        node0: usize,
+        /// Global node of each node of the body's mesh (bodies made of groups of one Gmsh
+        /// file share the nodes of equal tags).
+        nodes: Vec<usize>,
         /// Global element indices.
         elems: std::ops::Range<usize>,
     },
@@ -38,6 +40,11 @@ pub struct Built {
     pub meshes: Vec<Mesh>,
     /// Where each body went.
     pub placement: Vec<Placement>,
+    /// Per body: the faces of its mesh (sorted local nodes) shared with a body it is tied to
+    /// (a conforming interface, not a boundary of the model): no zone loads them.
+    pub tied_faces: Vec<HashSet<Vec<usize>>>,
+    /// What the caller should show as warnings (coincident unfused nodes).
+    pub warnings: Vec<String>,
 }
 
 fn vec3(v: &[f64]) -> Vector3<f64> {
@@ -62,6 +69,7 @@ pub fn body_mesh(scene: &Scene, i: usize, b: &Body) -> Result<Mesh> {
                 super::DiagonalCfg::Right => generators::Diagonal::Right,
                 super::DiagonalCfg::Alternating => generators::Diagonal::Alternating,
                 super::DiagonalCfg::Mirrored => generators::Diagonal::Mirrored,
+                super::DiagonalCfg::Crossed => generators::Diagonal::Crossed,
             },
             hole.map(|[o, s]| (o, s)),
         ),
@@ -70,7 +78,17 @@ pub fn body_mesh(scene: &Scene, i: usize, b: &Body) -> Result<Mesh> {
             inner_radius,
             outer_radius,
             cells,
-        } => generators::annulus(*centre, *inner_radius, *outer_radius, *cells),
+            diagonal,
+        } => generators::annulus_with(
+            *centre,
+            *inner_radius,
+            *outer_radius,
+            *cells,
+            match diagonal {
+                super::DiagonalCfg::Mirrored => generators::Diagonal::Mirrored,
+                _ => generators::Diagonal::Right,
+            },
+        ),
         MeshCfg::Box {
             origin,
             size,
@@ -95,15 +113,19 @@ pub fn body_mesh(scene: &Scene, i: usize, b: &Body) -> Result<Mesh> {
             radius_base: *radius_base,
             cells: *cells,
         }),
-        MeshCfg::File { path } => {
-            gmsh::read_msh(&scene.resolve(path), dim).map_err(|e| match e {
+        MeshCfg::File { path, group } => {
+            let whole = gmsh::read_msh(&scene.resolve(path), dim).map_err(|e| match e {
                 Error::Mesh { file, message } => Error::scene(
                     &scene.path,
                     format!("body[{i}].mesh.path"),
                     format!("cannot use mesh file {}: {message}", file.display()),
                 ),
                 other => other,
-            })?
+            })?;
+            match group {
+                None => whole,
+                Some(g) => group_mesh(scene, i, &whole, g)?,
+            }
         }
     };
     if mesh.cells.is_empty() {
@@ -130,6 +152,30 @@ pub fn body_mesh(scene: &Scene, i: usize, b: &Body) -> Result<Mesh> {
     Ok(mesh)
 }
 
+/// The part of the mesh `whole` (read for body `i`) made of its cell group `g`.
+fn group_mesh(scene: &Scene, i: usize, whole: &Mesh, g: &str) -> Result<Mesh> {
+    let kind = if whole.dim == 2 { "surface" } else { "volume" };
+    let part = whole.cell_group(g).ok_or_else(|| {
+        Error::scene(
+            &scene.path,
+            format!("body[{i}].mesh.group"),
+            format!(
+                "the mesh file has no physical {kind} group \"{g}\" (its {}D groups: {})",
+                whole.dim,
+                whole.cell_group_names()
+            ),
+        )
+    })?;
+    if part.cells.is_empty() {
+        return Err(Error::scene(
+            &scene.path,
+            format!("body[{i}].mesh.group"),
+            format!("the physical {kind} group \"{g}\" holds no cell"),
+        ));
+    }
+    Ok(part)
+}
+
 fn height_axis(dim: usize) -> usize {
     dim - 1
 }
@@ -143,6 +189,8 @@ fn in_region(r: &Region, p: &Vector3<f64>, dim: usize) -> bool {
             p[k] >= min[k] - 1e-12 * min[k].abs().max(1.0)
                 && p[k] <= max[k] + 1e-12 * max[k].abs().max(1.0)
         }),
+        // Cells, not points (discrete_region only, resolved by `preconvert`).
+        Region::Group(_) => false,
     }
 }
 
@@ -153,8 +201,26 @@ pub fn select_faces(
     mesh: &Mesh,
     faces: &Faces,
 ) -> Result<Vec<BoundaryFace>> {
+    select_faces_except(scene, key, mesh, faces, &HashSet::new())
+}
+
+/// [`select_faces`] leaving out the faces in `skip` (sorted local nodes: a tied interface).
+pub fn select_faces_except(
+    scene: &Scene,
+    key: &str,
+    mesh: &Mesh,
+    faces: &Faces,
+    skip: &HashSet<Vec<usize>>,
+) -> Result<Vec<BoundaryFace>> {
     let dim = mesh.dim;
-    let all = mesh.boundary_faces();
+    let mut all = mesh.boundary_faces();
+    if !skip.is_empty() {
+        all.retain(|f| {
+            let mut k: Vec<usize> = f.nodes[..dim].to_vec();
+            k.sort_unstable();
+            !skip.contains(&k)
+        });
+    }
     let key_of = |n: &[usize; 3]| {
         let mut k: Vec<usize> = n.iter().copied().filter(|&i| i != NONE).collect();
         k.sort_unstable();
@@ -474,6 +540,182 @@ fn no_fit(scene: &Scene, bi: usize, r: f64) -> Error {
     )
 }
 
+/// The global nodes of the FEM part as the bodies are placed: bodies made of groups of one
+/// Gmsh file share the nodes of equal tags (the file's conforming interfaces stay one node:
+/// the lumped mass and the internal forces of both sides add up at it, exactly what one body
+/// of two materials would give, so explicit FEM is unchanged by the split into bodies, with
+/// no tie stiffness to shorten the stable step), and no Gmsh element may belong to two bodies.
+#[derive(Default)]
+struct Sharing {
+    /// (file, Gmsh node tag) → global node.
+    by_tag: HashMap<(PathBuf, u64), usize>,
+    /// (file, Gmsh element tag) → body.
+    cell_owner: HashMap<(PathBuf, u64), usize>,
+    /// Per global node: the first body holding it.
+    body_of_node: Vec<usize>,
+    /// Some node is shared by two bodies.
+    shared: bool,
+}
+
+impl Sharing {
+    /// Places the nodes of body `bi`'s mesh: the global node of each (new ones appended to
+    /// `nodes`).
+    fn place(
+        &mut self,
+        scene: &Scene,
+        bi: usize,
+        mesh: &Mesh,
+        nodes: &mut Vec<Vector3<f64>>,
+    ) -> Result<Vec<usize>> {
+        let file = match &scene.bodies[bi].mesh {
+            MeshCfg::File { path, .. } if mesh.node_tags.len() == mesh.nodes.len() => {
+                let full = scene.resolve(path);
+                Some(full.canonicalize().unwrap_or(full))
+            }
+            _ => None,
+        };
+        let Some(file) = file else {
+            let n0 = nodes.len();
+            nodes.extend(mesh.nodes.iter().copied());
+            self.body_of_node.resize(nodes.len(), bi);
+            return Ok((n0..nodes.len()).collect());
+        };
+        for (c, &tag) in mesh.cell_tags.iter().enumerate() {
+            if let Some(&other) = self.cell_owner.get(&(file.clone(), tag)) {
+                return Err(Error::scene(
+                    &scene.path,
+                    format!("body[{bi}].mesh.group"),
+                    format!(
+                        "{} of {} is in body \"{}\" too (their physical groups overlap): a cell belongs to one body",
+                        mesh.cell_name(c),
+                        file.display(),
+                        scene.bodies[other].name
+                    ),
+                ));
+            }
+            self.cell_owner.insert((file.clone(), tag), bi);
+        }
+        let mut map = Vec::with_capacity(mesh.nodes.len());
+        for (x, &tag) in mesh.nodes.iter().zip(&mesh.node_tags) {
+            let g = *self.by_tag.entry((file.clone(), tag)).or_insert_with(|| {
+                nodes.push(*x);
+                nodes.len() - 1
+            });
+            if g < self.body_of_node.len() {
+                self.shared |= self.body_of_node[g] != bi;
+            } else {
+                self.body_of_node.push(bi);
+            }
+            map.push(g);
+        }
+        Ok(map)
+    }
+}
+
+/// Pairs of distinct FEM nodes closer than 1e-9 of the FEM part's bounding-box diagonal (two
+/// bodies that touch without sharing nodes, or a Gmsh mesh of parts that were not fused): a
+/// warning naming the count and the bodies, or the error of `mesh.coincident_nodes = "error"`.
+fn coincident_nodes(
+    scene: &Scene,
+    nodes: &[Vector3<f64>],
+    body_of_node: &[usize],
+) -> Result<Vec<String>> {
+    let policy = scene.mesh.coincident_nodes;
+    if policy == super::Coincident::Ignore || nodes.len() < 2 {
+        return Ok(vec![]);
+    }
+    let mut lo = Vector3::repeat(f64::INFINITY);
+    let mut hi = Vector3::repeat(f64::NEG_INFINITY);
+    for x in nodes {
+        lo = lo.inf(x);
+        hi = hi.sup(x);
+    }
+    let tol = 1e-9 * (hi - lo).norm();
+    if !(tol > 0.0 && tol.is_finite()) {
+        return Ok(vec![]);
+    }
+    let key = |x: &Vector3<f64>| -> [i64; 3] {
+        std::array::from_fn(|k| ((x[k] - lo[k]) / tol).floor() as i64)
+    };
+    let mut grid: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
+    for (i, x) in nodes.iter().enumerate() {
+        grid.entry(key(x)).or_default().push(i);
+    }
+    // (body a, body b) → pairs, a ≤ b.
+    let mut pairs: BTreeMap<(usize, usize), usize> = BTreeMap::new();
+    let mut total = 0usize;
+    for (i, x) in nodes.iter().enumerate() {
+        let k = key(x);
+        for dz in -1..=1i64 {
+            for dy in -1..=1i64 {
+                for dx in -1..=1i64 {
+                    let Some(list) = grid.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) else {
+                        continue;
+                    };
+                    for &j in list.iter().filter(|&&j| j > i) {
+                        if (nodes[j] - x).norm() <= tol {
+                            let (a, b) = (body_of_node[i], body_of_node[j]);
+                            *pairs.entry((a.min(b), a.max(b))).or_default() += 1;
+                            total += 1;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    if total == 0 {
+        return Ok(vec![]);
+    }
+    let name = |b: usize| &scene.bodies[b].name;
+    let where_: Vec<String> = pairs
+        .iter()
+        .map(|(&(a, b), &n)| {
+            if a == b {
+                format!("{n} within body \"{}\"", name(a))
+            } else {
+                format!("{n} between bodies \"{}\" and \"{}\"", name(a), name(b))
+            }
+        })
+        .collect();
+    let message = format!(
+        "{total} pairs of distinct nodes coincide (within 1e-9 of the model's size, {tol:.2e} m): {}; they are not tied, so the model splits there (fuse the parts in Gmsh, e.g. Coherence or BooleanFragments, so that they share nodes; mesh.coincident_nodes = \"ignore\" silences this, \"error\" refuses the scene)",
+        where_.join(", ")
+    );
+    if policy == super::Coincident::Error {
+        return Err(Error::scene(&scene.path, "mesh.coincident_nodes", message));
+    }
+    Ok(vec![message])
+}
+
+/// Per body: the faces of its mesh (sorted local nodes) that are faces of another body's
+/// mesh too (a tied interface), when some body shares nodes with another.
+fn tied_faces(meshes: &[Mesh], placement: &[Placement], shared: bool) -> Vec<HashSet<Vec<usize>>> {
+    let mut out = vec![HashSet::new(); meshes.len()];
+    if !shared {
+        return out;
+    }
+    // Global sorted face → (body, local sorted face), over every FEM body's boundary.
+    let mut seen: HashMap<Vec<usize>, Vec<(usize, Vec<usize>)>> = HashMap::new();
+    for (bi, (mesh, pl)) in meshes.iter().zip(placement).enumerate() {
+        let Placement::Fem { nodes, .. } = pl else {
+            continue;
+        };
+        for f in mesh.boundary_faces() {
+            let mut local: Vec<usize> = f.nodes[..mesh.dim].to_vec();
+            local.sort_unstable();
+            let mut global: Vec<usize> = local.iter().map(|&n| nodes[n]).collect();
+            global.sort_unstable();
+            seen.entry(global).or_default().push((bi, local));
+        }
+    }
+    for owners in seen.into_values().filter(|o| o.len() > 1) {
+        for (bi, local) in owners {
+            out[bi].insert(local);
+        }
+    }
+    out
+}
+
 /// Builds the world of a validated scene.
 pub fn build(scene: &Scene) -> Result<(World, Built)> {
     let h = &scene.scene;
@@ -536,30 +778,30 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
             damping_ratio: m.damping_ratio,
         })
         .collect();
-    // Adaptive bodies: (body, first node, element range); their packings are lazy.
-    let mut dormant: Vec<(usize, usize, std::ops::Range<usize>)> = Vec::new();
+    // Adaptive bodies: (body, element range); their packings are lazy.
+    let mut dormant: Vec<(usize, std::ops::Range<usize>)> = Vec::new();
+    let mut sharing = Sharing::default();
     for (bi, (b, mesh)) in scene.bodies.iter().zip(&meshes).enumerate() {
         let (mi, m) = scene.material(&b.material).expect("validated");
         match b.method {
             Method::Fem | Method::Adaptive => {
-                let node0 = nodes.len();
+                let map = sharing.place(scene, bi, mesh, &mut nodes)?;
                 let e0 = cells.len();
-                nodes.extend(mesh.nodes.iter().copied());
                 for c in &mesh.cells {
                     let mut g = *c;
                     for n in g.iter_mut().take(dim + 1) {
-                        *n += node0;
+                        *n = map[*n];
                     }
                     cells.push((g, mi as u32, bi as u32));
                 }
                 placement.push(Placement::Fem {
-                    node0,
+                    nodes: map,
                     elems: e0..cells.len(),
                 });
                 if b.method == Method::Adaptive {
                     // The packing is a function of position: its particles and bonds are
                     // created when their element is about to convert (coupling::lazy).
-                    dormant.push((bi, node0, e0..cells.len()));
+                    dormant.push((bi, e0..cells.len()));
                 }
             }
             Method::Dem => {
@@ -575,6 +817,8 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
             }
         }
     }
+    let warnings = coincident_nodes(scene, &nodes, &sharing.body_of_node)?;
+    let tied_faces = tied_faces(&meshes, &placement, sharing.shared);
     if !cells.is_empty() {
         let mut fem = Fem::new(
             dim,
@@ -584,9 +828,9 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
             t,
             scene.solver.bulk_viscosity,
         );
-        for (bi, (b, pl)) in scene.bodies.iter().zip(&placement).enumerate() {
-            if let (Placement::Fem { node0, .. }, Some(v)) = (pl, &b.initial_velocity) {
-                for i in *node0..*node0 + meshes[bi].nodes.len() {
+        for (b, pl) in scene.bodies.iter().zip(&placement) {
+            if let (Placement::Fem { nodes, .. }, Some(v)) = (pl, &b.initial_velocity) {
+                for &i in nodes {
                     fem.v[i] = vec3(v);
                 }
             }
@@ -613,16 +857,20 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
                 max_particles,
                 scene.path.display().to_string(),
             );
-            for (bi, node0, elems) in &dormant {
+            for (bi, elems) in &dormant {
                 let b = &scene.bodies[*bi];
+                let Placement::Fem { nodes: map, .. } = &placement[*bi] else {
+                    unreachable!("adaptive bodies are in the FEM part")
+                };
                 let (mi, m) = scene.material(&b.material).expect("validated");
                 let mesh = &meshes[*bi];
                 let pr = particle_proto(scene, dem.len(), mesh, (*bi, b), (mi, m), &elastic[mi])?;
-                let (lo, hi) = mesh.bounds();
+                // The lattice's box: centred on the mesh's (packing::lattice_box).
+                let (lo, hi) = packing::packing_box(mesh, pr.r, b.lattice_constant);
                 let fits = lat.add_body(
                     fem,
                     mesh,
-                    *node0,
+                    map,
                     crate::coupling::lazy::BodyLattice {
                         body: *bi as u32,
                         name: b.name.clone(),
@@ -686,7 +934,12 @@ pub fn build(scene: &Scene) -> Result<(World, Built)> {
         }
         world.dem = Some(dem);
     }
-    let built = Built { meshes, placement };
+    let built = Built {
+        meshes,
+        placement,
+        tied_faces,
+        warnings,
+    };
     resolve_zones(scene, &mut world, &built)?;
     resolve_supports(scene, &mut world, &built)?;
     resolve_monitors(scene, &mut world, &built)?;
@@ -744,6 +997,23 @@ fn preconvert(scene: &Scene, world: &mut World, built: &Built) -> Result<()> {
         };
         let mesh = &built.meshes[bi];
         let before = queue.len();
+        if let Region::Group(g) = region {
+            let Some(list) = mesh.cell_groups.get(g) else {
+                return Err(Error::scene(
+                    &scene.path,
+                    format!("body[{bi}].discrete_region.group"),
+                    format!(
+                        "body \"{}\" has no cell group \"{g}\" (its groups: {})",
+                        b.name,
+                        mesh.cell_group_names()
+                    ),
+                ));
+            };
+            let mut cells = list.clone();
+            cells.sort_unstable();
+            cells.dedup();
+            queue.extend(cells.into_iter().map(|c| (elems.start + c) as u32));
+        }
         for c in 0..mesh.cells.len() {
             if in_region(region, &mesh.cell_centroid(c), mesh.dim) {
                 queue.push((elems.start + c) as u32);
@@ -775,7 +1045,7 @@ fn resolve_zones(scene: &Scene, world: &mut World, built: &Built) -> Result<()> 
         let key = format!("zone[{zi}].faces");
         let (bi, b) = scene.body(&z.body).expect("validated");
         let mesh = &built.meshes[bi];
-        let faces = select_faces(scene, &key, mesh, &z.faces)?;
+        let faces = select_faces_except(scene, &key, mesh, &z.faces, &built.tied_faces[bi])?;
         let mut zone = Zone {
             name: z.name.clone(),
             faces: vec![],
@@ -790,12 +1060,12 @@ fn resolve_zones(scene: &Scene, world: &mut World, built: &Built) -> Result<()> 
         };
         let scale = if world.dim == 2 { t } else { 1.0 };
         match &built.placement[bi] {
-            Placement::Fem { node0, elems } => {
+            Placement::Fem { nodes, elems } => {
                 for f in &faces {
                     let mut n = [u32::MAX; 3];
                     for (k, &i) in f.nodes.iter().enumerate() {
                         if i != NONE {
-                            n[k] = (i + node0) as u32;
+                            n[k] = nodes[i] as u32;
                         }
                     }
                     zone.faces.push((n, f.normal * f.measure * scale));
@@ -883,7 +1153,7 @@ fn resolve_supports(scene: &Scene, world: &mut World, built: &Built) -> Result<(
         let dim = mesh.dim;
         let mut count = 0usize;
         match &built.placement[bi] {
-            Placement::Fem { node0, .. } => {
+            Placement::Fem { nodes: map, .. } => {
                 let fem = world.fem.as_mut().expect("fem body");
                 let mut nodes: Vec<usize> = Vec::new();
                 let mut axis = Err("a plane or faces");
@@ -916,7 +1186,7 @@ fn resolve_supports(scene: &Scene, world: &mut World, built: &Built) -> Result<(
                 let mask = support_mask(scene, si, dim, axis)?;
                 let all = mask[..dim].iter().all(|&m| m);
                 for n in nodes {
-                    let g = n + node0;
+                    let g = map[n];
                     if all {
                         if !fem.fixed[g] {
                             count += 1;
@@ -1018,11 +1288,11 @@ fn resolve_monitors(scene: &Scene, world: &mut World, built: &Built) -> Result<(
                 continue;
             }
             match &built.placement[bi] {
-                Placement::Fem { node0, .. } => {
+                Placement::Fem { nodes, .. } => {
                     for (k, x) in built.meshes[bi].nodes.iter().enumerate() {
                         let d = (x - p).norm();
                         if best.as_ref().is_none_or(|b| d < b.1) {
-                            best = Some((Target::Node(k + node0), d, bi));
+                            best = Some((Target::Node(nodes[k]), d, bi));
                         }
                     }
                 }

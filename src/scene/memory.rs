@@ -90,9 +90,19 @@ pub fn estimate(scene: &Scene) -> Result<Estimate> {
     for (i, b) in scene.bodies.iter().enumerate() {
         // (nodes, elements, measure) of the body's mesh.
         let (n, c, measure) = match &b.mesh {
-            MeshCfg::Rectangle { size, cells, .. } => {
+            MeshCfg::Rectangle {
+                size,
+                cells,
+                diagonal,
+                ..
+            } => {
                 let [x, y] = cells.map(|c| c as f64);
-                ((x + 1.0) * (y + 1.0), 2.0 * x * y, size[0] * size[1])
+                let (n, c) = ((x + 1.0) * (y + 1.0), 2.0 * x * y);
+                if *diagonal == super::DiagonalCfg::Crossed {
+                    (n + x * y, 2.0 * c, size[0] * size[1])
+                } else {
+                    (n, c, size[0] * size[1])
+                }
             }
             MeshCfg::Annulus {
                 inner_radius,

@@ -45,9 +45,36 @@ pub struct Scene {
     /// Rigid plane walls (DEM only).
     #[serde(default, rename = "wall")]
     pub walls: Vec<WallCfg>,
+    /// Checks of the meshes as a whole.
+    #[serde(default)]
+    pub mesh: MeshChecks,
     /// Where the file was read from (for messages and relative mesh paths).
     #[serde(skip)]
     pub path: PathBuf,
+}
+
+/// `[mesh]`: checks of the bodies' meshes as a whole.
+#[derive(Clone, Debug, Deserialize, Serialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct MeshChecks {
+    /// Distinct FEM nodes closer than 1e-9 of the model's size (bodies touching without
+    /// sharing nodes, Gmsh parts not fused): "warn" (default: a warning with the count),
+    /// "error" (the scene is refused) or "ignore".
+    #[serde(default)]
+    pub coincident_nodes: Coincident,
+}
+
+/// `[mesh] coincident_nodes`.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, Default, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Coincident {
+    /// A warning with the count.
+    #[default]
+    Warn,
+    /// The scene is refused.
+    Error,
+    /// Nothing.
+    Ignore,
 }
 
 /// `[scene]`.
@@ -337,7 +364,8 @@ pub enum MeshCfg {
         size: [f64; 2],
         /// Cells along x and y.
         cells: [usize; 2],
-        /// "right" (default), "alternating" or "mirrored" (symmetric about x = centre) diagonals.
+        /// "right" (default), "alternating", "mirrored" (symmetric about x = centre) or
+        /// "crossed" (four triangles per quad, symmetric about both centre lines) diagonals.
         #[serde(default)]
         diagonal: DiagonalCfg,
         /// Optional cavity: lower-left corner and size (m).
@@ -354,6 +382,10 @@ pub enum MeshCfg {
         outer_radius: f64,
         /// Cells radially and around.
         cells: [usize; 2],
+        /// "right" (default) or "mirrored" (symmetric about the vertical line through the
+        /// centre; a multiple of 4 cells around).
+        #[serde(default)]
+        diagonal: DiagonalCfg,
     },
     /// 3D box of Kuhn tetrahedra.
     Box {
@@ -388,6 +420,11 @@ pub enum MeshCfg {
     File {
         /// Path.
         path: PathBuf,
+        /// The physical surface (2D) or volume (3D) group the body is made of (default: every
+        /// cell of the file). Bodies made of groups of one file share the nodes of their
+        /// common faces (a conforming interface: one node, the bodies stay tied).
+        #[serde(default)]
+        group: Option<String>,
     },
 }
 
@@ -400,8 +437,12 @@ pub enum DiagonalCfg {
     Right,
     /// Checkerboard.
     Alternating,
-    /// Mirror symmetric about the rectangle's vertical centre line (even `cells[0]`).
+    /// Mirror symmetric about the rectangle's vertical centre line (even `cells[0]`), or the
+    /// annulus's vertical line through its centre (cells around a multiple of 4).
     Mirrored,
+    /// Rectangles: four triangles per quad around a centre node (symmetric about both centre
+    /// lines).
+    Crossed,
 }
 
 /// `[[body]]`.
@@ -464,6 +505,9 @@ pub enum Region {
         /// Upper corner (m).
         max: Vec<f64>,
     },
+    /// The cells of a physical surface (2D) or volume (3D) group of the body's Gmsh mesh
+    /// (`discrete_region` only).
+    Group(String),
 }
 
 /// Selects boundary faces of a body: exactly one key.
@@ -1159,7 +1203,12 @@ impl Scene {
                 for (c, v) in size.iter().enumerate() {
                     positive(self, &format!("{}[{c}]", k("size")), *v)?;
                 }
-                cells_ok(self, &k("cells"), cells, 2, total)?;
+                let per_quad = if *diagonal == DiagonalCfg::Crossed {
+                    4
+                } else {
+                    2
+                };
+                cells_ok(self, &k("cells"), cells, per_quad, total)?;
                 if let Some([_, hs]) = hole {
                     for (c, v) in hs.iter().enumerate() {
                         positive(self, &format!("{}[1][{c}]", k("hole")), *v)?;
@@ -1171,7 +1220,30 @@ impl Scene {
                 inner_radius,
                 outer_radius,
                 cells,
+                diagonal,
             } => {
+                match diagonal {
+                    DiagonalCfg::Right => {}
+                    DiagonalCfg::Mirrored if cells[1] % 4 == 0 => {}
+                    DiagonalCfg::Mirrored => {
+                        return Err(self.err(
+                            k("diagonal"),
+                            format!(
+                                "\"mirrored\" needs a multiple of 4 cells around (the vertical line through the centre must run along cell edges), got {}",
+                                cells[1]
+                            ),
+                        ))
+                    }
+                    other => {
+                        return Err(self.err(
+                            k("diagonal"),
+                            format!(
+                                "an annulus takes \"right\" or \"mirrored\" diagonals, got \"{}\"",
+                                if *other == DiagonalCfg::Crossed { "crossed" } else { "alternating" }
+                            ),
+                        ))
+                    }
+                }
                 finite(&k("centre"), centre)?;
                 positive(self, &k("inner_radius"), *inner_radius)?;
                 if outer_radius.is_nan()
@@ -1239,7 +1311,13 @@ impl Scene {
                 }
                 cells_ok(self, &k("cells"), cells, 6, total)?;
             }
-            MeshCfg::File { path } => {
+            MeshCfg::File { path, group } => {
+                if group.as_deref().is_some_and(str::is_empty) {
+                    return Err(self.err(
+                        k("group"),
+                        "expected the name of a physical group, got an empty string",
+                    ));
+                }
                 let full = self.resolve(path);
                 if !full.exists() {
                     return Err(self.err(
@@ -1304,6 +1382,27 @@ impl Scene {
                 }
                 vector(self, &format!("{key}.sphere.centre"), centre, 3)?;
                 positive(self, &format!("{key}.sphere.radius"), *radius)?;
+            }
+            Region::Group(g) => {
+                if !key.ends_with("discrete_region") {
+                    return Err(self.err(
+                        format!("{key}.group"),
+                        "a group region selects the cells of a body's Gmsh group: it applies to discrete_region (faces are selected by faces = { group = ... })",
+                    ));
+                }
+                let file = key
+                    .strip_suffix(".discrete_region")
+                    .and_then(|b| b.strip_prefix("body["))
+                    .and_then(|b| b.strip_suffix(']'))
+                    .and_then(|i| i.parse::<usize>().ok())
+                    .and_then(|i| self.bodies.get(i))
+                    .is_some_and(|b| matches!(b.mesh, MeshCfg::File { .. }));
+                if !file {
+                    return Err(self.err(
+                        format!("{key}.group"),
+                        format!("the body's mesh is not a Gmsh file, so it has no group \"{g}\""),
+                    ));
+                }
             }
             Region::Box { min, max } => {
                 vector(self, &format!("{key}.box.min"), min, dim)?;
