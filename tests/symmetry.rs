@@ -43,7 +43,7 @@ fn mirror_gap(pts: &[Vector3<f64>], xm: f64, tol: f64) -> (f64, usize, usize) {
 
 /// A DEM rectangle whose width is no whole number of diameters: the packing is mirror
 /// symmetric about the box's vertical mid-line (every particle's mirror image is a particle,
-/// to 1e-9 of the diameter: the packing box is grown by 1e-9·2r for robust counts), and in
+/// to 1e-12 of the diameter: round-off of coordinates of order 1 m), and in
 /// the 3D box about the mid-plane x when the number of half-cube steps across is even.
 #[test]
 fn packings_are_centred_on_the_bounding_box() {
@@ -59,6 +59,8 @@ name = "c"
 density = 2400.0
 young = 30e9
 poisson = 0.2
+tensile_strength = 3e6
+shear_strength = 6e6
 [[body]]
 name = "b"
 material = "c"
@@ -75,7 +77,7 @@ mesh = {{ generator = "rectangle", origin = [0.013, 0.0], size = [0.6137, 0.3], 
         "2D: {} particles, {left} left, {right} right, mirror gap {gap:.2e} m",
         x.len()
     );
-    assert!(gap <= 1e-9 * 2.0 * r, "mirror gap {gap:e}");
+    assert!(gap <= 1e-12 * 2.0 * r, "mirror gap {gap:e}");
     assert_eq!(left, right);
     // 3D: 0.51 m across, less the two radii, is 34.6 half-cube steps a/2 = √2 r: 34 steps,
     // even, so the fcc sites are mirror symmetric about x = 0.255.
@@ -92,7 +94,7 @@ mesh = {{ generator = "rectangle", origin = [0.013, 0.0], size = [0.6137, 0.3], 
         "3D: {} particles, {left} left, {right} right, mirror gap {gap:.2e} m",
         x.len()
     );
-    assert!(gap <= 1e-9 * 2.0 * r, "mirror gap {gap:e}");
+    assert!(gap <= 1e-12 * 2.0 * r, "mirror gap {gap:e}");
     assert_eq!(left, right);
 }
 
@@ -107,7 +109,7 @@ fn the_tunnel_packings_are_left_right_symmetric() {
     let (gap, left, right) = mirror_gap(&dem.x, 0.0, 1e-9);
     println!("box: {left} left, {right} right, mirror gap {gap:.2e} m");
     assert_eq!(left, right);
-    assert!(gap <= 1e-9 * 0.02, "box mirror gap {gap:e}");
+    assert!(gap <= 1e-12 * 0.02, "box mirror gap {gap:e}");
     let fem = w.fem.as_ref().unwrap();
     let bl = &w.coupling.as_ref().unwrap().lattice.bodies[0];
     let mut sites = Vec::new();

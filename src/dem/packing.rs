@@ -273,9 +273,9 @@ pub fn barycentric_of(dim: usize, x: &[Vector3<f64>; 4], p: &Vector3<f64>) -> [f
 /// mid-lines (mid-planes) wherever the lattice is: in 2D about the vertical mid-line always
 /// (even rows centred, odd rows one site shorter, offset by r), about the horizontal one when
 /// the number of rows is odd; in 3D (fcc) about the mid-plane normal to an axis when the
-/// number of half-cube steps along it is even. The box is that span plus 2r, grown by
-/// 1e-9·2r (half on each side) so that the floor of the counts is not at the mercy of
-/// round-off; the centres are off the mid-lines by at most that 5e-10·2r.
+/// number of half-cube steps along it is even. The box is that span plus 2r, its upper side
+/// moved out by 1e-9·2r so that the floor of the counts is not at the mercy of round-off (the
+/// sites start at the lower side + r, so they stay centred to round-off).
 ///
 /// The fcc lattice of a given cube edge (`lattice_constant`) keeps its corner at lo (LAMMPS's
 /// `create_atoms`, whole cells of a periodic box): this function is for touching spheres.
@@ -302,10 +302,10 @@ pub fn lattice_box(
             continue;
         }
         let n = (span / steps[k] + 1e-9).floor();
-        let used = n * steps[k] + d + eps;
+        let used = n * steps[k] + d;
         let mid = 0.5 * (lo[k] + hi[k]);
         a[k] = mid - 0.5 * used;
-        b[k] = mid + 0.5 * used;
+        b[k] = mid + 0.5 * used + eps;
     }
     (a, b)
 }
