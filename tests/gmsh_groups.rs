@@ -216,7 +216,7 @@ fn a_discrete_region_by_group_converts_its_cells() {
     let f = w.fem.as_ref().unwrap();
     let active: Vec<bool> = f.elems.iter().map(|e| e.active).collect();
     assert_eq!(active, vec![true, true, false, false]);
-    assert!(w.dem.as_ref().unwrap().len() > 0);
+    assert!(!w.dem.as_ref().unwrap().is_empty());
     let e = error_of(&text.replace("group = \"rock\"", "group = \"granite\""));
     assert!(
         e.contains("discrete_region.group") && e.contains("\"concrete\", \"rock\""),

@@ -191,9 +191,15 @@ history = {{ cos_bell = {{ peak = 1e6, width = 2e-4 }} }}
     assert!(asym("right") > 1e-3);
 }
 
-/// The full 4 ms tunnel run (slow: ~20 s to minutes on a shared machine): the lining elements
-/// converted left and right of the axis agree to 1 % (the issue measured 7 % more on one side
-/// with the corner-anchored packings and one-way diagonals).
+/// The full 4 ms tunnel run (slow: 137 s on the shared machine): the lining elements
+/// converted left and right of the axis agree to 1 % (issue 18's target; it measured 7 % more
+/// on one side with the corner-anchored packings and one-way diagonals).
+///
+/// NOT MET YET: with the symmetric discretisation this run converts 1548 elements left and
+/// 1581 right (2.1 %). The build is symmetric (the tests above); what is left is how the run
+/// keeps it: fragment impacts and bond breaks are threshold events that let round-off
+/// differences grow, and the trigger's per-subcycle cap cuts its strongest-first list between
+/// mirror partners whose ratios differ by round-off. Kept at the target so that it tells.
 #[test]
 #[ignore]
 fn the_tunnel_converts_as_much_left_as_right() {

@@ -183,6 +183,22 @@ impl Kinds {
 /// An element as the file gives it: its tag and its node tags.
 type Element = (u64, Vec<u64>);
 
+/// What [`collect_elements`] finds: the cells, the cell groups (indices into the cells), the
+/// faces of the face groups.
+struct Elements {
+    cells: Vec<Element>,
+    cell_groups: BTreeMap<String, Vec<usize>>,
+    face_groups: BTreeMap<String, Vec<Element>>,
+}
+
+/// What [`keep_used_nodes`] keeps: coordinates, Gmsh tags, and the new index of every file
+/// node (NONE for those left out).
+struct Kept {
+    nodes: Vec<Vector3<f64>>,
+    tags: Vec<u64>,
+    new_index: Vec<usize>,
+}
+
 /// The physical groups of the file that make a mesh of dimension `dim`: the physical tags of
 /// the entities of dimensions `dim − 1` and `dim`, and the group names.
 struct Physical {
@@ -247,21 +263,18 @@ fn collect_elements(
     msh: &mshio::MshFile<u64, i32, f64>,
     physical: &Physical,
     k: &Kinds,
-) -> std::result::Result<
-    (
-        Vec<Element>,
-        BTreeMap<String, Vec<usize>>,
-        BTreeMap<String, Vec<Element>>,
-    ),
-    String,
-> {
+) -> std::result::Result<Elements, String> {
     let dim_i = k.dim as i32;
     let dim = k.dim;
     let mut cells: Vec<Element> = Vec::new();
     let mut cell_groups = physical.groups(dim_i);
     let mut face_groups = physical.groups(dim_i - 1);
     let Some(elements) = &msh.data.elements else {
-        return Ok((cells, cell_groups, face_groups));
+        return Ok(Elements {
+            cells,
+            cell_groups,
+            face_groups,
+        });
     };
     for block in &elements.element_blocks {
         let d = block.entity_dim;
@@ -336,7 +349,11 @@ fn collect_elements(
             }
         }
     }
-    Ok((cells, cell_groups, face_groups))
+    Ok(Elements {
+        cells,
+        cell_groups,
+        face_groups,
+    })
 }
 
 /// The nodes of the `$Nodes` section: their tags and coordinates in file order, and the
@@ -387,7 +404,7 @@ fn keep_used_nodes(
     nodes: &FileNodes,
     cells: &[Element],
     k: &Kinds,
-) -> std::result::Result<(Vec<Vector3<f64>>, Vec<u64>, Vec<usize>), String> {
+) -> std::result::Result<Kept, String> {
     let mut used = vec![false; nodes.coordinates.len()];
     for (element, list) in cells {
         for tag in list {
@@ -423,7 +440,11 @@ fn keep_used_nodes(
         kept.push(Vector3::new(x.x, x.y, z));
         kept_tags.push(nodes.tags[i]);
     }
-    Ok((kept, kept_tags, new_index))
+    Ok(Kept {
+        nodes: kept,
+        tags: kept_tags,
+        new_index,
+    })
 }
 
 /// The face groups by new node index, each face checked to be made of cell nodes and to be a
@@ -508,7 +529,11 @@ fn convert(bytes: &[u8], dim: usize) -> std::result::Result<Mesh, String> {
     let msh = parse(bytes)?;
     let kinds = Kinds::of(dim);
     let physical = Physical::of(&msh, physical_names(bytes)?, dim as i32);
-    let (cells, cell_groups, face_groups) = collect_elements(&msh, &physical, &kinds)?;
+    let Elements {
+        cells,
+        cell_groups,
+        face_groups,
+    } = collect_elements(&msh, &physical, &kinds)?;
     if cells.is_empty() {
         return Err(format!(
             "no {} (Gmsh element type {}, {dim}-dimensional elements) in the file: nothing to \
@@ -517,7 +542,11 @@ fn convert(bytes: &[u8], dim: usize) -> std::result::Result<Mesh, String> {
         ));
     }
     let file_nodes = read_nodes(bytes, &msh)?;
-    let (mesh_nodes, node_tags, new_index) = keep_used_nodes(&file_nodes, &cells, &kinds)?;
+    let Kept {
+        nodes: mesh_nodes,
+        tags: node_tags,
+        new_index,
+    } = keep_used_nodes(&file_nodes, &cells, &kinds)?;
     let local = |tag: &u64| new_index[file_nodes.index_of_tag[tag]];
     let mesh_cells: Vec<[usize; 4]> = cells
         .iter()
