@@ -195,11 +195,13 @@ history = {{ cos_bell = {{ peak = 1e6, width = 2e-4 }} }}
 /// converted left and right of the axis agree to 1 % (issue 18's target; it measured 7 % more
 /// on one side with the corner-anchored packings and one-way diagonals).
 ///
-/// NOT MET YET: with the symmetric discretisation this run converts 1548 elements left and
-/// 1581 right (2.1 %). The build is symmetric (the tests above); what is left is how the run
-/// keeps it: fragment impacts and bond breaks are threshold events that let round-off
-/// differences grow, and the trigger's per-subcycle cap cuts its strongest-first list between
-/// mirror partners whose ratios differ by round-off. Kept at the target so that it tells.
+/// NOT MET: with the symmetric discretisation this run converts 1548 elements left and 1581
+/// right (2.1 %). The build is symmetric (the tests above); the run does not keep it: with
+/// `solver.max_conversion_fraction = 1` (no per-subcycle cap) the counts are the same 1548 /
+/// 1581, and with `dt_safety = 0.8999` instead of 0.9 (a 1e-4 change of the step) they are
+/// 1559 / 1488 (4.7 %, the other side ahead): fragment impacts and bond breaks are threshold
+/// events that let round-off differences grow, so one run's left/right difference is of a few
+/// percent either way. Kept at the issue's target so that it tells.
 #[test]
 #[ignore]
 fn the_tunnel_converts_as_much_left_as_right() {

@@ -547,10 +547,12 @@ fn no_fit(scene: &Scene, bi: usize, r: f64) -> Error {
 /// no tie stiffness to shorten the stable step), and no Gmsh element may belong to two bodies.
 #[derive(Default)]
 struct Sharing {
+    /// The Gmsh files read so far.
+    files: Vec<PathBuf>,
     /// (file, Gmsh node tag) → global node.
-    by_tag: HashMap<(PathBuf, u64), usize>,
+    by_tag: HashMap<(usize, u64), usize>,
     /// (file, Gmsh element tag) → body.
-    cell_owner: HashMap<(PathBuf, u64), usize>,
+    cell_owner: HashMap<(usize, u64), usize>,
     /// Per global node: the first body holding it.
     body_of_node: Vec<usize>,
     /// Some node is shared by two bodies.
@@ -580,8 +582,15 @@ impl Sharing {
             self.body_of_node.resize(nodes.len(), bi);
             return Ok((n0..nodes.len()).collect());
         };
+        let fi = match self.files.iter().position(|f| *f == file) {
+            Some(k) => k,
+            None => {
+                self.files.push(file.clone());
+                self.files.len() - 1
+            }
+        };
         for (c, &tag) in mesh.cell_tags.iter().enumerate() {
-            if let Some(&other) = self.cell_owner.get(&(file.clone(), tag)) {
+            if let Some(&other) = self.cell_owner.get(&(fi, tag)) {
                 return Err(Error::scene(
                     &scene.path,
                     format!("body[{bi}].mesh.group"),
@@ -593,11 +602,11 @@ impl Sharing {
                     ),
                 ));
             }
-            self.cell_owner.insert((file.clone(), tag), bi);
+            self.cell_owner.insert((fi, tag), bi);
         }
         let mut map = Vec::with_capacity(mesh.nodes.len());
         for (x, &tag) in mesh.nodes.iter().zip(&mesh.node_tags) {
-            let g = *self.by_tag.entry((file.clone(), tag)).or_insert_with(|| {
+            let g = *self.by_tag.entry((fi, tag)).or_insert_with(|| {
                 nodes.push(*x);
                 nodes.len() - 1
             });
@@ -637,27 +646,32 @@ fn coincident_nodes(
     let key = |x: &Vector3<f64>| -> [i64; 3] {
         std::array::from_fn(|k| ((x[k] - lo[k]) / tol).floor() as i64)
     };
-    let mut grid: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
-    for (i, x) in nodes.iter().enumerate() {
-        grid.entry(key(x)).or_default().push(i);
+    // Nodes sorted by their cell of a grid of spacing tol (24 bytes per node, reserved
+    // fallibly: a model too large for it is built without the check, and told so).
+    let mut sorted: Vec<([i64; 3], usize)> = Vec::new();
+    if sorted.try_reserve_exact(nodes.len()).is_err() {
+        return Ok(vec![format!(
+            "coincident nodes not checked: no memory for the {} nodes' index",
+            nodes.len()
+        )]);
     }
+    sorted.extend(nodes.iter().enumerate().map(|(i, x)| (key(x), i)));
+    sorted.sort_unstable();
     // (body a, body b) → pairs, a ≤ b.
     let mut pairs: BTreeMap<(usize, usize), usize> = BTreeMap::new();
     let mut total = 0usize;
-    for (i, x) in nodes.iter().enumerate() {
-        let k = key(x);
-        for dz in -1..=1i64 {
+    for &(k, i) in &sorted {
+        // The 3 × 3 columns of neighbour cells; along z each is contiguous in the order.
+        for dx in -1..=1i64 {
             for dy in -1..=1i64 {
-                for dx in -1..=1i64 {
-                    let Some(list) = grid.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) else {
-                        continue;
-                    };
-                    for &j in list.iter().filter(|&&j| j > i) {
-                        if (nodes[j] - x).norm() <= tol {
-                            let (a, b) = (body_of_node[i], body_of_node[j]);
-                            *pairs.entry((a.min(b), a.max(b))).or_default() += 1;
-                            total += 1;
-                        }
+                let first = [k[0] + dx, k[1] + dy, k[2] - 1];
+                let last = [k[0] + dx, k[1] + dy, k[2] + 1];
+                let start = sorted.partition_point(|e| e.0 < first);
+                for &(_, j) in sorted[start..].iter().take_while(|e| e.0 <= last) {
+                    if j > i && (nodes[j] - nodes[i]).norm() <= tol {
+                        let (a, b) = (body_of_node[i], body_of_node[j]);
+                        *pairs.entry((a.min(b), a.max(b))).or_default() += 1;
+                        total += 1;
                     }
                 }
             }
