@@ -236,3 +236,76 @@ fn the_tunnel_converts_as_much_left_as_right() {
     assert!(left + right > 100, "the blast converts part of the lining");
     assert!(rel <= 1e-2, "left {left}, right {right}");
 }
+
+/// The crossed rectangle (odd cell counts, 5 × 3): 4 triangles per quad around a centre node,
+/// positively oriented, sides in their face groups; a plate fixed at its bottom and pushed on
+/// its top centre deforms as its mirror image about the vertical centre line to 1e-9 of the
+/// largest displacement ("mirrored" needs an even count along x; "right" is asymmetric).
+#[test]
+fn the_crossed_rectangle_is_symmetric_for_odd_cell_counts() {
+    let m = demfem::mesh::generators::rectangle(
+        [0.0, 0.0],
+        [1.0, 0.6],
+        [5, 3],
+        demfem::mesh::generators::Diagonal::Crossed,
+        None,
+    );
+    assert_eq!(m.cells.len(), 4 * 5 * 3);
+    assert_eq!(m.nodes.len(), 6 * 4 + 5 * 3);
+    assert!(m.check_cells().is_ok());
+    assert!((m.total_measure() - 0.6).abs() < 1e-14);
+    assert_eq!(m.face_groups["bottom"].len(), 5);
+    assert_eq!(m.face_groups["left"].len(), 3);
+    assert_eq!(m.face_groups["boundary"].len(), 16);
+    let asym = |diagonal: &str| -> f64 {
+        let text = format!(
+            r#"[scene]
+name = "crossed"
+dimension = 2
+end_time = 1e-3
+output_interval = 1e-4
+[solver]
+dt = 1.0e-6
+[[material]]
+name = "steel"
+density = 7850.0
+young = 200e9
+poisson = 0.3
+[[body]]
+name = "plate"
+material = "steel"
+method = "fem"
+mesh = {{ generator = "rectangle", origin = [0.0, 0.0], size = [1.0, 0.6], cells = [5, 3], diagonal = "{diagonal}" }}
+[[support]]
+body = "plate"
+faces = {{ below = 0.0 }}
+[[zone]]
+name = "top"
+body = "plate"
+faces = {{ inside = {{ box = {{ min = [0.4, 0.59], max = [0.6, 0.61] }} }} }}
+history = {{ cos_bell = {{ peak = 50e6, width = 2.0e-4 }} }}
+"#
+        );
+        let (mut w, _) = built(&text, Path::new("crossed.toml"));
+        let mut s = Stepper::new();
+        for _ in 0..300 {
+            s.subcycle(&mut w, 1.0e-6).unwrap();
+        }
+        let f = w.fem.as_ref().unwrap();
+        let scale = f.u.iter().map(|u| u.norm()).fold(0.0, f64::max);
+        let mut worst = 0.0f64;
+        for (k, x) in f.x0.iter().enumerate() {
+            let m = (0..f.x0.len())
+                .find(|&i| (f.x0[i] - Vector3::new(1.0 - x.x, x.y, 0.0)).norm() < 1e-12)
+                .expect("mirror node");
+            worst = worst.max((f.u[k] - Vector3::new(-f.u[m].x, f.u[m].y, 0.0)).norm());
+        }
+        println!(
+            "{diagonal}: mirror asymmetry {:.2e} of {scale:.3e} m",
+            worst / scale
+        );
+        worst / scale
+    };
+    assert!(asym("crossed") <= 1e-9);
+    assert!(asym("right") > 1e-3);
+}
