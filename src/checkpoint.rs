@@ -22,8 +22,9 @@ use std::path::{Path, PathBuf};
 
 /// Magic bytes of a checkpoint file.
 pub const MAGIC: &[u8; 8] = b"DEMFEMck";
-/// Version of the checkpoint layout (2: lazy packings, as the FMU state's format 4).
-pub const FORMAT: u32 = 2;
+/// Version of the checkpoint layout (2: lazy packings, as the FMU state's format 4; 3:
+/// particles' partial supports, format 5).
+pub const FORMAT: u32 = 3;
 
 /// What a checkpoint holds: the world and where the run loop stood.
 #[derive(Clone, Debug, Serialize, Deserialize)]

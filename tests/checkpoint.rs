@@ -198,7 +198,7 @@ fn checkpoints_of_other_scenes_versions_or_corrupt_bytes_are_refused() {
     refused(
         &scene(),
         &f,
-        &["checkpoint format version 99", "reads version 2"],
+        &["checkpoint format version 99", "reads version 3"],
     );
 
     // Truncated, at several lengths (inside the header, the token, the payload).

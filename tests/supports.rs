@@ -246,8 +246,8 @@ history = {{ step = {{ value = 1e6, arrival = 0.0 }} }}
     assert!(base.iter().all(|&i| f.u[i].z == 0.0 && f.u[i].x > 0.0));
 }
 
-/// Refusals name the key: a "normal" on a slanted plane, z in 2D, an empty list, a component
-/// support on a dem body.
+/// Refusals name the key: a "normal" on a slanted plane, z in 2D, an empty list, two
+/// selections, a plane holding no node.
 #[test]
 fn bad_supports_are_refused_with_the_key() {
     let e = error_of(&plate(

@@ -74,25 +74,50 @@ ROOT = Path(__file__).resolve().parents[2]
 BIN = ROOT / "target" / "release" / "demfem"
 
 
+REUSE = False  # --reuse: a point whose OUT/runs/NAME/run.json holds the same scene text is not re-run
+
+
 def run_scene(text, name, out, repeats):
     """Writes the scene, runs it `repeats` times; returns (series rows, median wall, work,
-    summary, scene path)."""
+    summary, scene path). The summary also holds `cpu`: the median process CPU time (user + sys,
+    s) of `demfem run` (set-up included), read with os.wait4, which the load of other processes
+    on a shared machine disturbs far less than the wall clock (runs use `--threads 1`)."""
     sd = out / "scenes"
     sd.mkdir(parents=True, exist_ok=True)
     path = sd / f"{name}.toml"
     path.write_text(text)
     rd = out / "runs" / name
-    walls = []
-    summ = {}
-    for _ in range(repeats):
-        p = subprocess.run([str(BIN), "run", str(path), "--out", str(rd), "--quiet"],
-                           capture_output=True, text=True)
-        if p.returncode != 0:
-            raise RuntimeError(f"{name}: demfem run failed ({p.returncode}):\n{p.stdout}\n{p.stderr}")
-        m = re.search(r"wall time\s+([0-9.eE+-]+) s", p.stdout)
-        walls.append(float(m.group(1)))
-        for key in ("substeps", "particles", "elements"):
-            summ[key] = int(re.search(key + r"\s+(\d+)", p.stdout).group(1))
+    cache = rd / "run.json"
+    if REUSE and cache.exists() and (rd / "series.csv").exists():
+        c = json.loads(cache.read_text())
+        if c.get("scene") == text:
+            walls, cpus, summ = c["walls"], c["cpus"], c["summ"]
+        else:
+            c = None
+    else:
+        c = None
+    if c is None:
+        walls, cpus, summ = [], [], {}
+        for _ in range(repeats):
+            logs = out / "logs"
+            logs.mkdir(parents=True, exist_ok=True)
+            with open(logs / f"{name}.out", "w+") as fo, open(logs / f"{name}.err", "w+") as fe:
+                p = subprocess.Popen([str(BIN), "run", str(path), "--out", str(rd), "--quiet", "--threads", "1"],
+                                     stdout=fo, stderr=fe)
+                _, status, ru = os.wait4(p.pid, 0)
+                p.returncode = os.waitstatus_to_exitcode(status)
+                fo.seek(0)
+                fe.seek(0)
+                so, se = fo.read(), fe.read()
+            if p.returncode != 0:
+                raise RuntimeError(f"{name}: demfem run failed ({p.returncode}):\n{so}\n{se}")
+            m = re.search(r"wall time\s+([0-9.eE+-]+) s", so)
+            walls.append(float(m.group(1)))
+            cpus.append(ru.ru_utime + ru.ru_stime)
+            for key in ("substeps", "particles", "elements"):
+                summ[key] = int(re.search(key + r"\s+(\d+)", so).group(1))
+        cache.write_text(json.dumps({"scene": text, "walls": walls, "cpus": cpus, "summ": summ}))
+    summ = dict(summ, cpu=statistics.median(cpus))
     rows = list(csv.DictReader(open(rd / "series.csv")))
     rows = [{k: float(v) for k, v in r.items()} for r in rows]
     work = sum(r["solver.substeps"] * (r["solver.elements"] + r["solver.particles"]) for r in rows)
@@ -366,7 +391,7 @@ def wall_error(rows, ref_rows):
 # ---------------------------------------------------------------------------------------------
 # showcase: dam and longwall (issue 14 item 3), against the finest full-DEM run
 
-def dam_scene(method, f):
+def dam_scene(method, f, trigger="tresca"):
     """examples/scenes/dam.toml at refinement factor f (cells × f, radius ÷ f, as `--refine`
     but with a rational f); method "dem" drops the discrete region (only adaptive bodies take it)."""
     text = (ROOT / "examples" / "scenes" / "dam.toml").read_text()
@@ -376,7 +401,8 @@ def dam_scene(method, f):
     r = 0.4 / f
     text = text.replace('name = "dam"\ndimension', f'name = "wp_dam_{method}_{cells[1]}"\ndimension', 1)
     text = text.replace("vtk_interval = 1.0e-3", "vtk_interval = 0.0")
-    text = text.replace("penalty_beta = 4.0", "penalty_beta = 4.0\nparallel = false")
+    text = text.replace("penalty_beta = 4.0", "penalty_beta = 4.0\nparallel = false"
+                        + (f'\ntrigger = "{trigger}"' if trigger != "tresca" else ""))
     old = 'method = "adaptive"\nparticle_radius = 0.4\n'
     assert old in text and "cells = [24, 3, 12]" in text
     text = text.replace(old, f'method = "{method}"\nparticle_radius = {r!r}\n')
@@ -389,7 +415,7 @@ def dam_scene(method, f):
 LW_L, LW_H, LW_T, LW_PEAK, LW_DUR = 4.0, 1.0, 3.0e-3, 20e6, 5.0e-5
 
 
-def longwall_scene(method, r):
+def longwall_scene(method, r, trigger="tresca"):
     h = 2 * r
     nx, ny = round(LW_L / h), round(LW_H / h)
     assert abs(nx * h - LW_L) < 1e-9 and abs(ny * h - LW_H) < 1e-9, r
@@ -408,7 +434,7 @@ vtk_interval = 0.0
 dt_safety = 0.9
 bridge_layers = 2
 penalty_beta = 4.0
-parallel = false
+parallel = false{"" if trigger == "tresca" else chr(10) + 'trigger = "' + trigger + '"'}
 
 [fragments]
 min_particles = 2
@@ -493,18 +519,37 @@ def final_metrics(rows):
             "broken": last["damage.brokenBondFraction"], "converted": last["damage.convertedFraction"]}
 
 
-def run_showcase(prob, quick, out, repeats, record):
+def run_showcase(prob, quick, out, repeats, record, triggers, jobs):
+    """The reference, full DEM and adaptive (one curve per trigger: tresca's rows are labelled
+    'adaptive', the others 'adaptive (NAME)') at the problem's levels; `jobs` points at a time
+    (each one process on one thread; its cost is its own CPU time, so side-by-side runs do not
+    distort it)."""
+    from concurrent.futures import ThreadPoolExecutor
     cfg = SHOWCASE[prob]
     levels = cfg["quick_levels"] if quick else cfg["levels"]
     ref_level = cfg["quick_ref"] if quick else cfg["ref"]
-    ref_rows, wall, work, summ, path = run_scene(cfg["scene"]("dem", ref_level), f"{prob}_ref_{ref_level:.4g}", out, 1)
-    record(prob, "reference dem", cfg["label"](ref_level), ref_rows, wall, work, summ, path,
-           h=cfg["radius"](ref_level), error=0.0, mass=scene_mass(path), **final_metrics(ref_rows))
-    for method in ["dem", "adaptive"]:
-        for lv in levels:
-            rows, wall, work, summ, path = run_scene(cfg["scene"](method, lv), f"{prob}_{method}_{lv:.4g}", out, repeats)
-            record(prob, method, cfg["label"](lv), rows, wall, work, summ, path, h=cfg["radius"](lv),
-                   error=monitor_error(rows, ref_rows, cfg["monitor"]), **final_metrics(rows))
+    points = [("reference dem", "dem", "tresca", ref_level, f"{prob}_ref_{ref_level:.4g}")]
+    points += [("dem", "dem", "tresca", lv, f"{prob}_dem_{lv:.4g}") for lv in levels]
+    for trig in triggers:
+        label = "adaptive" if trig == "tresca" else f"adaptive ({trig})"
+        name = "adaptive" if trig == "tresca" else f"adaptive_{trig}"
+        points += [(label, "adaptive", trig, lv, f"{prob}_{name}_{lv:.4g}") for lv in levels]
+    # Longest first (the finest levels), so the pool ends together.
+    order = sorted(range(len(points)), key=lambda i: -cfg["radius"](points[i][3]) ** -1)
+
+    def go(i):
+        label, base, trig, lv, name = points[i]
+        return run_scene(cfg["scene"](base, lv, trig), name, out, repeats)
+
+    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
+        res = dict(zip(order, pool.map(go, order)))
+    ref_rows = res[0][0]
+    for i, (label, base, trig, lv, name) in enumerate(points):
+        rows, wall, work, summ, path = res[i]
+        extra = {"mass": scene_mass(path)} if i == 0 else {}
+        record(prob, label, cfg["label"](lv), rows, wall, work, summ, path, h=cfg["radius"](lv),
+               error=0.0 if i == 0 else monitor_error(rows, ref_rows, cfg["monitor"]), trigger=trig,
+               **extra, **final_metrics(rows))
 
 
 def interp_cost_at_error(curve, e):
@@ -521,19 +566,26 @@ def interp_cost_at_error(curve, e):
 # ---------------------------------------------------------------------------------------------
 
 def main():
+    global BIN, REUSE
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="coarse resolutions only (CI size)")
     ap.add_argument("--problems", default="bar,lattice,spall,wall")
     ap.add_argument("--repeats", type=int, default=None,
                     help="runs per point, median wall time (default 3; 1 for dam and longwall)")
     ap.add_argument("--triggers", default="tresca",
-                    help="solver.trigger values of the adaptive spall runs, comma-separated "
+                    help="solver.trigger values of the adaptive spall and showcase runs, comma-separated "
                          "(tresca, rankine, mohr_coulomb); tresca's rows are labelled 'adaptive', the others 'adaptive (NAME)'")
     ap.add_argument("--out", default=str(ROOT / "out" / "study"))
     ap.add_argument("--plots", action="store_true",
                     help="write the wp_*.png plots: into docs/figures (the committed ones), or into --out with --quick")
     ap.add_argument("--from-json", help="analyse a results.json of an earlier run instead of running")
+    ap.add_argument("--jobs", type=int, default=1,
+                    help="showcase points run side by side (each on one thread; cost = its own CPU time)")
+    ap.add_argument("--reuse", action="store_true",
+                    help="do not re-run a point whose OUT/runs/NAME/run.json holds the same scene text")
+    ap.add_argument("--bin", default=str(BIN), help="the demfem binary (default target/release/demfem)")
     args = ap.parse_args()
+    BIN, REUSE = Path(args.bin), args.reuse
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if args.from_json:
@@ -549,7 +601,7 @@ def main():
     def record(prob, method, res, rows, wall, work, summ, path, **kw):
         d = {"problem": prob, "method": method, "resolution": res, "wall": wall, "work": work,
              "substeps": summ["substeps"], "particles": summ["particles"],
-             "elements": summ["elements"], "scene": str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path)}
+             "elements": summ["elements"], "cpu": summ.get("cpu"), "scene": str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path)}
         d.update(kw)
         results.setdefault(prob, []).append(d)
         print(json.dumps(d), flush=True)
@@ -594,7 +646,8 @@ def main():
                        broken=last["damage.brokenBondFraction"], converted=last["damage.convertedFraction"])
     for prob in SHOWCASE:
         if prob in probs:
-            run_showcase(prob, args.quick, out, 1 if args.repeats is None else args.repeats, record)
+            run_showcase(prob, args.quick, out, 1 if args.repeats is None else args.repeats, record,
+                         args.triggers.split(","), args.jobs)
 
     analyse(results, out, args.plots, args.quick)
 
@@ -676,8 +729,11 @@ def analyse(results, out, plots, quick=False):
                 lines.append("\n" + txt)
     for prob in SHOWCASE:
         if prob + "_speedup" in summary:
+            ck = cost_key(results[prob])
+            cl = "CPU" if ck == "cpu" else "wall"
             lines.append(f"\n#### {prob}: speed-up of adaptive over full DEM at equal error\n")
-            lines.append("| metric | adaptive run | adaptive error | adaptive wall (s) | full DEM wall at that error (s) | speed-up (wall) | speed-up (work) |")
+            lines.append(f"| metric | adaptive run | its error | adaptive {cl} (s) | full DEM {cl} at that error (s) "
+                         f"| speed-up ({cl}) | speed-up (work) |")
             lines.append("|---|---|---|---|---|---|---|")
             for key, label in SHOWCASE_METRICS:
                 dem_errs = [d[key] for d in results[prob] if d["method"] == "dem"]
@@ -685,12 +741,14 @@ def analyse(results, out, plots, quick=False):
                     if s_["speedup"] is not None:
                         dw, sp = f"{s_['dem_wall']:.3g}", f"**{s_['speedup']:.3g}**"
                     elif s_["error"] > max(dem_errs):
-                        dw, sp = f"— (above every full-DEM error, max {max(dem_errs):.3g})", "< 1 (full DEM is more accurate at any cost measured)"
+                        dw, sp = f"— (above every full-DEM error, max {max(dem_errs):.3g})", "< 1 (full DEM more accurate at every cost)"
                     else:
                         dw, sp = f"— (below every full-DEM error, min {min(dem_errs):.3g})", "—"
                     wsp = "—" if s_.get("work_speedup") is None else f"{s_['work_speedup']:.3g}"
-                    lines.append(f"| {label} | {s_['resolution']} | {s_['error']:.3g} | {s_['adaptive_wall']:.3g} | {dw} | {sp} | {wsp} |")
-                    print(f"{prob}, {label}: adaptive {s_['resolution']} error {s_['error']:.3e} at {s_['adaptive_wall']:.3f} s; speed-up {s_['speedup']}")
+                    lines.append(f"| {label} | {s_['method']} {s_['resolution']} | {s_['error']:.3g} | "
+                                 f"{s_['adaptive_wall']:.3g} | {dw} | {sp} | {wsp} |")
+                    print(f"{prob}, {label}: {s_['method']} {s_['resolution']} error {s_['error']:.3e} "
+                          f"at {s_['adaptive_wall']:.3f} s {cl}; speed-up {s_['speedup']}")
     (out / "tables.md").write_text("\n".join(lines) + "\n")
     if plots:
         # The committed figures (docs/figures/wp_*.png) come from the full study only: a quick
@@ -711,21 +769,28 @@ def scene_mass(path):
     return float(re.search(r"mass ([0-9.eE+-]+) kg", p.stdout).group(1))
 
 
+def cost_key(lst):
+    """The showcase's time axis: process CPU time when every run has it, else wall time."""
+    return "cpu" if all(d.get("cpu") is not None for d in lst) else "wall"
+
+
 def speedups(lst, metrics):
-    """Per metric: each adaptive run's error, wall time and work, and the full-DEM wall time and
-    work at that error (log–log interpolation along the full-DEM curve), with their ratios."""
+    """Per metric and adaptive curve (tresca 'adaptive', others 'adaptive (NAME)'): each adaptive
+    run's error, cost (CPU or wall time, and work), and the full-DEM cost at that error (log–log
+    interpolation along the full-DEM curve), with their ratios."""
+    ck = cost_key(lst)
     speed = {}
     for key, _ in metrics:
-        dem_w = [(d["wall"], d[key]) for d in lst if d["method"] == "dem" and d[key] > 0]
+        dem_w = [(d[ck], d[key]) for d in lst if d["method"] == "dem" and d[key] > 0]
         dem_n = [(d["work"], d[key]) for d in lst if d["method"] == "dem" and d[key] > 0]
         out = []
         for d in lst:
-            if d["method"] != "adaptive" or d[key] <= 0:
+            if not d["method"].startswith("adaptive") or d[key] <= 0:
                 continue
             cd = interp_cost_at_error(dem_w, d[key])
             wd = interp_cost_at_error(dem_n, d[key])
-            out.append({"resolution": d["resolution"], "error": d[key], "adaptive_wall": d["wall"],
-                        "dem_wall": cd, "speedup": None if cd is None else cd / d["wall"],
+            out.append({"method": d["method"], "resolution": d["resolution"], "error": d[key], "cost": ck,
+                        "adaptive_wall": d[ck], "dem_wall": cd, "speedup": None if cd is None else cd / d[ck],
                         "adaptive_work": d["work"], "dem_work": wd,
                         "work_speedup": None if wd is None else wd / d["work"]})
         speed[key] = out
@@ -744,7 +809,8 @@ def plot(results, slopes, figdir):
             axis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
             axis.set_minor_formatter(FormatStrFormatter("%.2g"))
 
-    marks = {"fem": "o-", "dem": "s-", "adaptive": "^-", "reference dem": "*"}
+    marks = {"fem": "o-", "dem": "s-", "adaptive": "^-", "reference dem": "*", "adaptive (rankine)": "v-",
+             "adaptive (mohr_coulomb)": "d-"}
     ylabels = {"bar": "rel. L2 of u(0.5 m, t) vs d'Alembert",
                "lattice": "rel. L2 of u(≈0.5 m, t) vs d'Alembert",
                "spall": "|v_scab / v_theory − 1|",
@@ -753,7 +819,9 @@ def plot(results, slopes, figdir):
                "longwall": "rel. L2 of far-field u(t) vs finest full DEM"}
     for prob, lst in results.items():
         fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-        for ax, key, label in [(axes[0], "wall", "wall-clock of the time loop (s)"),
+        ck = cost_key(lst) if prob in SHOWCASE else "wall"
+        for ax, key, label in [(axes[0], ck, "process CPU time, one thread (s)" if ck == "cpu"
+                                else "wall-clock of the time loop (s)"),
                                (axes[1], "work", "work: entity-steps Σ substeps·(elements + particles)")]:
             for method in sorted({d["method"] for d in lst}):
                 pts = sorted([d for d in lst if d["method"] == method and d["error"] > 0], key=lambda d: d[key])
@@ -796,16 +864,16 @@ def plot(results, slopes, figdir):
         if prob not in results:
             continue
         lst = results[prob]
+        ck = cost_key(lst)
         fig, axes = plt.subplots(1, 3, figsize=(14, 4))
         for ax, (key, label) in zip(axes, SHOWCASE_METRICS[1:]):
-            for method in ("dem", "adaptive"):
-                pts = sorted([d for d in lst if d["method"] == method and d[key] > 0], key=lambda d: d["work"])
+            for method in sorted({d["method"] for d in lst} - {"reference dem"}):
+                pts = sorted([d for d in lst if d["method"] == method and d[key] > 0], key=lambda d: d[ck])
                 if pts:
-                    ax.loglog([d["work"] for d in pts], [d[key] for d in pts], marks[method], label=method)
+                    ax.loglog([d[ck] for d in pts], [d[key] for d in pts], marks.get(method, "x-"), label=method)
                 for d in pts:
-                    ax.annotate(d["resolution"].split("= ")[-1], (d["work"], d[key]), fontsize=7)
-            # Work, not wall time: the showcase was measured on a heavily shared machine.
-            ax.set_xlabel("work: entity-steps Σ substeps·(elements + particles)")
+                    ax.annotate(d["resolution"].split("= ")[-1], (d[ck], d[key]), fontsize=7)
+            ax.set_xlabel("process CPU time, one thread (s)" if ck == "cpu" else "wall-clock of the time loop (s)")
             ax.set_ylabel(label + " error")
             axes_format(ax)
             ax.grid(True, which="both", alpha=0.3)

@@ -773,34 +773,15 @@ fn wake_particles(
             };
             dem.active[p] = true;
             dem.x_build.clear();
-            if on_support(fem, e, &cpl.bary[p], dem.radius[p]) {
-                dem.fixed[p] = true;
-                dem.v[p] = Vector3::zeros();
-                dem.w[p] = Vector3::zeros();
-            }
+            // A particle on a supported face takes its support (all components, or those of
+            // a roller or symmetry plane: `dem::supports`).
+            let held = crate::dem::support_of_woken(fem, e, &cpl.bary[p], dem.radius[p]);
+            dem.take_support(p, held);
         }
         dem.slave[p] = slave && !loc.awake[p];
         cpl.palpha[p] = if dem.slave[p] { 0.0 } else { loc.new_alpha[p] };
     }
     woken
-}
-
-/// Whether a particle of element `e` at shape values `n` (radius `r`) sits on a supported
-/// face of it: a face whose nodes are all held (`Fem::fixed`), at most 1.5 r away (the
-/// packing keeps centres about r inside the boundary; 1.5 r is the DEM supports' rule in
-/// `scene::build`). Such a particle takes the support when it wakes: the nodes it replaces
-/// were held, and without it the converted region would come loose from its supports.
-fn on_support(fem: &Fem, e: usize, n: &[f64; 4], r: f64) -> bool {
-    let npe = fem.npe();
-    let el = &fem.elems[e];
-    (0..npe).any(|k| {
-        let held = (0..npe)
-            .filter(|&j| j != k)
-            .all(|j| fem.fixed[el.nodes[j] as usize]);
-        // Distance to the face opposite node k: N_k / |∇N_k|.
-        let g = el.grad[k].norm();
-        held && g > 0.0 && n[k] / g <= 1.5 * r
-    })
 }
 
 /// Bond `b`'s weight: α at its midpoint (the nodal α interpolated in the element holding it;

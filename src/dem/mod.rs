@@ -15,6 +15,7 @@ pub mod lattice;
 mod law;
 pub mod packing;
 mod stability;
+mod supports;
 
 use crate::par::Gather;
 use grid::min_image;
@@ -22,6 +23,7 @@ pub(crate) use law::wall_pair;
 pub use law::{out_of_reach, pair_force, series, Law};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
+pub use supports::{support_of_woken, WokenSupport};
 
 /// How the normal dashpot behaves at the end of a contact (docs/verification.md §2.1).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -192,6 +194,11 @@ pub struct Dem {
     pub fixed: Vec<bool>,
     /// Rotation locked.
     pub rot_fixed: Vec<bool>,
+    /// Translation components held by a partial support (a roller, a symmetry plane), indexed
+    /// like the particles; shorter than them (empty without such supports) where the last
+    /// particles hold none. [`Dem::update`] keeps these velocity components at zero; the
+    /// rotation stays free. `fixed` holds every component and the rotation.
+    pub fixed_dof: Vec<[bool; 3]>,
     /// Kinematics imposed from outside (bridge-zone slaves of the FE field): not integrated.
     pub slave: Vec<bool>,
     /// Extra Gershgorin row sums per particle from penalty ties (1/s²); empty when none.
@@ -275,6 +282,7 @@ impl Dem {
             body: vec![],
             fixed: vec![],
             rot_fixed: vec![],
+            fixed_dof: vec![],
             slave: vec![],
             tie_row: vec![],
             broken_since: vec![],
@@ -333,6 +341,27 @@ impl Dem {
         self.slave.push(false);
         self.active.push(true);
         self.x.len() - 1
+    }
+
+    /// Holds the translation components `mask` of particle `i` (added to those it holds):
+    /// their velocity is zeroed now and kept at zero by [`Dem::update`].
+    pub fn hold_components(&mut self, i: usize, mask: [bool; 3]) {
+        if !mask.iter().any(|&m| m) {
+            return;
+        }
+        if self.fixed_dof.len() <= i {
+            self.fixed_dof.resize(i + 1, [false; 3]);
+        }
+        for k in (0..3).filter(|&k| mask[k]) {
+            self.fixed_dof[i][k] = true;
+            self.v[i][k] = 0.0;
+        }
+    }
+
+    /// The translation components particle `i` holds by a partial support (all false
+    /// without one; a `fixed` particle holds everything regardless).
+    pub fn held_components(&self, i: usize) -> [bool; 3] {
+        self.fixed_dof.get(i).copied().unwrap_or_default()
     }
 
     /// Number of particles.
@@ -513,8 +542,16 @@ impl Dem {
                 self.w[i] = Vector3::zeros();
                 continue;
             }
-            let a = (self.f[i] + self.f_ext[i]) / m;
-            let v_old = self.v[i];
+            let mut a = (self.f[i] + self.f_ext[i]) / m;
+            let mut v_old = self.v[i];
+            if let Some(hold) = self.fixed_dof.get(i) {
+                // A partial support: the held components neither accelerate nor move (as
+                // `Fem::update` does for `fixed_dof`).
+                for k in (0..3).filter(|&k| hold[k]) {
+                    a[k] = 0.0;
+                    v_old[k] = 0.0;
+                }
+            }
             let v_new = v_old + a * half;
             let mut du = v_new * dt;
             if dim2 {

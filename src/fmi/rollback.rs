@@ -117,6 +117,7 @@ fn copy_dem(d: &mut Dem, s: &Dem) {
             body,
             fixed,
             rot_fixed,
+            fixed_dof,
             slave,
             tie_row,
             broken_since,

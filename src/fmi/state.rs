@@ -23,8 +23,9 @@ pub const MAGIC: &[u8; 8] = b"DEMFEMst";
 /// Version of the serialized layout.
 /// 2: payload checksum added. 3: no cached output row (outputs are computed when read); a
 /// load FMU's time instead of an empty world. 4: lazy packings (the coupling holds the lattice
-/// of its adaptive bodies; particles are created as elements convert).
-pub const FORMAT: u32 = 4;
+/// of its adaptive bodies; particles are created as elements convert). 5: particles' partial
+/// supports (`Dem::fixed_dof`).
+pub const FORMAT: u32 = 5;
 
 /// Everything an instance needs to carry on.
 #[derive(Clone, Debug, Serialize, Deserialize)]

@@ -937,17 +937,19 @@ fn resolve_supports(scene: &Scene, world: &mut World, built: &Built) -> Result<(
                 }
             }
             Placement::Dem { particles } => {
-                if s.fix.is_some() || s.plane.is_some() {
-                    return Err(Error::scene(
-                        &scene.path,
-                        format!("support[{si}].{}", if s.plane.is_some() { "plane" } else { "fix" }),
-                        format!("body \"{}\" is a dem body: its supports hold particles in every component, selected by `faces` or `region` (supports by component and planes apply to the nodes of fem and adaptive bodies)", b.name),
-                    ));
-                }
                 let dem = world.dem.as_mut().expect("dem body");
                 let r = b.particle_radius.expect("validated");
+                // A particle is on a face or plane when its centre lies within 1.5 r of it
+                // (the packing keeps centres about r inside the boundary).
+                let mut axis = Err("a plane or faces");
                 let ids: Vec<usize> = if let Some(f) = &s.faces {
                     let faces = select_faces(scene, &format!("support[{si}].faces"), mesh, f)?;
+                    let axes: Vec<Option<usize>> =
+                        faces.iter().map(|f| axis_of(&f.normal)).collect();
+                    axis = match axes.first() {
+                        Some(Some(k)) if axes.iter().all(|a| *a == Some(*k)) => Ok(*k),
+                        _ => Err("the selected faces to share one normal"),
+                    };
                     let pts: Vec<Vector3<f64>> = faces
                         .iter()
                         .flat_map(|f| sample_face(mesh, f, 0.5 * r))
@@ -958,16 +960,30 @@ fn resolve_supports(scene: &Scene, world: &mut World, built: &Built) -> Result<(
                         .clone()
                         .filter(|&i| near.nearest(&dem.x[i]).is_some_and(|(_, d)| d <= 1.5 * r))
                         .collect()
-                } else {
-                    let reg = s.region.as_ref().expect("validated");
+                } else if let Some(reg) = &s.region {
                     particles
                         .clone()
                         .filter(|&i| in_region(reg, &dem.x[i], dem.dim))
                         .collect()
+                } else {
+                    let pl = s.plane.as_ref().expect("validated");
+                    let n = vec3(&pl.normal).normalize();
+                    let p0 = vec3(&pl.point);
+                    axis = axis_of(&n).ok_or("the plane's normal");
+                    particles
+                        .clone()
+                        .filter(|&i| (dem.x[i] - p0).dot(&n).abs() <= 1.5 * r)
+                        .collect()
                 };
+                let mask = support_mask(scene, si, dim, axis)?;
+                let all = mask[..dim].iter().all(|&m| m);
                 for i in ids {
-                    dem.fixed[i] = true;
-                    dem.v[i] = Vector3::zeros();
+                    if all {
+                        dem.fixed[i] = true;
+                        dem.v[i] = Vector3::zeros();
+                    } else {
+                        dem.hold_components(i, mask);
+                    }
                     count += 1;
                 }
             }

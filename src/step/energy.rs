@@ -163,11 +163,20 @@ pub(super) fn inverse_mass_norm2(world: &World, all_forces: bool) -> f64 {
             if !d.active[i] || d.slave[i] || d.fixed[i] || m <= 0.0 {
                 continue;
             }
+            let mut g = if all_forces {
+                d.f[i] + d.f_ext[i]
+            } else {
+                d.f_ext[i]
+            };
+            if let Some(hold) = d.fixed_dof.get(i) {
+                for k in (0..3).filter(|&k| hold[k]) {
+                    g[k] = 0.0;
+                }
+            }
+            q += g.norm_squared() / m;
             if !all_forces {
-                q += d.f_ext[i].norm_squared() / m;
                 continue;
             }
-            q += (d.f[i] + d.f_ext[i]).norm_squared() / m;
             if d.rotation && !d.rot_fixed[i] && d.inertia[i] > 0.0 {
                 q += d.t[i].norm_squared() / d.inertia[i];
             }
