@@ -704,11 +704,13 @@ def analyse(results, out, plots, quick=False):
         extra = [k for k in ("v_scab", "ejected", "count", "fragments", "damaged", "damaged_fraction", "meanmass",
                              "broken", "converted", "err_ejected", "err_fragments", "err_broken",
                              "err_damaged", "err_meanmass") if k in lst[0]]
-        lines.append("| method | resolution | wall (s) | work | substeps | particles | elements | error |"
+        cpu = all(d.get("cpu") is not None for d in lst)
+        lines.append("| method | resolution |" + (" CPU (s) |" if cpu else "") + " wall (s) | work | substeps | particles | elements | error |"
                      + "".join(f" {k} |" for k in extra))
-        lines.append("|" + "---|" * (8 + len(extra)))
+        lines.append("|" + "---|" * (8 + cpu + len(extra)))
         for d in lst:
-            lines.append(f"| {d['method']} | {d['resolution']} | {d['wall']:.3f} | {d['work']:.3e} | {d['substeps']} | "
+            lines.append(f"| {d['method']} | {d['resolution']} |" + (f" {d['cpu']:.3g} |" if cpu else "")
+                         + f" {d['wall']:.3f} | {d['work']:.3e} | {d['substeps']} | "
                          f"{d['particles']} | {d['elements']} | {d['error']:.3e} |"
                          + "".join(f" {d[k]:.4g} |" for k in extra))
         for (p, m), sl in slopes.items():
@@ -828,7 +830,7 @@ def plot(results, slopes, figdir):
                 if not pts:
                     continue
                 s = slopes.get((prob, method))
-                lab = method + (f" (slope {s[0 if key == 'work' else 1]:+.2f})" if s else "")
+                lab = method + (f" (slope {s[0 if key == 'work' else 1]:+.2f})" if s and key != "cpu" else "")
                 ax.loglog([d[key] for d in pts], [d["error"] for d in pts], marks.get(method, "x-"), label=lab)
                 for d in pts:
                     ax.annotate(f"{d['h'] * 1e3:.3g}", (d[key], d["error"]), fontsize=7,
