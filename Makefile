@@ -95,7 +95,7 @@ study: venv
 # DEM, one repeat per point; writes out/showcase/ and docs/figures/wp_{dam,longwall}*.png.
 showcase: venv
 	$(CARGO) build --release
-	$(PY) examples/study/work_precision.py --problems dam,longwall --out out/showcase --plots
+	$(PY) examples/study/work_precision.py --problems dam,longwall --triggers rankine,tresca --jobs 2 --out out/showcase --plots
 
 # The dam-safety chain over a grid of charges on Dask, on 1 then 2 workers (speed-up): the slab
 # (examples/scenes/slab.toml, the cheapest scene) with charges of 0.1–1 kg TNT 0.6 m above its
