@@ -48,7 +48,11 @@ displacement vector history, and the relative errors of the final ejected mass
 bond, for both methods; damaged volume = damaged mass / ρ, one material) and mass-weighted mean
 fragment mass (fragments.meanMass = Σm²/Σm over the detached pieces: a one-number summary of the
 fragment-mass distribution). Speed-up at equal error per metric: interp_cost_at_error on the
-full-DEM curve at each adaptive run's error. These runs use one repeat by default (they take
+full-DEM curve at each adaptive run's error. The showcase's time axis is the process CPU time
+of each run (`cpu`: user + sys from os.wait4; every run is `--threads 1`), which the load of a
+shared machine disturbs far less than the wall clock; `--triggers rankine,tresca` gives one
+adaptive curve per trigger ('adaptive (rankine)', 'adaptive'), `--jobs N` runs N points side
+by side, `--reuse` keeps the points already run in OUT/runs. These runs use one repeat by default (they take
 seconds to minutes; --repeats sets it).
 * dam: examples/scenes/dam.toml (10 ms) with its cell counts [24, 3, 12] × f and particle
   radius 0.4 m / f, f = 1, 4/3, 5/3, reference full DEM at f = 2 (r = 0.2 m). Full DEM: the body's
@@ -519,7 +523,7 @@ def final_metrics(rows):
             "broken": last["damage.brokenBondFraction"], "converted": last["damage.convertedFraction"]}
 
 
-def run_showcase(prob, quick, out, repeats, record, triggers, jobs):
+def run_showcase(prob, quick, out, repeats, record, triggers=("tresca",), jobs=1):
     """The reference, full DEM and adaptive (one curve per trigger: tresca's rows are labelled
     'adaptive', the others 'adaptive (NAME)') at the problem's levels; `jobs` points at a time
     (each one process on one thread; its cost is its own CPU time, so side-by-side runs do not
