@@ -62,6 +62,18 @@ impl std::fmt::Display for Summary {
             t.conversion.as_secs_f64(),
             t.other.as_secs_f64()
         )?;
+        if t.conversion > std::time::Duration::ZERO {
+            let c = &t.conversion_parts;
+            write!(
+                f,
+                "\nconversion parts jump forces {:.3} s, convert {:.3} s, neighbours {:.3} s, stable step {:.3} s, faces {:.3} s",
+                c.jump.as_secs_f64(),
+                c.convert.as_secs_f64(),
+                c.neighbours.as_secs_f64(),
+                c.spectral.as_secs_f64(),
+                c.faces.as_secs_f64()
+            )?;
+        }
         if let Some((s, n)) = self.centroid_shift {
             write!(
                 f,

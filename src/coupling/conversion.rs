@@ -378,10 +378,102 @@ pub fn convert(cpl: &mut Coupling, fem: &mut Fem, dem: &mut Dem, time: f64) -> u
     correct_momentum(cpl, fem, dem, &before, &nodes, &parts, &was, &batch);
     // The shadow kinetic energy of the next balance starts from the new masses.
     dem.update_rotation_flag();
+    cpl.region = Some(batch_region(
+        cpl,
+        fem,
+        &topo,
+        &sets.alpha_nodes.list,
+        &converted,
+    ));
     sets.clear_all();
     loc.sets = sets;
     cpl.local = Some(loc);
     count
+}
+
+/// Element rings of buffer around a batch's changed elements in its stable-step region.
+const REGION_RINGS: usize = 2;
+
+/// The region of a batch for the local stable-step estimate: the converted elements and those
+/// with a node whose α changed, grown by `REGION_RINGS` element rings; its nodes, the elements
+/// touching them, and the particles owned by the grown set or tied to one of its elements.
+fn batch_region(
+    cpl: &Coupling,
+    fem: &Fem,
+    topo: &Topology,
+    alpha_nodes: &[usize],
+    converted: &[usize],
+) -> super::spectral::Region {
+    let npe = fem.npe();
+    let mut emark = vec![false; fem.elems.len()];
+    let mut elems: Vec<usize> = Vec::new();
+    let mut add = |e: usize, elems: &mut Vec<usize>| {
+        if !emark[e] {
+            emark[e] = true;
+            elems.push(e);
+        }
+    };
+    for &e in converted {
+        add(e, &mut elems);
+    }
+    for &n in alpha_nodes {
+        for &e in topo.node_elems.of(n) {
+            add(e as usize, &mut elems);
+        }
+    }
+    let mut from = 0;
+    for _ in 0..REGION_RINGS {
+        let to = elems.len();
+        for i in from..to {
+            let e = elems[i];
+            for &n in &fem.elems[e].nodes[..npe] {
+                for &k in topo.node_elems.of(n as usize) {
+                    add(k as usize, &mut elems);
+                }
+            }
+        }
+        from = to;
+    }
+    let grown = elems.len();
+    let mut nmark = vec![false; fem.x0.len()];
+    let mut nodes: Vec<u32> = Vec::new();
+    for &e in &elems[..grown] {
+        for &n in &fem.elems[e].nodes[..npe] {
+            if !nmark[n as usize] {
+                nmark[n as usize] = true;
+                nodes.push(n);
+            }
+        }
+    }
+    for i in 0..nodes.len() {
+        for &k in topo.node_elems.of(nodes[i] as usize) {
+            add(k as usize, &mut elems);
+        }
+    }
+    let mut parts: Vec<u32> = Vec::new();
+    for &e in &elems[..grown] {
+        parts.extend_from_slice(cpl.owned_by(e));
+    }
+    let mut gmark = vec![false; fem.elems.len()];
+    for &e in &elems[..grown] {
+        gmark[e] = true;
+    }
+    parts.extend(
+        cpl.ties
+            .iter()
+            .filter(|t| gmark[t.elem as usize])
+            .map(|t| t.p),
+    );
+    parts.sort_unstable();
+    parts.dedup();
+    nodes.sort_unstable();
+    let mut elems: Vec<u32> = elems.into_iter().map(|e| e as u32).collect();
+    elems.sort_unstable();
+    super::spectral::Region {
+        nodes,
+        parts,
+        elems,
+    }
 }
 
 impl Touched {

@@ -148,6 +148,13 @@ pub struct Coupling {
     /// particles, bonds or elements changed): see [`conversion::Local`].
     #[serde(skip)]
     pub local: Option<conversion::Local>,
+    /// Conversion batches since the last full estimate of the coupled stable step (the others
+    /// are local: `World::refresh_spectral_batch`).
+    #[serde(default)]
+    pub spectral_age: u32,
+    /// The last batch's changed region, for the local estimate of the stable step (taken by it).
+    #[serde(skip)]
+    pub region: Option<spectral::Region>,
 }
 
 fn shape_at(fem: &Fem, e: usize, x: &Vector3<f64>) -> [f64; 4] {
@@ -271,6 +278,8 @@ impl Coupling {
             events: vec![],
             dt_ties: f64::INFINITY,
             local: None,
+            spectral_age: 0,
+            region: None,
         }
     }
 

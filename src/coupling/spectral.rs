@@ -61,51 +61,68 @@ struct Scaling {
     dim2: bool,
 }
 
+/// M^{-½} of node `j` (zero on held components and, in 2D, out of the plane).
+fn node_scale(fem: &Fem, j: usize) -> Vector3<f64> {
+    let m = fem.mass[j];
+    if fem.fixed[j] || m <= 0.0 {
+        return Vector3::zeros();
+    }
+    let s = 1.0 / m.sqrt();
+    let mut v = Vector3::repeat(s);
+    if let Some(hold) = fem.fixed_dof.get(j) {
+        for (k, &h) in hold.iter().enumerate() {
+            if h {
+                v[k] = 0.0;
+            }
+        }
+    }
+    if fem.dim == 2 {
+        v.z = 0.0;
+    }
+    v
+}
+
+/// M^{-½} of particle `p`'s translation and rotation (zero unless integrated and free).
+fn part_scale(dem: &Dem, p: usize) -> (f64, f64) {
+    let integrated = dem.active[p] && !dem.slave[p] && !dem.fixed[p] && dem.mass[p] > 0.0;
+    if !integrated {
+        return (0.0, 0.0);
+    }
+    let pt = if dem.rotation && !dem.rot_fixed[p] && dem.inertia[p] > 0.0 {
+        1.0 / dem.inertia[p].sqrt()
+    } else {
+        0.0
+    };
+    (1.0 / dem.mass[p].sqrt(), pt)
+}
+
 impl Scaling {
     fn new(fem: &Fem, dem: &Dem) -> Self {
-        let dim2 = fem.dim == 2;
-        let node = (0..fem.x0.len())
-            .map(|j| {
-                let m = fem.mass[j];
-                if fem.fixed[j] || m <= 0.0 {
-                    return Vector3::zeros();
-                }
-                let s = 1.0 / m.sqrt();
-                let mut v = Vector3::repeat(s);
-                if let Some(hold) = fem.fixed_dof.get(j) {
-                    for (k, &h) in hold.iter().enumerate() {
-                        if h {
-                            v[k] = 0.0;
-                        }
-                    }
-                }
-                if dim2 {
-                    v.z = 0.0;
-                }
-                v
-            })
-            .collect();
-        let integrated =
-            |p: usize| dem.active[p] && !dem.slave[p] && !dem.fixed[p] && dem.mass[p] > 0.0;
-        let pu = (0..dem.len())
-            .map(|p| {
-                if integrated(p) {
-                    1.0 / dem.mass[p].sqrt()
-                } else {
-                    0.0
-                }
-            })
-            .collect();
-        let pt = (0..dem.len())
-            .map(|p| {
-                if integrated(p) && dem.rotation && !dem.rot_fixed[p] && dem.inertia[p] > 0.0 {
-                    1.0 / dem.inertia[p].sqrt()
-                } else {
-                    0.0
-                }
-            })
-            .collect();
-        Scaling { node, pu, pt, dim2 }
+        let node = (0..fem.x0.len()).map(|j| node_scale(fem, j)).collect();
+        let pu = (0..dem.len()).map(|p| part_scale(dem, p).0).collect();
+        let pt = (0..dem.len()).map(|p| part_scale(dem, p).1).collect();
+        Scaling {
+            node,
+            pu,
+            pt,
+            dim2: fem.dim == 2,
+        }
+    }
+
+    /// The scaling of the nodes `nodes` and particles `parts` alone (compact blocks).
+    fn of(fem: &Fem, dem: &Dem, nodes: &[u32], parts: &[u32]) -> Self {
+        Scaling {
+            node: nodes.iter().map(|&j| node_scale(fem, j as usize)).collect(),
+            pu: parts
+                .iter()
+                .map(|&p| part_scale(dem, p as usize).0)
+                .collect(),
+            pt: parts
+                .iter()
+                .map(|&p| part_scale(dem, p as usize).1)
+                .collect(),
+            dim2: fem.dim == 2,
+        }
     }
 
     /// y ← S y, component-wise (S = M^{-½}, zero on held components).
@@ -272,6 +289,188 @@ pub fn omega2_max(
             v.axpy(1.0 / nw, &w);
         }
     }
+    let (top, y) = lanczos(op, v, max_iter);
+    mode.0 = Some(y);
+    top
+}
+
+/// The part of the coupled structure a conversion batch changed, with a buffer of element
+/// rings around it (built by the conversion): the degrees of freedom of a restricted estimate.
+#[derive(Clone, Debug, Default)]
+pub struct Region {
+    /// Nodes (ascending).
+    pub nodes: Vec<u32>,
+    /// Particles (ascending; the integrated ones are degrees of freedom).
+    pub parts: Vec<u32>,
+    /// The elements with a node among `nodes` (ascending).
+    pub elems: Vec<u32>,
+}
+
+/// ω_max² of the coupled operator restricted to `region`: its nodes and particles free, every
+/// other degree of freedom held (the principal submatrix of M^{-½} K M^{-½}, whose top
+/// eigenvalue is at most the whole structure's, Cauchy interlacing). Lanczos from a
+/// deterministic start, at most `max_iter` steps; the cost is that of the region (one pass
+/// over the bonds to find those of its particles).
+pub fn omega2_local(fem: &Fem, dem: &Dem, cpl: &Coupling, region: &Region, max_iter: usize) -> f64 {
+    use std::cell::RefCell;
+    let npe = fem.npe();
+    let (nn, np, ne) = (fem.x0.len(), dem.len(), fem.elems.len());
+    let (nodes, parts) = (&region.nodes, &region.parts);
+    let sc = Scaling::of(fem, dem, nodes, parts);
+    let mut emark = vec![false; ne];
+    for &e in &region.elems {
+        emark[e as usize] = true;
+    }
+    let mut pmark = vec![false; np];
+    for &p in parts {
+        pmark[p as usize] = true;
+    }
+    let slaves: Vec<(u32, u32)> = cpl
+        .slaves
+        .iter()
+        .filter(|&&(_, e)| emark[e as usize])
+        .copied()
+        .collect();
+    for &(p, _) in &slaves {
+        pmark[p as usize] = true;
+    }
+    let ties: Vec<&super::Tie> = cpl
+        .ties
+        .iter()
+        .filter(|t| pmark[t.p as usize] || emark[t.elem as usize])
+        .collect();
+    let bonds: Vec<u32> = dem
+        .bonds
+        .iter()
+        .enumerate()
+        .filter(|(_, b)| pmark[b.i as usize] || pmark[b.j as usize])
+        .map(|(k, _)| k as u32)
+        .collect();
+    let zero = Vector3::zeros();
+    // Full-size scratch, zero outside the entries written by one product (cleared after it).
+    let scratch = RefCell::new((
+        vec![zero; nn],
+        vec![zero; nn],
+        vec![zero; np],
+        vec![zero; np],
+        vec![zero; np],
+        vec![zero; np],
+    ));
+    let dim2 = fem.dim == 2;
+    let spin = |e: usize, f: &[Vector3<f64>]| -> Vector3<f64> {
+        let el = &fem.elems[e];
+        let mut w = Vector3::zeros();
+        for k in 0..npe {
+            w += 0.5 * el.grad[k].cross(&f[el.nodes[k] as usize]);
+        }
+        if dim2 {
+            Vector3::new(0.0, 0.0, w.z)
+        } else {
+            w
+        }
+    };
+    let op = |y: &Blocks| -> Blocks {
+        let mut q = y.clone();
+        sc.apply(&mut q);
+        let mut guard = scratch.borrow_mut();
+        let (qn, fo, du, dth, fd, td) = &mut *guard;
+        for (l, &j) in nodes.iter().enumerate() {
+            qn[j as usize] = q.node[l];
+        }
+        for (l, &p) in parts.iter().enumerate() {
+            du[p as usize] = q.pu[l];
+            dth[p as usize] = q.pt[l];
+        }
+        for &(p, e) in &slaves {
+            let (p, e) = (p as usize, e as usize);
+            let el = &fem.elems[e];
+            du[p] = (0..npe)
+                .map(|k| qn[el.nodes[k] as usize] * cpl.bary[p][k])
+                .sum();
+            dth[p] = if dem.rotation { spin(e, qn) } else { zero };
+        }
+        fem.add_stiffness_of(&region.elems, qn, fo);
+        dem.add_bond_stiffness_of(&bonds, du, dth, fd, td);
+        for &(p, e) in &slaves {
+            let (p, el) = (p as usize, &fem.elems[e as usize]);
+            for k in 0..npe {
+                let j = el.nodes[k] as usize;
+                fo[j] += fd[p] * cpl.bary[p][k] + 0.5 * td[p].cross(&el.grad[k]);
+            }
+        }
+        for t in &ties {
+            let p = t.p as usize;
+            let el = &fem.elems[t.elem as usize];
+            let g: Vector3<f64> = (0..npe)
+                .map(|k| qn[el.nodes[k] as usize] * t.n[k])
+                .sum::<Vector3<f64>>()
+                - du[p];
+            fd[p] -= g * t.k;
+            for k in 0..npe {
+                fo[el.nodes[k] as usize] += g * (t.k * t.n[k]);
+            }
+        }
+        let mut out = Blocks {
+            node: nodes.iter().map(|&j| fo[j as usize]).collect(),
+            pu: parts.iter().map(|&p| fd[p as usize]).collect(),
+            pt: parts.iter().map(|&p| td[p as usize]).collect(),
+        };
+        // Clear what was written.
+        for &j in nodes {
+            qn[j as usize] = zero;
+        }
+        for &e in &region.elems {
+            for &j in &fem.elems[e as usize].nodes[..npe] {
+                fo[j as usize] = zero;
+            }
+        }
+        for t in &ties {
+            for &j in &fem.elems[t.elem as usize].nodes[..npe] {
+                fo[j as usize] = zero;
+            }
+        }
+        for &(_, e) in &slaves {
+            for &j in &fem.elems[e as usize].nodes[..npe] {
+                fo[j as usize] = zero;
+            }
+        }
+        for &b in &bonds {
+            let b = &dem.bonds[b as usize];
+            for p in [b.i as usize, b.j as usize] {
+                du[p] = zero;
+                dth[p] = zero;
+                fd[p] = zero;
+                td[p] = zero;
+            }
+        }
+        for &p in parts.iter().chain(slaves.iter().map(|(p, _)| p)) {
+            let p = p as usize;
+            du[p] = zero;
+            dth[p] = zero;
+            fd[p] = zero;
+            td[p] = zero;
+        }
+        for t in &ties {
+            let p = t.p as usize;
+            du[p] = zero;
+            fd[p] = zero;
+        }
+        drop(guard);
+        sc.apply(&mut out);
+        out
+    };
+    let mut v = start(nodes.len(), parts.len());
+    sc.mask(&mut v);
+    if v.dot(&v) == 0.0 {
+        return 0.0;
+    }
+    lanczos(op, v, max_iter).0
+}
+
+/// Lanczos with full reorthogonalisation on the symmetric operator `op` from `v` (not zero),
+/// at most `max_iter` steps, stopping once the top Ritz value has changed by less than 1e-3
+/// (relative) over 3 steps: the top Ritz value (≥ 0) and its Ritz vector.
+fn lanczos(op: impl Fn(&Blocks) -> Blocks, mut v: Blocks, max_iter: usize) -> (f64, Blocks) {
     let nrm = v.dot(&v).sqrt();
     v.scale(1.0 / nrm);
     let mut basis: Vec<Blocks> = vec![v];
@@ -310,8 +509,7 @@ pub fn omega2_max(
     for (i, b) in basis.iter().enumerate().take(k).skip(1) {
         y.axpy(s[i], b);
     }
-    mode.0 = Some(y);
-    top
+    (top, y)
 }
 
 /// Eigenvector of the symmetric tridiagonal (a, b) for the eigenvalue near `lam`: three steps

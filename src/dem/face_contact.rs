@@ -58,6 +58,68 @@ pub struct FaceContact {
     pub stale: bool,
     /// Stable step of the contact springs (s).
     pub dt_stable: f64,
+    /// Face incidence of the active elements, kept between conversion batches so that a batch
+    /// updates the faces of the elements it converted only. Not serialized: rebuilt from the
+    /// elements at the next call.
+    #[serde(skip)]
+    cache: Option<std::sync::Arc<FaceCache>>,
+}
+
+/// Per face (sorted node key): the active elements having it, as (oriented nodes, element);
+/// the boundary faces (exactly one active element) in key order.
+#[derive(Clone, Debug, Default)]
+struct FaceCache {
+    /// Per element: active when the cache was last updated.
+    active: Vec<bool>,
+    of: BTreeMap<[u32; 3], Vec<([u32; 3], u32)>>,
+    boundary: BTreeMap<[u32; 3], ([u32; 3], u32)>,
+}
+
+/// The faces of element `el` (local node lists) as (sorted key, oriented nodes).
+fn element_faces(
+    dim: usize,
+    el: &crate::fem::Element,
+) -> impl Iterator<Item = ([u32; 3], [u32; 3])> + '_ {
+    let local: &'static [&'static [usize]] = if dim == 2 {
+        &[&[0, 1], &[1, 2], &[2, 0]]
+    } else {
+        &[&[0, 2, 1], &[0, 1, 3], &[1, 2, 3], &[0, 3, 2]]
+    };
+    local.iter().map(move |lf| {
+        let mut nodes = [u32::MAX; 3];
+        for (k, &l) in lf.iter().enumerate() {
+            nodes[k] = el.nodes[l];
+        }
+        let mut key = nodes;
+        key[..lf.len()].sort_unstable();
+        (key, nodes)
+    })
+}
+
+impl FaceCache {
+    /// Adds (`on`) or removes element `e`'s faces, keeping the boundary map.
+    fn toggle(&mut self, dim: usize, el: &crate::fem::Element, e: u32, on: bool) {
+        for (key, nodes) in element_faces(dim, el) {
+            let list = self.of.entry(key).or_default();
+            if on {
+                list.push((nodes, e));
+            } else {
+                list.retain(|&(_, k)| k != e);
+            }
+            match list.len() {
+                0 => {
+                    self.of.remove(&key);
+                    self.boundary.remove(&key);
+                }
+                1 => {
+                    self.boundary.insert(key, list[0]);
+                }
+                _ => {
+                    self.boundary.remove(&key);
+                }
+            }
+        }
+    }
 }
 
 /// Closest point of `faces`'s face to `x`: barycentric weights and the point.
@@ -145,35 +207,32 @@ impl FaceContact {
         Some(c)
     }
 
-    /// Boundary faces of the active elements (faces belonging to exactly one active element).
+    /// Boundary faces of the active elements (faces belonging to exactly one active element),
+    /// in the order of their sorted node keys. Updates the face incidence for the elements whose
+    /// activity changed since the last call (all of them at the first call).
     pub fn rebuild_faces(&mut self, fem: &Fem) {
-        let npe = fem.npe();
-        let local: &[&[usize]] = if fem.dim == 2 {
-            &[&[0, 1], &[1, 2], &[2, 0]]
-        } else {
-            &[&[0, 2, 1], &[0, 1, 3], &[1, 2, 3], &[0, 3, 2]]
-        };
-        let mut count: BTreeMap<[u32; 3], (u32, [u32; 3], u32)> = BTreeMap::new();
+        let dim = fem.dim;
+        let ne = fem.elems.len();
+        let cache = self
+            .cache
+            .get_or_insert_with(|| std::sync::Arc::new(FaceCache::default()));
+        let cache = std::sync::Arc::make_mut(cache);
+        if cache.active.len() != ne {
+            *cache = FaceCache {
+                active: vec![false; ne],
+                ..Default::default()
+            };
+        }
         for (e, el) in fem.elems.iter().enumerate() {
-            if !el.active {
-                continue;
-            }
-            for lf in local {
-                let mut nodes = [u32::MAX; 3];
-                for (k, &l) in lf.iter().enumerate() {
-                    nodes[k] = el.nodes[l];
-                }
-                let mut key = nodes;
-                key[..lf.len()].sort_unstable();
-                let ent = count.entry(key).or_insert((0, nodes, e as u32));
-                ent.0 += 1;
+            if el.active != cache.active[e] {
+                cache.toggle(dim, el, e as u32, el.active);
+                cache.active[e] = el.active;
             }
         }
-        let _ = npe;
-        self.faces = count
-            .into_values()
-            .filter(|(n, _, _)| *n == 1)
-            .map(|(_, nodes, elem)| Face {
+        self.faces = cache
+            .boundary
+            .values()
+            .map(|&(nodes, elem)| Face {
                 nodes,
                 elem,
                 body: fem.elems[elem as usize].body,

@@ -179,6 +179,40 @@ impl Dem {
         self.stiffness_product(du, dth, false)
     }
 
+    /// K q of the intact bonds `bonds` alone (those with both ends active), added to `f`
+    /// (forces) and `t` (torques): [`Dem::apply_bond_stiffness`] restricted to them.
+    pub fn add_bond_stiffness_of(
+        &self,
+        bonds: &[u32],
+        du: &[Vector3<f64>],
+        dth: &[Vector3<f64>],
+        f: &mut [Vector3<f64>],
+        t: &mut [Vector3<f64>],
+    ) {
+        for &b in bonds {
+            let b = &self.bonds[b as usize];
+            let (i, j) = (b.i as usize, b.j as usize);
+            if b.broken || !(self.active[i] && self.active[j]) {
+                continue;
+            }
+            let (kn, ks) = (b.kn * b.weight, b.ks * b.weight);
+            let d = self.branch(i, j);
+            let len = d.norm();
+            let nn = d / len;
+            let (ri, rj) = (self.radius[i], self.radius[j]);
+            let ai = len * ri / (ri + rj);
+            let aj = len - ai;
+            let rel = (du[j] + dth[j].cross(&(-aj * nn))) - (du[i] + dth[i].cross(&(ai * nn)));
+            let rn = rel.dot(&nn);
+            let rt = rel - rn * nn;
+            let fi = kn * rn * nn + ks * rt;
+            f[i] -= fi;
+            f[j] += fi;
+            t[i] -= (ai * nn).cross(&(ks * rt));
+            t[j] -= (aj * nn).cross(&(ks * rt));
+        }
+    }
+
     fn stiffness_product(
         &self,
         du: &[Vector3<f64>],

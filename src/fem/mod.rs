@@ -445,6 +445,40 @@ impl Fem {
         out
     }
 
+    /// [`Fem::apply_stiffness`] of the elements `elems` alone (the active ones among them),
+    /// added to `out`.
+    pub fn add_stiffness_of(&self, elems: &[u32], du: &[Vector3<f64>], out: &mut [Vector3<f64>]) {
+        let npe = self.npe();
+        let zero = [Vector3::zeros(); 4];
+        let mut st = ElementState::default();
+        let mut u = [Vector3::zeros(); 4];
+        for &e in elems {
+            let el = &self.elems[e as usize];
+            if !el.active {
+                continue;
+            }
+            // The kernel reads the element's own nodes only: a local copy renumbered 0..npe.
+            let mut local = el.clone();
+            local.nodes = [0, 1, 2, if npe == 3 { 0 } else { 3 }];
+            for k in 0..npe {
+                u[k] = du[el.nodes[k] as usize];
+            }
+            element_kernel(
+                &local,
+                &self.materials[el.material as usize],
+                self.viscosity,
+                &u,
+                &zero,
+                self.dim,
+                npe,
+                &mut st,
+            );
+            for k in 0..npe {
+                out[el.nodes[k] as usize] += st.force[k];
+            }
+        }
+    }
+
     /// Smallest ratio over active elements of the step with the bulk viscosity of the last
     /// evaluation to the undamped one, c/(Q + √(Q² + c²)) (1 without compression).
     pub fn viscous_step_factor(&self) -> f64 {

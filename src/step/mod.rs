@@ -46,8 +46,25 @@ pub struct Timers {
     pub coupling: Duration,
     /// Applying conversions (with the force evaluation of the old configuration).
     pub conversion: Duration,
+    /// The parts of `conversion`: see [`ConversionTimers`].
+    pub conversion_parts: ConversionTimers,
     /// Slaves, loads, trigger, energy, updates, guards.
     pub other: Duration,
+}
+
+/// Wall-clock time of the parts of the conversion stage.
+#[derive(Clone, Debug, Default)]
+pub struct ConversionTimers {
+    /// Force evaluation of the old configuration (the energy jump).
+    pub jump: Duration,
+    /// The conversion itself: lazy creation, weights, masses, ties, momentum.
+    pub convert: Duration,
+    /// DEM neighbour list after the batch.
+    pub neighbours: Duration,
+    /// Coupled stable step (Lanczos).
+    pub spectral: Duration,
+    /// Particle–face contact faces.
+    pub faces: Duration,
 }
 
 /// What one force evaluation gives the energy account.
@@ -238,7 +255,13 @@ impl Stepper {
             .as_ref()
             .map(|d| (d.bonds.clone(), d.pairs.clone(), d.walls.clone()));
         let saved_contact = world.contact.clone();
+        let stages = self.timers.clone();
         let old = self.evaluate(world, dt);
+        // The old configuration's forces count as conversion, not as their stages.
+        self.timers = Timers {
+            conversion_parts: stages.conversion_parts,
+            ..stages
+        };
         let jump = ConversionJump::measure(world, &old, world.dt_prev);
         if let (Some(d), Some((b, p, w))) = (world.dem.as_mut(), saved) {
             d.bonds = b;
@@ -246,16 +269,26 @@ impl Stepper {
             d.walls = w;
         }
         world.contact = saved_contact;
+        let t6 = Instant::now();
         convert_queued(world);
         retarget_monitors(world);
+        let t7 = Instant::now();
         if let Some(d) = &mut world.dem {
             d.maybe_rebuild(true);
         }
-        world.refresh_spectral();
+        let t8 = Instant::now();
+        world.refresh_spectral_batch();
+        let t9 = Instant::now();
         if let (Some(c), Some(f)) = (&mut world.contact, &world.fem) {
             c.rebuild_faces(f);
         }
         let dt = dt.min(world.step_size());
+        let parts = &mut self.timers.conversion_parts;
+        parts.jump += t6 - t5;
+        parts.convert += t7 - t6;
+        parts.neighbours += t8 - t7;
+        parts.spectral += t9 - t8;
+        parts.faces += t9.elapsed();
         self.timers.conversion += t5.elapsed();
         (dt, Some(jump))
     }

@@ -12,6 +12,9 @@ pub const SPECTRAL_MARGIN: f64 = 0.03;
 /// Most Lanczos steps per estimate (it stops earlier once the top Ritz value settles).
 pub const SPECTRAL_ITERATIONS: usize = 80;
 
+/// Most conversion batches between two full estimates of the coupled stable step.
+pub const SPECTRAL_FULL_EVERY: u32 = 16;
+
 impl World {
     /// Stable step of the current state before the safety factor (s).
     pub fn stable_dt_raw(&self) -> f64 {
@@ -48,6 +51,9 @@ impl World {
     /// intact bonds, ties and slaves, whose top Ritz value approaches ω_max² from below; the
     /// margin `SPECTRAL_MARGIN` covers what it has not converged (CPL-DT measures it).
     pub fn refresh_spectral(&mut self) {
+        if let Some(c) = &mut self.coupling {
+            c.spectral_age = 0;
+        }
         self.spectral_omega2 = match (&self.fem, &self.dem, &self.coupling) {
             (Some(f), Some(d), Some(c)) if d.active.iter().any(|&a| a) => Some(
                 crate::coupling::spectral::omega2_max(
@@ -60,6 +66,35 @@ impl World {
             ),
             _ => None,
         };
+    }
+
+    /// The coupled stable step after a conversion batch: the last estimate combined with a
+    /// local one over the batch's region ([`crate::coupling::spectral::omega2_local`], the
+    /// batch's changed elements with `REGION_RINGS` rings of buffer, the rest held), which
+    /// finds a stiffer mode the batch made; the structure elsewhere is what it was. A full
+    /// (warm) estimate when the local one exceeds the last, every `SPECTRAL_FULL_EVERY`
+    /// batches (a batch can only soften what the last estimate saw: the full one lets the step
+    /// grow again), and when there is no last estimate.
+    pub fn refresh_spectral_batch(&mut self) {
+        let region = self.coupling.as_mut().and_then(|c| c.region.take());
+        if let (Some(w2), Some(region), Some(f), Some(d), Some(c)) = (
+            self.spectral_omega2,
+            region,
+            &self.fem,
+            &self.dem,
+            &mut self.coupling,
+        ) {
+            if c.spectral_age + 1 < SPECTRAL_FULL_EVERY {
+                let local =
+                    crate::coupling::spectral::omega2_local(f, d, c, &region, SPECTRAL_ITERATIONS)
+                        * (1.0 + SPECTRAL_MARGIN);
+                if local <= w2 {
+                    c.spectral_age += 1;
+                    return;
+                }
+            }
+        }
+        self.refresh_spectral();
     }
 
     /// The step the solver takes: the fixed one, or the safety factor times the stable step.
