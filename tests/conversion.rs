@@ -963,3 +963,116 @@ region = { box = { min = [-0.001, -0.001], max = [0.081, 0.001] } }
     assert_eq!(moved_held, 0.0, "a held particle moved");
     assert!(moved_free > 0.0);
 }
+
+/// Issue 14: the conversion's caches grow with the lazy lattice. A batch that creates particles
+/// (and bonds to the existing ones) extends the per-particle bond and carrier lists and stays
+/// local; it must give what a full pass over the whole world gives from the same state: the
+/// same activity, slave status, weights, ties and slaves, and masses and velocities equal to
+/// round-off (the momentum correction's sums run over the touched set instead of the world,
+/// so they differ in their last bits: 1e-12 relative is a thousand times that). Small particles
+/// (several per element) and large ones (siteless elements, carried by a neighbour's particle).
+#[test]
+fn grown_caches_batch_equals_a_full_pass() {
+    for r in [0.0025, 0.006] {
+        let s = scene(0.16, 0.16, 16, 16, r, 0.2, 1e15, "", "");
+        let mut w = world_of(&s);
+        w.settings.energy_guard = f64::INFINITY;
+        let g = Matrix3::new(50.0, 20.0, 0.0, -40.0, -30.0, 0.0, 0.0, 0.0, 0.0);
+        {
+            let f = w.fem.as_mut().unwrap();
+            for i in 0..f.x0.len() {
+                f.v[i] = Vector3::new(3.0, -2.0, 0.0) + g * f.x0[i];
+            }
+        }
+        prime(&mut w);
+        // A front crossing the plate (elements in mesh order, row by row), with a few
+        // scattered ones: most batches need particles ahead of the front.
+        let ne = w.fem.as_ref().unwrap().elems.len() as u32;
+        let scattered = shuffled(ne as usize, 0x9E37_79B9_7F4A_7C15);
+        let order: Vec<Vec<u32>> = (0..16u32)
+            .map(|b| {
+                vec![
+                    4 * b,
+                    4 * b + 1,
+                    4 * b + 2,
+                    4 * b + 3,
+                    scattered[b as usize],
+                ]
+            })
+            .collect();
+        let mut grown = 0;
+        for chunk in &order {
+            let np0 = w.dem.as_ref().unwrap().len();
+            let local = w.coupling.as_ref().unwrap().local.is_some();
+            let mut full = w.clone();
+            {
+                // No caches and no batch yet: the full pass of a world's first batch.
+                let c = full.coupling.as_mut().unwrap();
+                c.local = None;
+                c.events.clear();
+                c.queue = chunk.to_vec();
+            }
+            w.coupling.as_mut().unwrap().queue = chunk.to_vec();
+            let n = apply(&mut w);
+            assert_eq!(n, apply(&mut full));
+            if local && w.dem.as_ref().unwrap().len() > np0 {
+                grown += 1;
+            }
+            let (f, ff) = (w.fem.as_ref().unwrap(), full.fem.as_ref().unwrap());
+            let (d, df) = (w.dem.as_ref().unwrap(), full.dem.as_ref().unwrap());
+            let (c, cf) = (
+                w.coupling.as_ref().unwrap(),
+                full.coupling.as_ref().unwrap(),
+            );
+            let close = |a: f64, b: f64, scale: f64| (a - b).abs() <= 1e-12 * scale;
+            let m_max = f
+                .mass
+                .iter()
+                .chain(&d.mass)
+                .fold(0.0, |a: f64, &b| a.max(b));
+            let v_max =
+                f.v.iter()
+                    .chain(&d.v)
+                    .fold(0.0, |a: f64, b| a.max(b.norm()));
+            assert_eq!(d.len(), df.len());
+            for j in 0..f.x0.len() {
+                assert!(close(f.mass[j], ff.mass[j], m_max), "node {j} mass");
+                assert!((f.v[j] - ff.v[j]).norm() <= 1e-12 * v_max, "node {j} v");
+            }
+            for p in 0..d.len() {
+                assert_eq!(
+                    (d.active[p], d.slave[p], d.fixed[p]),
+                    (df.active[p], df.slave[p], df.fixed[p]),
+                    "particle {p} status"
+                );
+                assert!(close(d.mass[p], df.mass[p], m_max), "particle {p} mass");
+                assert!(close(c.palpha[p], cf.palpha[p], 1.0), "particle {p} α");
+                assert!((d.v[p] - df.v[p]).norm() <= 1e-12 * v_max, "particle {p} v");
+                assert!(close(d.tie_row[p], df.tie_row[p], df.tie_row[p].abs()));
+            }
+            for (b, bf) in d.bonds.iter().zip(&df.bonds) {
+                assert!(close(b.weight, bf.weight, 1.0) && b.broken == bf.broken);
+            }
+            assert_eq!(c.slaves, cf.slaves);
+            assert_eq!(c.ties.len(), cf.ties.len());
+            for (t, tf) in c.ties.iter().zip(&cf.ties) {
+                assert_eq!((t.p, t.elem), (tf.p, tf.elem));
+                assert!(close(t.k, tf.k, tf.k));
+            }
+            assert!(close(c.dt_ties, cf.dt_ties, cf.dt_ties.min(1.0)));
+            let (e, ef) = (c.events.last().unwrap(), cf.events.last().unwrap());
+            // Both are differences of sums of |Σ m x| (round-off ~1e-16 of it per term).
+            let moment = totals(&w).moment.norm();
+            assert!(
+                (e.first_moment_shift - ef.first_moment_shift).abs() <= 1e-12 * moment,
+                "first-moment shift {} vs full pass {}",
+                e.first_moment_shift,
+                ef.first_moment_shift
+            );
+            assert!(close(c.unassigned_mass, cf.unassigned_mass, m_max));
+        }
+        println!("r = {r}: {grown} of 16 batches grew the caches");
+        // The front creates particles in most batches (12 and 6 of 16 at the two radii).
+        assert!(grown >= 4, "too few batches created particles: {grown}");
+    }
+}

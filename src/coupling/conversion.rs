@@ -84,6 +84,28 @@ impl<T: Copy> Lists<T> {
     }
 }
 
+/// Lists per row that can grow (rows appended, items appended or inserted in a row): the
+/// per-particle lists, which the lazy packings extend.
+#[derive(Clone, Debug, Default)]
+struct Rows<T> {
+    rows: Vec<Vec<T>>,
+}
+
+impl<T: Copy> Rows<T> {
+    /// Groups `(row, item)` pairs by row (`0..rows`), keeping their order within a row.
+    fn build(rows: usize, pairs: impl Iterator<Item = (usize, T)>) -> Self {
+        let mut out = vec![Vec::new(); rows];
+        for (r, t) in pairs {
+            out[r].push(t);
+        }
+        Rows { rows: out }
+    }
+
+    fn of(&self, r: usize) -> &[T] {
+        &self.rows[r]
+    }
+}
+
 /// Node → elements (ascending element index).
 pub type NodeElems = Lists<u32>;
 
@@ -147,14 +169,14 @@ impl Set {
     }
 }
 
-/// The fixed topology the conversion walks: built once.
-#[derive(Debug)]
+/// The topology the conversion walks: built once, grown with the lazy packings.
+#[derive(Clone, Debug)]
 struct Topology {
     node_elems: NodeElems,
     /// Particle → its bonds (ascending bond index).
-    part_bonds: Lists<u32>,
+    part_bonds: Rows<u32>,
     /// Particle → (element, share) of the elements it carries mass for (ascending element).
-    carried_by: Lists<(u32, f64)>,
+    carried_by: Rows<(u32, f64)>,
     /// (nodes, elements, particles, bonds) it was built for.
     sizes: [usize; 4],
 }
@@ -204,14 +226,14 @@ pub struct Local {
 impl Local {
     fn new(fem: &Fem, dem: &Dem, cpl: &Coupling) -> Self {
         let (nn, ne, np, nb) = (fem.x0.len(), fem.elems.len(), dem.len(), dem.bonds.len());
-        let part_bonds = Lists::build(
+        let part_bonds = Rows::build(
             np,
             dem.bonds
                 .iter()
                 .enumerate()
                 .flat_map(|(k, b)| [(b.i as usize, k as u32), (b.j as usize, k as u32)]),
         );
-        let carried_by = Lists::build(
+        let carried_by = Rows::build(
             np,
             (0..ne).flat_map(|e| {
                 cpl.carriers(e)
@@ -263,6 +285,68 @@ impl Local {
         self.topo.sizes == [fem.x0.len(), fem.elems.len(), dem.len(), dem.bonds.len()]
             && self.topo.node_elems.rows() == fem.x0.len()
     }
+
+    /// Whether the caches can be grown to the current state: same mesh, particles and bonds
+    /// only appended since they were built (the lazy packings).
+    fn can_grow(&self, fem: &Fem, dem: &Dem) -> bool {
+        let [nn, ne, np, nb] = self.topo.sizes;
+        nn == fem.x0.len()
+            && ne == fem.elems.len()
+            && self.topo.node_elems.rows() == nn
+            && np <= dem.len()
+            && nb <= dem.bonds.len()
+    }
+
+    /// Extends the caches to the particles and bonds created since they were built, and to the
+    /// carriers set for the elements `carriers` (their particles, new or old, carry for them
+    /// now): the same lists a build from scratch makes (bonds ascending, carried elements
+    /// ascending). Returns the particles whose mass or status the next batch must decide: the
+    /// new ones and the old carriers of those elements.
+    fn grow(&mut self, cpl: &Coupling, fem: &Fem, dem: &Dem, carriers: &[u32]) -> Vec<usize> {
+        let [_, _, np0, nb0] = self.topo.sizes;
+        let (np, nb) = (dem.len(), dem.bonds.len());
+        let topo = Arc::make_mut(&mut self.topo);
+        topo.part_bonds.rows.resize(np, Vec::new());
+        topo.carried_by.rows.resize(np, Vec::new());
+        for (k, b) in dem.bonds.iter().enumerate().skip(nb0) {
+            topo.part_bonds.rows[b.i as usize].push(k as u32);
+            topo.part_bonds.rows[b.j as usize].push(k as u32);
+        }
+        let mut extra: Vec<usize> = (np0..np).collect();
+        for &e in carriers {
+            for &(p, share) in cpl.carriers(e as usize) {
+                let row = &mut topo.carried_by.rows[p as usize];
+                if row.iter().any(|c| c.0 == e) {
+                    continue;
+                }
+                let at = row.partition_point(|c| c.0 < e);
+                row.insert(at, (e, share));
+                if (p as usize) < np0 {
+                    extra.push(p as usize);
+                }
+            }
+        }
+        topo.sizes = [fem.x0.len(), fem.elems.len(), np, nb];
+        self.carried.resize(np, 0.0);
+        for &p in &extra {
+            self.carried[p] = carried_mass(cpl, fem, &self.topo, p);
+        }
+        self.new_alpha.resize(np, 0.0);
+        self.awake.resize(np, false);
+        self.bond_alpha.resize(nb, f64::NAN);
+        self.wake_strain.resize(np, None);
+        for set in [
+            &mut self.sets.bond_parts,
+            &mut self.sets.mass_parts,
+            &mut self.sets.tie_parts,
+        ] {
+            set.mark.resize(np, false);
+        }
+        self.sets.bonds.mark.resize(nb, false);
+        extra.sort_unstable();
+        extra.dedup();
+        extra
+    }
 }
 
 /// Momentum (kg m/s), mass (kg), kinetic energy (J) and first moment Σ m x (kg m) of a set of
@@ -305,7 +389,7 @@ impl Totals {
 /// (queued ones and those left with α = 1 at every node). The DEM neighbour list is not
 /// rebuilt here: the caller does it (woken particles clear `Dem::x_build`).
 pub fn convert(cpl: &mut Coupling, fem: &mut Fem, dem: &mut Dem, time: f64) -> usize {
-    super::lazy::materialise(cpl, fem, dem);
+    let carriers = super::lazy::materialise(cpl, fem, dem);
     if cpl.queue.is_empty() {
         return 0;
     }
@@ -313,12 +397,19 @@ pub fn convert(cpl: &mut Coupling, fem: &mut Fem, dem: &mut Dem, time: f64) -> u
     // The first batch of a world is a full pass (bond weights, ties and slaves are set for the
     // first time). After a restore the caches are rebuilt from the state and the batch stays
     // local, so a resumed run repeats the uninterrupted one bit for bit.
+    let mut extra: Vec<usize> = Vec::new();
     let (mut loc, full) = match cpl.local.take() {
-        Some(l) if l.fits(fem, dem) => (l, false),
-        // Particles or bonds were created since the last batch (lazy packings): the caches do
-        // not know them, and a batch that is local to the α change would leave a new particle
-        // of an element already in the bridge undecided. A full pass then (the lists are
-        // rebuilt over what exists, not over the whole lattice).
+        // Particles or bonds were created since the last batch (lazy packings), or elements got
+        // their carriers (a siteless element's may be an existing particle, with nothing
+        // created): the caches grow with them, and the new particles (and the old carriers of
+        // newly carried elements) join the batch's touched sets, so that a new particle of an
+        // element already in the bridge is decided as a full pass would.
+        Some(mut l) if l.can_grow(fem, dem) => {
+            if !l.fits(fem, dem) || !carriers.is_empty() {
+                extra = l.grow(cpl, fem, dem, &carriers);
+            }
+            (l, false)
+        }
         Some(_) => (Local::new(fem, dem, cpl), true),
         None => {
             let mut l = Local::new(fem, dem, cpl);
@@ -340,7 +431,7 @@ pub fn convert(cpl: &mut Coupling, fem: &mut Fem, dem: &mut Dem, time: f64) -> u
         &mut sets.alpha_nodes,
         &mut converted,
     );
-    find_touched(cpl, fem, dem, &topo, &mut sets, &converted, full);
+    find_touched(cpl, fem, dem, &topo, &mut sets, &converted, &extra, full);
     let nodes = sets.mass_nodes.sorted().to_vec();
     let parts = sets.mass_parts.sorted().to_vec();
     let before = Totals::of(fem, dem, &nodes, &parts);
@@ -489,7 +580,9 @@ impl Touched {
     }
 }
 
-/// The batch's touched sets from the nodes whose α changed (every entity on a full pass).
+/// The batch's touched sets from the nodes whose α changed (every entity on a full pass), and
+/// the particles `extra` (created since the last batch, or carrying for a new element).
+#[allow(clippy::too_many_arguments)]
 fn find_touched(
     cpl: &Coupling,
     fem: &Fem,
@@ -497,6 +590,7 @@ fn find_touched(
     topo: &Topology,
     s: &mut Touched,
     converted: &[usize],
+    extra: &[usize],
     full: bool,
 ) {
     let npe = fem.npe();
@@ -532,6 +626,9 @@ fn find_touched(
         for &p in cpl.owned_by(e) {
             s.bond_parts.insert(p as usize);
         }
+    }
+    for &p in extra {
+        s.bond_parts.insert(p);
     }
     let owners: Vec<usize> = s.bond_parts.list.clone();
     for p in owners {
@@ -1091,9 +1188,8 @@ fn rebuild_ties(
     full: bool,
 ) {
     let npe = fem.npe();
-    if dem.tie_row.len() != dem.len() {
-        dem.tie_row = vec![0.0; dem.len()];
-    }
+    // Particles only get appended (lazy packings): the rows of the others stay.
+    dem.tie_row.resize(dem.len(), 0.0);
     if full {
         cpl.ties.clear();
         cpl.slaves.clear();

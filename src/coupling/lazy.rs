@@ -682,10 +682,12 @@ fn needed(cpl: &Coupling, fem: &Fem, queue: &[u32]) -> BTreeSet<u32> {
 /// Creates the particles and bonds of the elements the conversion of the queued elements is
 /// about to need, and fills the coupling's per-particle arrays and carriers for them. On a
 /// limit or a failed reservation: creates nothing, clears the queue, and sets
-/// [`Lattice::error`].
-pub fn materialise(cpl: &mut Coupling, fem: &Fem, dem: &mut Dem) {
+/// [`Lattice::error`]. Returns the elements whose carriers it set (created elements and
+/// siteless ones given their carrier).
+pub fn materialise(cpl: &mut Coupling, fem: &Fem, dem: &mut Dem) -> Vec<u32> {
+    let mut carriers = Vec::new();
     if cpl.queue.is_empty() || cpl.lattice.bodies.is_empty() {
-        return;
+        return carriers;
     }
     for bi in 0..cpl.lattice.bodies.len() {
         if !cpl.lattice.counted[bi] {
@@ -712,7 +714,7 @@ pub fn materialise(cpl: &mut Coupling, fem: &Fem, dem: &mut Dem) {
         }
     }
     if todo.is_empty() {
-        return;
+        return carriers;
     }
     let new: usize = todo.iter().map(|&e| lat.sites[e as usize] as usize).sum();
     let total = dem.len() + new;
@@ -733,7 +735,7 @@ pub fn materialise(cpl: &mut Coupling, fem: &Fem, dem: &mut Dem) {
         );
         cpl.lattice.error = Some(("solver.max_particles".into(), msg));
         cpl.queue.clear();
-        return;
+        return carriers;
     }
     let bonds_per = if fem.dim == 2 { 3 } else { 6 };
     if let Err(e) = reserve(cpl, dem, new, bonds_per * new) {
@@ -745,10 +747,11 @@ pub fn materialise(cpl: &mut Coupling, fem: &Fem, dem: &mut Dem) {
         );
         cpl.lattice.error = Some(("solver.max_particles".into(), msg));
         cpl.queue.clear();
-        return;
+        return carriers;
     }
     for &e in &todo {
         create_element(cpl, fem, dem, e as usize);
+        carriers.push(e);
     }
     // Carriers of the siteless elements now needed.
     for &e in &want {
@@ -759,11 +762,13 @@ pub fn materialise(cpl: &mut Coupling, fem: &Fem, dem: &mut Dem) {
                     cpl.carry_start[e] = cpl.carry.len() as u32;
                     cpl.carry.push((p, 1.0));
                     cpl.carry_len[e] = 1;
+                    carriers.push(e as u32);
                 }
             }
         }
         cpl.lattice.done[e] = true;
     }
+    carriers
 }
 
 fn reserve(
