@@ -734,7 +734,8 @@ fn pressure_continuity_across_conversion() {
 /// every side, so that all 512 elements reach the trigger at once. The cap
 /// `max_conversion_fraction` = 0.02 allows 10 triggered elements per subcycle; elements left
 /// with zero FE weight (every node at α = 1) are retired in the same batch. The stable step is
-/// recomputed after every batch and the run stays within |balance| ≤ 0.05.
+/// refreshed after every batch (locally, fully every `SPECTRAL_FULL_EVERY` batches), never
+/// above a fresh full estimate, and the run stays within |balance| ≤ 0.05.
 #[test]
 fn stb6_conversion_burst() {
     let sigma_f = 10e6;
@@ -777,6 +778,7 @@ fn stb6_conversion_burst() {
     let (mut batches, mut retired, mut changed, mut worst_bal): (usize, usize, usize, f64) =
         (0, 0, 0, 0.0);
     let (mut dt_lo, mut dt_hi) = (f64::INFINITY, 0.0f64);
+    let (mut fulls, mut worst_ratio) = (0usize, f64::INFINITY);
     let dt0 = w.step_size();
     let mut steps = 0;
     while w.converted_fraction() < 1.0 && steps < 400 {
@@ -830,13 +832,31 @@ fn stb6_conversion_burst() {
         if dt_after != dt_before {
             changed += 1;
         }
+        // The coupled step after a batch is local (the last estimate and one over the batch's
+        // region) with a full estimate every few batches: never above a fresh full estimate of
+        // the same structure (beyond the 1e-3 on ω² to which the Lanczos runs settle, 5e-4 on
+        // the step), and equal to it after a full one.
+        let mut fresh = w.clone();
+        fresh.refresh_spectral();
+        let ratio = dt_after / fresh.step_size();
+        assert!(
+            ratio <= 1.0 + 1e-3,
+            "step {dt_after:e} above a fresh full estimate's {:e}",
+            fresh.step_size()
+        );
+        if cpl.spectral_age == 0 {
+            // (The fresh one starts from the Ritz vector the world's estimate just left.)
+            assert!((ratio - 1.0).abs() <= 1e-3, "full estimate: ratio {ratio}");
+            fulls += 1;
+        }
+        worst_ratio = worst_ratio.min(ratio);
         dt_lo = dt_lo.min(dt_after);
         dt_hi = dt_hi.max(dt_after);
     }
     let cpl = w.coupling.as_ref().unwrap();
     let max_batch = cpl.events.iter().map(|e| e.elements).max().unwrap_or(0);
     println!(
-        "STB-6: {batches} batches in {steps} subcycles, converted {:.3}; triggered ≤ {cap} per subcycle, largest batch {max_batch} elements ({retired} retired with zero FE weight in all); step {dt0:.3e} s at the start, {dt_lo:.3e}–{dt_hi:.3e} s after batches, changed after {changed} of {batches} batches; max |balance| {worst_bal:.3e}; energy.conversion {:.3e} J",
+        "STB-6: {batches} batches in {steps} subcycles, converted {:.3}; triggered ≤ {cap} per subcycle, largest batch {max_batch} elements ({retired} retired with zero FE weight in all); step {dt0:.3e} s at the start, {dt_lo:.3e}–{dt_hi:.3e} s after batches, changed after {changed} of {batches} batches ({fulls} full estimates; step ≥ {worst_ratio:.3} × a fresh full estimate's); max |balance| {worst_bal:.3e}; energy.conversion {:.3e} J",
         w.converted_fraction(),
         w.energy.conversion
     );
@@ -845,8 +865,8 @@ fn stb6_conversion_burst() {
         "the cap did not spread the burst"
     );
     assert!(
-        changed * 2 >= batches,
-        "the step hardly follows the batches"
+        fulls >= batches / demfem::step::timestep::SPECTRAL_FULL_EVERY as usize && changed > 0,
+        "the step hardly follows the batches ({fulls} full estimates, changed {changed} times)"
     );
     assert!(worst_bal <= 0.05, "energy balance {worst_bal:.3e}");
 }
