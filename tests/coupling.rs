@@ -1401,6 +1401,56 @@ fn cpl_dt_against_coupled_operator() {
     );
 }
 
+/// CPL-DT after local refreshes (issue 14): after a conversion batch the code refreshes the
+/// coupled step locally (the last estimate and a Lanczos run restricted to the batch's region)
+/// and fully only every `SPECTRAL_FULL_EVERY` batches. A front of batches crosses the strip;
+/// after each, the code's step must stay at or below 2/ω_max of this file's own operator
+/// (Lanczos to 300 steps, from below: 2/ω_max from above, so the check is conservative by
+/// what it has not converged), as docs/verification.md §3.4 requires of every step.
+#[test]
+fn cpl_dt_after_local_refreshes() {
+    let s = Strip {
+        k: 2,
+        ncol: 20,
+        ny: 4,
+        nu: 0.2,
+        beta: 4.0,
+        layers: 2,
+    };
+    let lx = s.lx();
+    let mut world = build_strip(&s);
+    convert(&mut world, |c| c.x < 0.15 * lx);
+    let mut st = demfem::Stepper::new();
+    let mut local = 0;
+    for b in 0..6 {
+        let (a, z) = (0.15 + 0.1 * b as f64, 0.25 + 0.1 * b as f64);
+        let fem = world.fem.as_ref().unwrap();
+        let els: Vec<u32> = (0..fem.elems.len())
+            .filter(|&e| {
+                let c = centroid(fem, e);
+                fem.elems[e].active && c.x >= a * lx && c.x < z * lx
+            })
+            .map(|e| e as u32)
+            .collect();
+        world.coupling.as_mut().unwrap().queue = els;
+        // A step far below the stable one: the state stays the static one.
+        let dt = 1e-3 * world.step_size();
+        st.subcycle(&mut world, dt).expect("a small step");
+        if world.coupling.as_ref().unwrap().spectral_age > 0 {
+            local += 1;
+        }
+        let mut op = Op::new(&world);
+        let (lan, _) = omega2_max(&mut op, 300);
+        let ratio = world.stable_dt_raw() / (2.0 / lan.sqrt());
+        println!("batch {b}: code Δt / (2/ω_max) = {ratio:.3}");
+        assert!(
+            ratio <= 1.0,
+            "batch {b}: the code's step is above the limit: {ratio}"
+        );
+    }
+    assert!(local >= 3, "only {local} of 6 refreshes were local");
+}
+
 // ---------------------------------------------------------------------------------------------
 // STB-4
 
