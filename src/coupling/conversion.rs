@@ -389,6 +389,7 @@ impl Totals {
 /// (queued ones and those left with α = 1 at every node). The DEM neighbour list is not
 /// rebuilt here: the caller does it (woken particles clear `Dem::x_build`).
 pub fn convert(cpl: &mut Coupling, fem: &mut Fem, dem: &mut Dem, time: f64) -> usize {
+    let np_before = dem.len();
     let carriers = super::lazy::materialise(cpl, fem, dem);
     if cpl.queue.is_empty() {
         return 0;
@@ -416,6 +417,18 @@ pub fn convert(cpl: &mut Coupling, fem: &mut Fem, dem: &mut Dem, time: f64) -> u
             let full = cpl.events.is_empty();
             if !full {
                 l.restore(cpl, fem, dem);
+                // What the grown caches of the uninterrupted run would add to the batch: the
+                // particles just created and the old carriers of newly carried elements.
+                extra = (np_before..dem.len()).collect();
+                for &e in &carriers {
+                    for &(p, _) in cpl.carriers(e as usize) {
+                        if (p as usize) < np_before {
+                            extra.push(p as usize);
+                        }
+                    }
+                }
+                extra.sort_unstable();
+                extra.dedup();
             }
             (l, full)
         }
