@@ -1096,3 +1096,59 @@ fn grown_caches_batch_equals_a_full_pass() {
         assert!(grown >= 4, "too few batches created particles: {grown}");
     }
 }
+
+/// A restored world rebuilds the conversion's caches from its state at the next batch (they are
+/// not serialized). When that batch creates particles it must decide them as the uninterrupted
+/// run's grown caches do: a front of batches run twice, once uninterrupted and once dropping
+/// the caches before every batch (what a checkpoint or FMU-state restore does), gives the same
+/// masses, velocities, activity and ties bit for bit.
+#[test]
+fn batches_after_a_restore_equal_the_uninterrupted_run() {
+    for r in [0.0025, 0.006] {
+        let s = scene(0.16, 0.16, 16, 16, r, 0.2, 1e15, "", "");
+        let mut w = world_of(&s);
+        w.settings.energy_guard = f64::INFINITY;
+        let g = Matrix3::new(50.0, 20.0, 0.0, -40.0, -30.0, 0.0, 0.0, 0.0, 0.0);
+        {
+            let f = w.fem.as_mut().unwrap();
+            for i in 0..f.x0.len() {
+                f.v[i] = Vector3::new(3.0, -2.0, 0.0) + g * f.x0[i];
+            }
+        }
+        prime(&mut w);
+        let mut restored = w.clone();
+        let ne = w.fem.as_ref().unwrap().elems.len() as u32;
+        let scattered = shuffled(ne as usize, 0x9E37_79B9_7F4A_7C15);
+        for b in 0..16u32 {
+            let chunk = vec![
+                4 * b,
+                4 * b + 1,
+                4 * b + 2,
+                4 * b + 3,
+                scattered[b as usize],
+            ];
+            w.coupling.as_mut().unwrap().queue = chunk.clone();
+            apply(&mut w);
+            let c = restored.coupling.as_mut().unwrap();
+            c.local = None;
+            c.queue = chunk;
+            apply(&mut restored);
+            let (d, dr) = (w.dem.as_ref().unwrap(), restored.dem.as_ref().unwrap());
+            let (f, fr) = (w.fem.as_ref().unwrap(), restored.fem.as_ref().unwrap());
+            assert_eq!(f.mass, fr.mass, "r = {r}, batch {b}: node masses");
+            assert_eq!(f.v, fr.v, "r = {r}, batch {b}: node velocities");
+            assert_eq!(d.mass, dr.mass, "r = {r}, batch {b}: particle masses");
+            assert_eq!(d.v, dr.v, "r = {r}, batch {b}: particle velocities");
+            assert_eq!(d.active, dr.active, "r = {r}, batch {b}: activity");
+            assert_eq!(d.slave, dr.slave, "r = {r}, batch {b}: slaves");
+            let (c, cr) = (
+                w.coupling.as_ref().unwrap(),
+                restored.coupling.as_ref().unwrap(),
+            );
+            let ties = |c: &demfem::coupling::Coupling| -> Vec<(u32, u32, f64)> {
+                c.ties.iter().map(|t| (t.p, t.elem, t.k)).collect()
+            };
+            assert_eq!(ties(c), ties(cr), "r = {r}, batch {b}: ties");
+        }
+    }
+}
