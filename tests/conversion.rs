@@ -734,7 +734,8 @@ fn pressure_continuity_across_conversion() {
 /// every side, so that all 512 elements reach the trigger at once. The cap
 /// `max_conversion_fraction` = 0.02 allows 10 triggered elements per subcycle; elements left
 /// with zero FE weight (every node at α = 1) are retired in the same batch. The stable step is
-/// recomputed after every batch and the run stays within |balance| ≤ 0.05.
+/// refreshed after every batch (locally, fully every `SPECTRAL_FULL_EVERY` batches), never
+/// above a fresh full estimate, and the run stays within |balance| ≤ 0.05.
 #[test]
 fn stb6_conversion_burst() {
     let sigma_f = 10e6;
@@ -777,6 +778,7 @@ fn stb6_conversion_burst() {
     let (mut batches, mut retired, mut changed, mut worst_bal): (usize, usize, usize, f64) =
         (0, 0, 0, 0.0);
     let (mut dt_lo, mut dt_hi) = (f64::INFINITY, 0.0f64);
+    let (mut fulls, mut worst_ratio) = (0usize, f64::INFINITY);
     let dt0 = w.step_size();
     let mut steps = 0;
     while w.converted_fraction() < 1.0 && steps < 400 {
@@ -830,13 +832,31 @@ fn stb6_conversion_burst() {
         if dt_after != dt_before {
             changed += 1;
         }
+        // The coupled step after a batch is local (the last estimate and one over the batch's
+        // region) with a full estimate every few batches: never above a fresh full estimate of
+        // the same structure (beyond the 1e-3 on ω² to which the Lanczos runs settle, 5e-4 on
+        // the step), and equal to it after a full one.
+        let mut fresh = w.clone();
+        fresh.refresh_spectral();
+        let ratio = dt_after / fresh.step_size();
+        assert!(
+            ratio <= 1.0 + 1e-3,
+            "step {dt_after:e} above a fresh full estimate's {:e}",
+            fresh.step_size()
+        );
+        if cpl.spectral_age == 0 {
+            // (The fresh one starts from the Ritz vector the world's estimate just left.)
+            assert!((ratio - 1.0).abs() <= 1e-3, "full estimate: ratio {ratio}");
+            fulls += 1;
+        }
+        worst_ratio = worst_ratio.min(ratio);
         dt_lo = dt_lo.min(dt_after);
         dt_hi = dt_hi.max(dt_after);
     }
     let cpl = w.coupling.as_ref().unwrap();
     let max_batch = cpl.events.iter().map(|e| e.elements).max().unwrap_or(0);
     println!(
-        "STB-6: {batches} batches in {steps} subcycles, converted {:.3}; triggered ≤ {cap} per subcycle, largest batch {max_batch} elements ({retired} retired with zero FE weight in all); step {dt0:.3e} s at the start, {dt_lo:.3e}–{dt_hi:.3e} s after batches, changed after {changed} of {batches} batches; max |balance| {worst_bal:.3e}; energy.conversion {:.3e} J",
+        "STB-6: {batches} batches in {steps} subcycles, converted {:.3}; triggered ≤ {cap} per subcycle, largest batch {max_batch} elements ({retired} retired with zero FE weight in all); step {dt0:.3e} s at the start, {dt_lo:.3e}–{dt_hi:.3e} s after batches, changed after {changed} of {batches} batches ({fulls} full estimates; step ≥ {worst_ratio:.3} × a fresh full estimate's); max |balance| {worst_bal:.3e}; energy.conversion {:.3e} J",
         w.converted_fraction(),
         w.energy.conversion
     );
@@ -845,8 +865,8 @@ fn stb6_conversion_burst() {
         "the cap did not spread the burst"
     );
     assert!(
-        changed * 2 >= batches,
-        "the step hardly follows the batches"
+        fulls >= batches / demfem::step::timestep::SPECTRAL_FULL_EVERY as usize && changed > 0,
+        "the step hardly follows the batches ({fulls} full estimates, changed {changed} times)"
     );
     assert!(worst_bal <= 0.05, "energy balance {worst_bal:.3e}");
 }
@@ -962,4 +982,173 @@ region = { box = { min = [-0.001, -0.001], max = [0.081, 0.001] } }
     println!("after 200 subcycles: held particles moved {moved_held:.3e} m, free ones up to {moved_free:.3e} m");
     assert_eq!(moved_held, 0.0, "a held particle moved");
     assert!(moved_free > 0.0);
+}
+
+/// Issue 14: the conversion's caches grow with the lazy lattice. A batch that creates particles
+/// (and bonds to the existing ones) extends the per-particle bond and carrier lists and stays
+/// local; it must give what a full pass over the whole world gives from the same state: the
+/// same activity, slave status, weights, ties and slaves, and masses and velocities equal to
+/// round-off (the momentum correction's sums run over the touched set instead of the world,
+/// so they differ in their last bits: 1e-12 relative is a thousand times that). Small particles
+/// (several per element) and large ones (siteless elements, carried by a neighbour's particle).
+#[test]
+fn grown_caches_batch_equals_a_full_pass() {
+    for r in [0.0025, 0.006] {
+        let s = scene(0.16, 0.16, 16, 16, r, 0.2, 1e15, "", "");
+        let mut w = world_of(&s);
+        w.settings.energy_guard = f64::INFINITY;
+        let g = Matrix3::new(50.0, 20.0, 0.0, -40.0, -30.0, 0.0, 0.0, 0.0, 0.0);
+        {
+            let f = w.fem.as_mut().unwrap();
+            for i in 0..f.x0.len() {
+                f.v[i] = Vector3::new(3.0, -2.0, 0.0) + g * f.x0[i];
+            }
+        }
+        prime(&mut w);
+        // A front crossing the plate (elements in mesh order, row by row), with a few
+        // scattered ones: most batches need particles ahead of the front.
+        let ne = w.fem.as_ref().unwrap().elems.len() as u32;
+        let scattered = shuffled(ne as usize, 0x9E37_79B9_7F4A_7C15);
+        let order: Vec<Vec<u32>> = (0..16u32)
+            .map(|b| {
+                vec![
+                    4 * b,
+                    4 * b + 1,
+                    4 * b + 2,
+                    4 * b + 3,
+                    scattered[b as usize],
+                ]
+            })
+            .collect();
+        let mut grown = 0;
+        for chunk in &order {
+            let np0 = w.dem.as_ref().unwrap().len();
+            let local = w.coupling.as_ref().unwrap().local.is_some();
+            let mut full = w.clone();
+            {
+                // No caches and no batch yet: the full pass of a world's first batch.
+                let c = full.coupling.as_mut().unwrap();
+                c.local = None;
+                c.events.clear();
+                c.queue = chunk.to_vec();
+            }
+            w.coupling.as_mut().unwrap().queue = chunk.to_vec();
+            let n = apply(&mut w);
+            assert_eq!(n, apply(&mut full));
+            if local && w.dem.as_ref().unwrap().len() > np0 {
+                grown += 1;
+            }
+            let (f, ff) = (w.fem.as_ref().unwrap(), full.fem.as_ref().unwrap());
+            let (d, df) = (w.dem.as_ref().unwrap(), full.dem.as_ref().unwrap());
+            let (c, cf) = (
+                w.coupling.as_ref().unwrap(),
+                full.coupling.as_ref().unwrap(),
+            );
+            let close = |a: f64, b: f64, scale: f64| (a - b).abs() <= 1e-12 * scale;
+            let m_max = f
+                .mass
+                .iter()
+                .chain(&d.mass)
+                .fold(0.0, |a: f64, &b| a.max(b));
+            let v_max =
+                f.v.iter()
+                    .chain(&d.v)
+                    .fold(0.0, |a: f64, b| a.max(b.norm()));
+            assert_eq!(d.len(), df.len());
+            for j in 0..f.x0.len() {
+                assert!(close(f.mass[j], ff.mass[j], m_max), "node {j} mass");
+                assert!((f.v[j] - ff.v[j]).norm() <= 1e-12 * v_max, "node {j} v");
+            }
+            for p in 0..d.len() {
+                assert_eq!(
+                    (d.active[p], d.slave[p], d.fixed[p]),
+                    (df.active[p], df.slave[p], df.fixed[p]),
+                    "particle {p} status"
+                );
+                assert!(close(d.mass[p], df.mass[p], m_max), "particle {p} mass");
+                assert!(close(c.palpha[p], cf.palpha[p], 1.0), "particle {p} α");
+                assert!((d.v[p] - df.v[p]).norm() <= 1e-12 * v_max, "particle {p} v");
+                assert!(close(d.tie_row[p], df.tie_row[p], df.tie_row[p].abs()));
+            }
+            for (b, bf) in d.bonds.iter().zip(&df.bonds) {
+                assert!(close(b.weight, bf.weight, 1.0) && b.broken == bf.broken);
+            }
+            assert_eq!(c.slaves, cf.slaves);
+            assert_eq!(c.ties.len(), cf.ties.len());
+            for (t, tf) in c.ties.iter().zip(&cf.ties) {
+                assert_eq!((t.p, t.elem), (tf.p, tf.elem));
+                assert!(close(t.k, tf.k, tf.k));
+            }
+            assert!(close(c.dt_ties, cf.dt_ties, cf.dt_ties.min(1.0)));
+            let (e, ef) = (c.events.last().unwrap(), cf.events.last().unwrap());
+            // Both are differences of sums of |Σ m x| (round-off ~1e-16 of it per term).
+            let moment = totals(&w).moment.norm();
+            assert!(
+                (e.first_moment_shift - ef.first_moment_shift).abs() <= 1e-12 * moment,
+                "first-moment shift {} vs full pass {}",
+                e.first_moment_shift,
+                ef.first_moment_shift
+            );
+            assert!(close(c.unassigned_mass, cf.unassigned_mass, m_max));
+        }
+        println!("r = {r}: {grown} of 16 batches grew the caches");
+        // The front creates particles in most batches (12 and 6 of 16 at the two radii).
+        assert!(grown >= 4, "too few batches created particles: {grown}");
+    }
+}
+
+/// A restored world rebuilds the conversion's caches from its state at the next batch (they are
+/// not serialized). When that batch creates particles it must decide them as the uninterrupted
+/// run's grown caches do: a front of batches run twice, once uninterrupted and once dropping
+/// the caches before every batch (what a checkpoint or FMU-state restore does), gives the same
+/// masses, velocities, activity and ties bit for bit.
+#[test]
+fn batches_after_a_restore_equal_the_uninterrupted_run() {
+    for r in [0.0025, 0.006] {
+        let s = scene(0.16, 0.16, 16, 16, r, 0.2, 1e15, "", "");
+        let mut w = world_of(&s);
+        w.settings.energy_guard = f64::INFINITY;
+        let g = Matrix3::new(50.0, 20.0, 0.0, -40.0, -30.0, 0.0, 0.0, 0.0, 0.0);
+        {
+            let f = w.fem.as_mut().unwrap();
+            for i in 0..f.x0.len() {
+                f.v[i] = Vector3::new(3.0, -2.0, 0.0) + g * f.x0[i];
+            }
+        }
+        prime(&mut w);
+        let mut restored = w.clone();
+        let ne = w.fem.as_ref().unwrap().elems.len() as u32;
+        let scattered = shuffled(ne as usize, 0x9E37_79B9_7F4A_7C15);
+        for b in 0..16u32 {
+            let chunk = vec![
+                4 * b,
+                4 * b + 1,
+                4 * b + 2,
+                4 * b + 3,
+                scattered[b as usize],
+            ];
+            w.coupling.as_mut().unwrap().queue = chunk.clone();
+            apply(&mut w);
+            let c = restored.coupling.as_mut().unwrap();
+            c.local = None;
+            c.queue = chunk;
+            apply(&mut restored);
+            let (d, dr) = (w.dem.as_ref().unwrap(), restored.dem.as_ref().unwrap());
+            let (f, fr) = (w.fem.as_ref().unwrap(), restored.fem.as_ref().unwrap());
+            assert_eq!(f.mass, fr.mass, "r = {r}, batch {b}: node masses");
+            assert_eq!(f.v, fr.v, "r = {r}, batch {b}: node velocities");
+            assert_eq!(d.mass, dr.mass, "r = {r}, batch {b}: particle masses");
+            assert_eq!(d.v, dr.v, "r = {r}, batch {b}: particle velocities");
+            assert_eq!(d.active, dr.active, "r = {r}, batch {b}: activity");
+            assert_eq!(d.slave, dr.slave, "r = {r}, batch {b}: slaves");
+            let (c, cr) = (
+                w.coupling.as_ref().unwrap(),
+                restored.coupling.as_ref().unwrap(),
+            );
+            let ties = |c: &demfem::coupling::Coupling| -> Vec<(u32, u32, f64)> {
+                c.ties.iter().map(|t| (t.p, t.elem, t.k)).collect()
+            };
+            assert_eq!(ties(c), ties(cr), "r = {r}, batch {b}: ties");
+        }
+    }
 }
