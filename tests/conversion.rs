@@ -343,7 +343,7 @@ fn conservation_run(r: f64, batch: usize) {
     );
     // Issue 14 item 4 (README, known limitations): the shift each batch reports (checked above
     // to be the measured one) stays within the bound argued above. Measured 0.21 (r = h/4) and
-    // 0.42 (r = h/2) with packings anchored at a corner, 0.51 (r = h/4) with packings centred
+    // 0.42 (r = h/2) with packings anchored at a corner, 0.51 and 0.32 with packings centred
     // on the body's box (issue 18.4): where the lattice sites fall inside the elements moves it.
     println!("  reported first-moment shift: worst {worst_event:.3} m_batch·h");
     assert!(
