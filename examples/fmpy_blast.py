@@ -153,8 +153,8 @@ def main(argv=None) -> int:
     print(f"\n{'time (s)':>10} {'p (Pa)':>10} " + " ".join(f"{c[:13] if c.startswith('energy') else c.split('.', 1)[1][:13]:>13}" for c in cols))
     idx = np.unique(np.linspace(0, len(res) - 1, a.rows).round().astype(int))
     for i in idx:
-        p = np.interp(res["time"][i], sig["time"], sig[inputs[0]]) if inputs else 0.0
-        print(f"{res['time'][i]:10.3e} {p:10.4g} " + " ".join(f"{res[c][i]:13.6g}" for c in cols))
+        p_i = np.interp(res["time"][i], sig["time"], sig[inputs[0]]) if inputs else 0.0
+        print(f"{res['time'][i]:10.3e} {p_i:10.4g} " + " ".join(f"{res[c][i]:13.6g}" for c in cols))
     print(f"\n{len(res) - 1} communication steps, {int(res['solver.substeps'][1:].sum())} subcycles, "
           f"wall time {wall:.2f} s; final energy balance error {res['energy.balanceError'][-1]:.3e}")
 

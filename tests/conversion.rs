@@ -842,21 +842,26 @@ fn stb6_conversion_burst() {
         if dt_after != dt_before {
             changed += 1;
         }
-        // The coupled step after a batch is local (the last estimate and one over the batch's
-        // region) with a full estimate every few batches: never above a fresh full estimate of
-        // the same structure (beyond the 1e-3 on ω² to which the Lanczos runs settle, 5e-4 on
-        // the step), and equal to it after a full one.
+        // The coupled step after a batch is never above a fresh full estimate of the same
+        // structure by more than half the margin the estimate carries (SPECTRAL_MARGIN on ω²,
+        // so half of it on the step): two Lanczos runs from different start vectors both
+        // settle below ω_max, and differ by 0.8 % on ω² here (0.4 % on the step). A refresh
+        // that misses a stiffer mode the batch made fails this (the local refresh did: 2.7 %).
         let mut fresh = w.clone();
         fresh.refresh_spectral();
         let ratio = dt_after / fresh.step_size();
         assert!(
-            ratio <= 1.0 + 1e-3,
+            ratio <= 1.0 + 0.5 * demfem::step::timestep::SPECTRAL_MARGIN,
             "step {dt_after:e} above a fresh full estimate's {:e}",
             fresh.step_size()
         );
         if cpl.spectral_age == 0 {
-            // (The fresh one starts from the Ritz vector the world's estimate just left.)
-            assert!((ratio - 1.0).abs() <= 1e-3, "full estimate: ratio {ratio}");
+            // A full estimate agrees with a fresh one (which starts from the Ritz vector the
+            // world's estimate just left) to the same half margin.
+            assert!(
+                (ratio - 1.0).abs() <= 0.5 * demfem::step::timestep::SPECTRAL_MARGIN,
+                "full estimate: ratio {ratio}"
+            );
             fulls += 1;
         }
         worst_ratio = worst_ratio.min(ratio);

@@ -1401,9 +1401,9 @@ fn cpl_dt_against_coupled_operator() {
     );
 }
 
-/// CPL-DT after local refreshes (issue 14): after a conversion batch the code refreshes the
-/// coupled step locally (the last estimate and a Lanczos run restricted to the batch's region)
-/// and fully only every `SPECTRAL_FULL_EVERY` batches. A front of batches crosses the strip;
+/// CPL-DT after the refresh of every batch (issue 14): after a conversion batch the code
+/// refreshes the coupled step, locally (the last estimate and a Lanczos run restricted to the
+/// batch's region) with a full one every `SPECTRAL_FULL_EVERY` batches (1 today: full each). A front of batches crosses the strip;
 /// after each, the code's step must stay at or below 2/ω_max of this file's own operator
 /// (Lanczos to 300 steps, from below: 2/ω_max from above, so the check is conservative by
 /// what it has not converged), as docs/verification.md §3.4 requires of every step.
@@ -1448,7 +1448,16 @@ fn cpl_dt_after_local_refreshes() {
             "batch {b}: the code's step is above the limit: {ratio}"
         );
     }
-    assert!(local >= 3, "only {local} of 6 refreshes were local");
+    // The policy (SPECTRAL_FULL_EVERY): 1 makes every refresh full (the local refresh is off,
+    // see its doc); above 1 most of these six are local.
+    if demfem::step::timestep::SPECTRAL_FULL_EVERY == 1 {
+        assert_eq!(
+            local, 0,
+            "{local} local refreshes with the local refresh off"
+        );
+    } else {
+        assert!(local >= 3, "only {local} of 6 refreshes were local");
+    }
 }
 
 // ---------------------------------------------------------------------------------------------

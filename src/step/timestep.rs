@@ -12,8 +12,12 @@ pub const SPECTRAL_MARGIN: f64 = 0.03;
 /// Most Lanczos steps per estimate (it stops earlier once the top Ritz value settles).
 pub const SPECTRAL_ITERATIONS: usize = 80;
 
-/// Most conversion batches between two full estimates of the coupled stable step.
-pub const SPECTRAL_FULL_EVERY: u32 = 16;
+/// Most conversion batches between two full estimates of the coupled stable step. 1: a full
+/// (warm) estimate after every batch. The local refresh (16 here) missed a stiffening mode on
+/// STB-6's plate once the packings were centred on their bodies: its step was 2.7 % above a
+/// fresh full estimate (5.5 % on ω², beyond `SPECTRAL_MARGIN`), so it is off until it is
+/// understood; `refresh_spectral_batch` keeps the code path.
+pub const SPECTRAL_FULL_EVERY: u32 = 1;
 
 impl World {
     /// Stable step of the current state before the safety factor (s).
