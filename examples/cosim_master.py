@@ -212,7 +212,8 @@ def _ssd_tree(sources: dict[str, str], conns, stop: float, step: float) -> ET.El
     for a, out, b, inp in conns:
         ET.SubElement(cs, f"{{{ns}}}Connection", startElement=a, startConnector=out, endElement=b, endConnector=inp)
     ET.SubElement(root, f"{{{ns}}}DefaultExperiment", startTime="0", stopTime=repr(stop))
-    ann = ET.SubElement(ET.SubElement(root, f"{{{nc}}}Annotations"), f"{{{nc}}}Annotation", type=STEP_ANNOTATION)
+    # ssd:Annotations (declared in the SSD schema) holding ssc:Annotation elements.
+    ann = ET.SubElement(ET.SubElement(root, f"{{{ns}}}Annotations"), f"{{{nc}}}Annotation", type=STEP_ANNOTATION)
     ET.SubElement(ann, "CommunicationStep", stepSize=repr(step))
     return ET.ElementTree(root)
 

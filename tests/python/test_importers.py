@@ -6,6 +6,9 @@
   (The Reference-FMUs' fmusim is not run: it is not in any package registry reachable here.)
 - The archive's binaries: every one exports the 75 fmi3 functions, and the x86_64-linux one,
   built with cargo-zigbuild for glibc 2.17 (`make linux-2.17`), needs no newer glibc symbol.
+- The co-simulation master's SSP 1.0 files (.ssd and .ssp) are valid against the standard's
+  XML schema (SSP 1.0.1's SystemStructureDescription.xsd and SystemStructureCommon.xsd,
+  vendored under tests/data/ssp/ with their BSD-2-Clause licence), with relative sources.
 """
 
 import os
@@ -13,9 +16,14 @@ import re
 import subprocess
 from pathlib import Path
 
+import zipfile
+
 import numpy as np
 import pytest
 from fmpy import extract, read_model_description, simulate_fmu
+from lxml import etree
+
+import cosim_master as cm
 
 from helpers import (
     DEMFEM,
@@ -113,3 +121,44 @@ def test_an_unknown_platform_is_refused(tmp_path):
     r = subprocess.run([str(DEMFEM), "package", str(VERIFY_SCENES[0]), "-o", str(tmp_path / "x.fmu"),
                         "--platforms", "riscv64-linux"], capture_output=True, text=True)
     assert r.returncode != 0 and "unknown platform \"riscv64-linux\"" in r.stderr, r.stderr
+
+
+SSP_SCHEMA = ROOT / "tests" / "data" / "ssp" / "SystemStructureDescription.xsd"
+SSD = "{http://ssp-standard.org/SSP1/SystemStructureDescription}"
+
+
+def test_the_ssd_and_the_ssp_are_schema_valid_with_relative_sources(tmp_path):
+    slab = ROOT / "examples" / "scenes" / "slab.toml"
+    fmus = tmp_path / "fmus"
+    structure = cm.package_structure(slab, fmus / "slab.fmu")
+    load = cm.package_load(slab, fmus / "load.fmu", 0.5, [0.6, 0.72])
+    a, b = cm.Component(load, "load"), cm.Component(structure, "structure")
+    try:
+        conns = cm.connections_by_name(a, b)
+    finally:
+        a.free()
+        b.free()
+    assert conns, "the load FMU drives the slab's zone"
+    schema = etree.XMLSchema(etree.parse(str(SSP_SCHEMA)))
+    step = 2e-5
+
+    ssd = cm.write_ssd(tmp_path / "system" / "SystemStructure.ssd", structure, load, conns, 1e-3, step)
+    doc = etree.parse(str(ssd))
+    assert schema.validate(doc), schema.error_log
+    sources = {c.get("name"): c.get("source") for c in doc.iter(f"{SSD}Component")}
+    assert set(sources) == {"load", "structure"}
+    for name, fmu in (("load", load), ("structure", structure)):
+        assert not Path(sources[name]).is_absolute() and "\\" not in sources[name], sources[name]
+        assert (ssd.parent / sources[name]).resolve() == fmu.resolve(), sources[name]
+    assert cm.read_ssd(ssd) == conns and cm.read_ssd_step(ssd) == step
+
+    ssp = cm.write_ssd(tmp_path / "system.ssp", structure, load, conns, 1e-3, step)
+    with zipfile.ZipFile(ssp) as z:
+        doc = etree.fromstring(z.read("SystemStructure.ssd")).getroottree()
+        assert schema.validate(doc), schema.error_log
+        for c in doc.iter(f"{SSD}Component"):
+            src = c.get("source")
+            assert not Path(src).is_absolute() and src in z.namelist(), src
+            fmu = load if c.get("name") == "load" else structure
+            assert z.read(src) == fmu.read_bytes(), src
+    assert cm.read_ssd(ssp) == conns and cm.read_ssd_step(ssp) == step
