@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 CARGO ?= cargo
 SCENE ?= examples/scenes/wall.toml
 
-.PHONY: readme-numbers demo test lint rust-test python-test importers fmi-sim linux-2.17 validate oracles bench bench-lammps lammps venv study showcase sweep figures cases-fmu fuzz leak soak
+.PHONY: readme-numbers demo test lint rust-test python-test importers fmi-sim fmusim linux-2.17 validate oracles bench bench-lammps lammps venv study showcase sweep figures cases-fmu fuzz leak soak
 
 # Main job: package the default scene as an FMU, drive it with FMPy through a blast pressure
 # history, print the damage and fragment metrics and save a plot (out/fmpy_blast/).
@@ -29,11 +29,19 @@ python-test: venv linux-2.17
 	$(CARGO) build --release
 	$(PY) -m pytest tests/python -q
 
-# The FMUs through fmi-sim as well (tests/python/test_importers.py, marker fmi_sim): not in
-# `make test`, because building fmi-sim (arrow, bindgen) does not fit CI's time on 2 cores.
-importers: venv fmi-sim
+# The FMUs through fmi-sim and fmusim as well (tests/python/test_importers.py, markers fmi_sim
+# and fmusim): not in `make test`, because building fmi-sim (arrow, bindgen) does not fit CI's
+# time on 2 cores.
+importers: venv fmi-sim fmusim
 	$(CARGO) build --release
-	FMI_SIM=$(FMI_SIM) $(PY) -m pytest tests/python/test_importers.py -q -m fmi_sim
+	FMI_SIM=$(FMI_SIM) FMUSIM=$(FMUSIM) $(PY) -m pytest tests/python/test_importers.py -q -m "fmi_sim or fmusim"
+
+# fmusim, the Reference-FMUs' importer, compiled from that repository's last version of it
+# against the distribution's libxml2, minizip and SUNDIALS (tools/build_fmusim.sh).
+FMUSIM := $(CURDIR)/.tools/bin/fmusim
+fmusim: $(FMUSIM)
+$(FMUSIM):
+	tools/build_fmusim.sh $(REFERENCE_FMUS_GIT)
 
 # The x86_64-linux FMU binary for glibc >= 2.17 (`demfem package --platforms x86_64-linux`
 # ships it): cargo-zigbuild with zig, both from PyPI into the venv; only the host's Rust std

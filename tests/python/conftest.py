@@ -15,6 +15,9 @@ def pytest_configure(config):
     config.addinivalue_line(
         "markers", "fmi_sim: runs the fmi-sim importer, only with `-m fmi_sim` (make importers)"
     )
+    config.addinivalue_line(
+        "markers", "fmusim: runs the Reference-FMUs' fmusim importer, only with `-m fmusim` (make importers)"
+    )
     if not DEMFEM.exists():
         pytest.exit(f"{DEMFEM} is missing: run `cargo build --release` first (or set DEMFEM_BIN)", returncode=2)
 
@@ -23,7 +26,7 @@ def pytest_collection_modifyitems(config, items):
     """Slow and fmi-sim tests run only when `-m` names them. (fmi-sim is a test tool whose
     build needs libclang and takes longer than CI's budget on 2 cores: `make importers`.)"""
     expr = config.getoption("markexpr") or ""
-    for mark in ("slow", "fmi_sim"):
+    for mark in ("slow", "fmi_sim", "fmusim"):
         if mark in expr:
             continue
         held = [i for i in items if mark in i.keywords]

@@ -3,7 +3,9 @@
 - Every example verification scene through FMPy's simulate_fmu, through fmi-sim (the rust-fmi
   project's simulator, `make fmi-sim` installs it into .tools/; this test never skips: without
   it, it fails and says how to get it) and through `demfem run`: the same outputs bit for bit.
-  (The Reference-FMUs' fmusim is not run: it is not in any package registry reachable here.)
+- The same scenes through fmusim, the Reference-FMUs' importer (`tools/build_fmusim.sh` builds
+  it into .tools/, marker fmusim): it writes Float64 with 16 significant digits (`%.16g`), so
+  its values equal FMPy's to 16 digits, not bit for bit.
 - The archive's binaries: every one exports the 75 fmi3 functions, and the x86_64-linux one,
   built with cargo-zigbuild for glibc 2.17 (`make linux-2.17`), needs no newer glibc symbol.
 - The co-simulation master's SSP 1.0 files (.ssd and .ssp) are valid against the standard's
@@ -39,6 +41,12 @@ SCENES = [s.stem for s in VERIFY_SCENES]
 # A power of two: the CLI's history average over a subcycle is exactly it (see test_fmu.py).
 P = 2.0**22
 FMI_SIM = Path(os.environ.get("FMI_SIM", ROOT / ".tools" / "bin" / "fmi-sim"))
+FMUSIM = Path(os.environ.get("FMUSIM", ROOT / ".tools" / "bin" / "fmusim"))
+# fmusim prints Float64 as "%.16g": rounding to 16 significant digits moves a value by at most
+# half a unit of the 16th digit, 5e-16 of it; 1e-15 relative leaves a factor 2 for the time
+# column's own rounding. (FMPy's values are the FMU's doubles, bit for bit: test above.)
+FMUSIM_RTOL = 1e-15
+FMUSIM_CLOSE = 1e-5
 LINUX_217 = ROOT / "target" / "x86_64-unknown-linux-gnu" / "release" / "libdemfem.so"
 
 
@@ -86,6 +94,49 @@ def test_fmpy_fmi_sim_and_the_cli_agree_bit_for_bit(scene, tmp_path):
         if name in sim.dtype.names:
             np.testing.assert_array_equal(sim[name][on_grid], ref[name][k[on_grid]], err_msg=f"fmi-sim vs FMPy: {name}")
     assert [n for n in outputs if n not in sim.dtype.names] == [], "fmi-sim wrote every output"
+
+
+@pytest.mark.fmusim
+@pytest.mark.parametrize("scene", SCENES)
+def test_fmusim_agrees_with_fmpy_to_16_digits(scene, tmp_path):
+    assert FMUSIM.exists(), f"{FMUSIM} is missing: run `make fmusim` (tools/build_fmusim.sh)"
+    path = with_constant_histories(VERIFY_SCENES[SCENES.index(scene)], P, tmp_path / f"{scene}.toml")
+    fmu = package(path, tmp_path / f"{scene}.fmu")
+    md = read_model_description(str(fmu))
+    step = float(md.defaultExperiment.stepSize)
+    stop = float(md.defaultExperiment.stopTime)
+    inputs = _inputs(md)
+    sig = None
+    cmd = [str(FMUSIM), "--interface-type", "cs", "--output-interval", repr(step),
+           "--output-file", str(tmp_path / "fmusim.csv")]
+    if inputs:
+        sig = np.array([(0.0,) + (P,) * len(inputs), (1.0,) + (P,) * len(inputs)],
+                       dtype=[("time", float)] + [(n, float) for n in inputs])
+        (tmp_path / "in.csv").write_text(
+            ",".join(f'"{n}"' for n in ["time"] + inputs) + "\n"
+            + f"0.0{f',{P!r}' * len(inputs)}\n1.0{f',{P!r}' * len(inputs)}\n")
+        cmd += ["--input-file", str(tmp_path / "in.csv")]
+    ref = simulate_fmu(str(fmu), input=sig, output_interval=step)
+    r = subprocess.run(cmd + [str(fmu)], capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert r.returncode == 0, (r.stdout + r.stderr)[-2000:]
+    sim = np.genfromtxt(tmp_path / "fmusim.csv", delimiter=",", names=True, deletechars="")
+    assert len(ref) == round(stop / step) + 1
+    # fmusim ends its loop once the time is within FMIIsClose's absolute 1e-5 s of the stop
+    # time (fmusim/FMIUtil.c, EPSILON): on these microsecond grids it stops that far short.
+    d = np.abs(ref["time"] - stop)
+    last = int(np.argmax((d <= FMUSIM_CLOSE) | (d <= FMUSIM_CLOSE * np.maximum(ref["time"], stop))))
+    assert len(sim) == last + 1, (len(sim), len(ref), last)
+    ref = ref[: len(sim)]
+    print(f"fmusim vs FMPy {scene}: {len(sim)} rows, max relative difference "
+          f"{max(np.max(np.abs(sim[n] - ref[n]) / np.maximum(np.abs(ref[n]), 1e-300)) for n in ref.dtype.names):.2e}")
+    np.testing.assert_allclose(sim["time"], ref["time"], rtol=FMUSIM_RTOL, atol=0)
+    outputs = [v.name for v in md.modelVariables if v.causality == "output"]
+    assert [n for n in outputs if n not in sim.dtype.names] == [], "fmusim wrote every output"
+    moving = 0
+    for name in outputs:
+        np.testing.assert_allclose(sim[name], ref[name], rtol=FMUSIM_RTOL, atol=0, err_msg=f"fmusim vs FMPy: {name}")
+        moving += np.ptp(ref[name]) > 0
+    assert moving >= 3, "the run moved: the comparison is not of constants"
 
 
 def _glibc_max(lib: Path) -> tuple[int, int]:
