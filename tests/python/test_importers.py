@@ -75,7 +75,12 @@ def test_fmpy_fmi_sim_and_the_cli_agree_bit_for_bit(scene, tmp_path):
         (tmp_path / "in.csv").write_text(
             ",".join(["time"] + inputs) + "\n" + f"0.0{f',{P!r}' * len(inputs)}\n1.0{f',{P!r}' * len(inputs)}\n")
         cmd += ["-i", str(tmp_path / "in.csv")]
-    cmd += ["co-simulation", "--step", repr(step), "-n", "0"]
+    # fmi-sim 0.7.0 stops when `time >= stop_time` (src/sim/fmi3/cs.rs), with time = k·step:
+    # 100 × 2e-6 = 1.9999999999999998e-4 < 2e-4, so it would take a 101st step beyond the stop
+    # time it gave the FMU, which the FMU refuses (fmi3Error, "goes beyond the stop time").
+    # Its stop time is therefore the last grid point as it computes it.
+    n = round(stop / step)
+    cmd += ["co-simulation", "--step", repr(step), "-n", "0", "-f", repr(n * step)]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     sim = np.genfromtxt(tmp_path / "sim.csv", delimiter=",", names=True, deletechars="")
