@@ -1023,6 +1023,68 @@ fn a_tripped_guard_discards_the_step_and_keeps_the_state() {
     );
 }
 
+/// The rollback of a Discard copies a checkpoint back and replays the steps since
+/// (src/fmi/rollback.rs): after 3 and after 25 good steps (a checkpoint is taken every 16
+/// subcycles, so both a replay from an older checkpoint and one from a fresh one), a step
+/// with a load far beyond the bonds' model trips a guard; the state after the Discard is the
+/// state before it, byte for byte in its serialized form, and the next steps repeat an
+/// instance that never took the failed step bit for bit.
+#[test]
+fn a_discard_after_good_steps_restores_the_state_bit_for_bit() {
+    let text = example("lattice_wave");
+    let table = table_of(&text);
+    let h = 2e-6;
+    for ok_steps in [3usize, 25] {
+        let (res, tok) = resources_with(&format!("replay-{ok_steps}"), &text);
+        let (fmu, twin) = (Fmu::new(&res, &tok), Fmu::new(&res, &tok));
+        fmu.init();
+        twin.init();
+        let mut t = 0.0;
+        for k in 0..ok_steps {
+            let p = 1e6 * (1.0 + k as f64);
+            for f in [&fmu, &twin] {
+                assert_eq!(f.set(&[VR_INPUTS], &[p]), OK);
+                let (s, _, last) = f.step(t, h);
+                assert_eq!(s, OK, "{}", f.log_text());
+                assert_eq!(last.to_bits(), (t + h).to_bits());
+            }
+            t += h;
+        }
+        let subcycles = count(&fmu, VR_SUBSTEPS);
+        assert_eq!(fmu.set(&[VR_INPUTS], &[1e15]), OK);
+        let (s, early, last) = fmu.step(t, 1e-4);
+        assert_eq!(
+            s,
+            DISCARD,
+            "a 1e15 Pa load trips a guard: {}",
+            fmu.log_text()
+        );
+        assert!(!early);
+        assert_eq!(last.to_bits(), t.to_bits());
+        // The importer's input stays set (the next step applies it); the twin's too.
+        assert_eq!(twin.set(&[VR_INPUTS], &[1e15]), OK);
+        let (st, st2) = (fmu.get_state(), twin.get_state());
+        assert!(
+            fmu.serialize(st) == twin.serialize(st2),
+            "{ok_steps} good steps ({subcycles} subcycles in the last): the rolled-back state is the state before the step"
+        );
+        fmu.free_state(st);
+        twin.free_state(st2);
+        for k in 0..3 {
+            for f in [&fmu, &twin] {
+                assert_eq!(f.set(&[VR_INPUTS], &[2e6]), OK);
+                let (s, _, _) = f.step(t + k as f64 * h, h);
+                assert_eq!(s, OK, "{}", f.log_text());
+            }
+            assert_eq!(
+                bits(&fmu.outputs(&table)),
+                bits(&twin.outputs(&table)),
+                "step {k} after the Discard"
+            );
+        }
+    }
+}
+
 #[test]
 fn intermediate_update_is_called_before_every_subcycle() {
     let text = example("bar_wave");

@@ -17,6 +17,7 @@
 
 use super::logging::{Category, Logger};
 use super::mode::{self, Call, Failure, Mode, Res};
+use super::rollback::Rollback;
 use super::state::{Snapshot, Value};
 use super::sys::{
     fmi3Boolean, fmi3Float64, fmi3InstanceEnvironment, fmi3IntermediateUpdateCallback,
@@ -137,8 +138,8 @@ struct Core {
     model: Option<Model>,
     /// The output row of the model's current state, computed on demand.
     outputs: Row,
-    /// The rollback copy of the world taken at the start of a step (kept to reuse its buffers).
-    backup: Option<World>,
+    /// The rollback of a failed step: a checkpoint of the world and the steps since.
+    rollback: Rollback,
     start_time: f64,
     stop_time: Option<f64>,
 }
@@ -149,7 +150,7 @@ impl Core {
             params,
             model: None,
             outputs: Row::default(),
-            backup: None,
+            rollback: Rollback::default(),
             start_time: 0.0,
             stop_time: None,
         }
@@ -544,7 +545,7 @@ impl Instance {
                 world.step_size()
             ),
         );
-        core.backup = None;
+        core.rollback.invalidate();
         core.model = Some(Model::Solver(Box::new(Solver {
             world,
             stepper: Stepper::new(),
@@ -899,12 +900,15 @@ impl Instance {
                 (world, stepper)
             }
         };
-        self.apply_inputs(world, &self.inputs.borrow())?;
-        // The rollback copy, into the buffers of the previous one.
-        match &mut core.backup {
-            Some(b) => super::rollback::copy(b, world),
-            None => core.backup = Some(world.clone()),
+        {
+            let inputs = self.inputs.borrow();
+            // A checkpoint when due (the world as before the call), and this step's journal
+            // entry; then the inputs.
+            core.rollback
+                .begin(world, h, &inputs, self.intermediate.is_some());
+            self.apply_inputs(world, &inputs)?;
         }
+        let rollback = &mut core.rollback;
         let t_end = now + h;
         let (mut aborted, mut early) = (false, false);
         let mut calls = 0u64;
@@ -921,7 +925,10 @@ impl Instance {
             }
             self.mode.set(Mode::StepMode);
             let ok = match self.inputs.try_borrow() {
-                Ok(p) => self.apply_inputs(world, &p).is_ok(),
+                Ok(p) => {
+                    rollback.update(&p);
+                    self.apply_inputs(world, &p).is_ok()
+                }
                 Err(_) => false,
             };
             if !ok {
@@ -935,9 +942,16 @@ impl Instance {
             true
         });
         if aborted || result.is_err() {
-            if let Some(b) = &core.backup {
-                super::rollback::copy(world, b);
+            let replay = rollback.restore(world, stepper, |w, p| {
+                self.apply_inputs(w, p).map_err(|f| f.message)
+            });
+            if let Err(m) = replay {
+                return Err(Failure::error(format!(
+                    "internal: the step from t = {t} s failed and the state of t = {t} s could not be restored ({m})"
+                )));
             }
+        } else {
+            rollback.commit(world, early.then_some(calls));
         }
         if aborted {
             return Err(Failure::error(format!(
@@ -1005,6 +1019,7 @@ impl Instance {
         }
         let mut core = self.core()?;
         core.params = s.params.clone();
+        core.rollback.invalidate();
         core.model = match (&s.world, s.load_time) {
             (Some(world), _) => Some(Model::Solver(Box::new(Solver {
                 world: world.clone(),
