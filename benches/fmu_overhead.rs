@@ -10,7 +10,8 @@
 //! CPU time of the whole process (getrusage: user + system, all threads), not wall time: on a
 //! shared machine wall time varies by 2× from run to run; run it with RAYON_NUM_THREADS=1 so
 //! that the two sides do the same work on one thread. The last column is the cost of one
-//! rollback copy of the world (taken once per fmi3DoStep), in subcycles.
+//! rollback copy of the world, in subcycles (a checkpoint is taken at the first fmi3DoStep
+//! after every `demfem::fmi::rollback::CHECKPOINT_SUBCYCLES` subcycles).
 //!
 //! `cargo bench --bench fmu_overhead [-- SCENE.toml ...]` (default: box_pulse, lattice_wave,
 //! wall). Instruction counts, which do not depend on the machine's load:
