@@ -83,6 +83,10 @@ fn timed(text: &str, end: f64, h: f64) -> String {
     doc["scene"]["end_time"] = toml_edit::value(end);
     doc["scene"]["output_interval"] = toml_edit::value(h);
     doc["scene"]["vtk_interval"] = toml_edit::value(0.0);
+    // A constant load switched on at t = 0 puts box_pulse's energy balance 6 % off within its
+    // first subcycles, past the default guard (5 %), on both sides alike: this bench measures
+    // the cost of the steps, not the guard, so the guard is moved out of the way.
+    doc["solver"]["energy_guard"] = toml_edit::value(1e9);
     if std::env::var_os("DEMFEM_BENCH_SERIAL").is_some() {
         // Serial force loops: under callgrind the work then stays on the calling thread.
         doc["solver"]["parallel"] = toml_edit::value(false);

@@ -12,9 +12,11 @@ step (h = 0.999 n dt, dt from `demfem check --json`):
   written, no VTK), its CPU time (user + system, getrusage of the child) minus that of a run of
   one output interval (the build and start-up).
 Both sides run one thread (RAYON_NUM_THREADS=1, --threads 1) and are started at the same
-moment, side by side, so that they see the same load. Prints a table of CPU µs per subcycle.
+moment, side by side, so that they see the same load. Prints a table of CPU µs per subcycle
+(best of --repeats for each side).
 
-    .venv/bin/python tools/fmu_overhead_fmpy.py [SCENE.toml ...] [--subcycles 3000] [--demo]
+    .venv/bin/python tools/fmu_overhead_fmpy.py [SCENE.toml ...] [--subcycles 3000] [--n 1 10 100]
+        [--repeats 3] [--demo]
 
 --demo also times the demo (examples/fmpy_blast.py's simulate_fmu of the wall scene through its
 blast) against `demfem run` of the same scene, CPU time, one thread.
@@ -43,10 +45,14 @@ def constant(text: str) -> str:
     return re.sub(r"^history\s*=.*$", f"history = {{ step = {{ value = {P!r} }} }}", text, flags=re.M)
 
 
-def _set(text: str, key: str, value: float) -> str:
-    """Sets `key = value` in the [scene] table of a scene file (replacing or adding it)."""
+def _set(text: str, table: str, key: str, value: float) -> str:
+    """Sets `key = value` in the [table] table of a scene file (replacing or adding it, and the
+    table)."""
     lines = text.splitlines()
-    start = next(i for i, l in enumerate(lines) if l.strip() == "[scene]")
+    start = next((i for i, l in enumerate(lines) if l.strip() == f"[{table}]"), None)
+    if start is None:
+        lines += ["", f"[{table}]"]
+        start = len(lines) - 1
     end = next((i for i in range(start + 1, len(lines)) if lines[i].lstrip().startswith("[")), len(lines))
     for i in range(start + 1, end):
         if re.match(rf"\s*{key}\s*=", lines[i]):
@@ -59,8 +65,11 @@ def _set(text: str, key: str, value: float) -> str:
 
 def scene_with(text: str, end: float, h: float) -> str:
     for k, v in (("end_time", end), ("output_interval", h), ("vtk_interval", 0.0)):
-        text = _set(text, k, v)
-    return text
+        text = _set(text, "scene", k, v)
+    # A constant load switched on at t = 0 puts box_pulse's energy balance 6 % off within its
+    # first subcycles, past the default guard (5 %), on both sides alike: this measures the
+    # cost of the steps, not the guard (as benches/fmu_overhead.rs).
+    return _set(text, "solver", "energy_guard", 1e9)
 
 
 def child_cpu(proc: subprocess.Popen) -> tuple[float, int]:
@@ -157,17 +166,14 @@ sys.argv = ["fmpy_blast.py", {str(scene)!r}, "--out", {str(work / 'demo.png')!r}
 sys.path.insert(0, {str(ROOT / 'examples')!r})
 import fmpy
 real = fmpy.simulate_fmu
-spent = []
 def timed(*a, **k):
     c0 = time.process_time()
     r = real(*a, **k)
-    spent.append(time.process_time() - c0)
+    print("DEMO_CPU", time.process_time() - c0, flush=True)
     return r
 fmpy.simulate_fmu = timed
 import fmpy_blast
-fmpy_blast.simulate_fmu = timed
 fmpy_blast.main()
-print("DEMO_CPU", spent[0])
 """
     f = subprocess.Popen([sys.executable, "-c", code], env=ENV, stdout=subprocess.PIPE, text=True, cwd=work)
     c = subprocess.Popen([str(DEMFEM), "run", str(scene), "--out", str(work / "demo_cli"), "--threads", "1", "--quiet"],
@@ -176,9 +182,11 @@ print("DEMO_CPU", spent[0])
     cpu_c, rc = child_cpu(c)
     assert rc == 0
     _, rc = child_cpu(f)
-    assert rc == 0, out[-2000:]
-    fmu = float(re.search(r"DEMO_CPU (\S+)", out).group(1))
-    return cpu_c, fmu
+    m = re.search(r"DEMO_CPU (\S+)", out)
+    assert m, out[-2000:]
+    if rc != 0:
+        print(f"note: fmpy_blast.py failed after simulate_fmu (exit {rc}); its simulate_fmu was timed")
+    return cpu_c, float(m.group(1))
 
 
 def main():
@@ -189,6 +197,8 @@ def main():
     ap.add_argument("scenes", nargs="*", type=Path)
     ap.add_argument("--subcycles", type=int, default=3000)
     ap.add_argument("--demo", action="store_true")
+    ap.add_argument("--n", type=int, nargs="+", default=[1, 10, 100], help="subcycles per step")
+    ap.add_argument("--repeats", type=int, default=1, help="best of (CPU time of each side)")
     a = ap.parse_args()
     scenes = a.scenes or [ROOT / "examples/scenes/verify/box_pulse.toml", ROOT / "examples/scenes/verify/lattice_wave.toml"]
     with tempfile.TemporaryDirectory(prefix="demfem-overhead-") as d:
@@ -196,8 +206,9 @@ def main():
         print("| scene | subcycles/step | CLI CPU µs/subcycle | FMU (FMPy) CPU µs/subcycle | FMU/CLI |")
         print("|---|---|---|---|---|")
         for s in scenes:
-            for n in (1, 10, 100):
-                c, f = measure(s.resolve(), work, n, a.subcycles)
+            for n in a.n:
+                runs = [measure(s.resolve(), work, n, a.subcycles) for _ in range(a.repeats)]
+                c, f = min(r[0] for r in runs), min(r[1] for r in runs)
                 print(f"| {s.stem} | {n} | {c:.1f} | {f:.1f} | {f / c:.3f} |", flush=True)
         if a.demo:
             c, f = demo(work)
