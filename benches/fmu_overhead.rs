@@ -87,7 +87,9 @@ fn timed(text: &str, end: f64, h: f64) -> String {
     // first subcycles, past the default guard (5 %), on both sides alike: this bench measures
     // the cost of the steps, not the guard, so the guard is moved out of the way.
     doc["solver"]["energy_guard"] = toml_edit::value(1e9);
-    if std::env::var_os("DEMFEM_BENCH_SERIAL").is_some() {
+    if std::env::var_os("DEMFEM_BENCH_SERIAL").is_some() || rayon::current_num_threads() == 1 {
+        // (On one thread the FMU takes the serial loops by itself, as `demfem run --threads 1`
+        // does: the CLI side gets them too.)
         // Serial force loops: under callgrind the work then stays on the calling thread.
         doc["solver"]["parallel"] = toml_edit::value(false);
     }

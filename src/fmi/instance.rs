@@ -527,7 +527,11 @@ impl Instance {
             });
             return Ok(());
         }
-        let scene = self.scene_with_parameters(&core.params)?;
+        let mut scene = self.scene_with_parameters(&core.params)?;
+        // On one thread (RAYON_NUM_THREADS=1, or a one-core machine) the serial force loops,
+        // as `demfem run --threads 1`: the parallel ones on a one-thread pool cost a quarter
+        // more per subcycle for the same bits (docs/performance.md, FMU overhead).
+        scene.solver.parallel &= rayon::current_num_threads() > 1;
         let (mut world, _) = build::build(&scene).map_err(|e| Failure::error(e.to_string()))?;
         world.time = core.start_time;
         self.apply_inputs(&mut world, &self.inputs.borrow())?;
