@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 CARGO ?= cargo
 SCENE ?= examples/scenes/wall.toml
 
-.PHONY: readme-numbers demo test lint rust-test python-test importers fmi-sim fmusim linux-2.17 validate oracles bench bench-lammps lammps venv study showcase sweep figures cases-fmu fuzz leak soak
+.PHONY: readme-numbers demo test lint rust-test python-test importers fmi-sim fmusim linux-2.17 aarch64-linux validate oracles bench bench-lammps lammps venv study showcase sweep figures cases-fmu fuzz leak soak
 
 # Main job: package the default scene as an FMU, drive it with FMPy through a blast pressure
 # history, print the damage and fragment metrics and save a plot (out/fmpy_blast/).
@@ -49,6 +49,14 @@ $(FMUSIM):
 linux-2.17: venv
 	$(PY) -m pip install -q ziglang==0.17.0 cargo-zigbuild==0.24.0
 	PATH=$(CURDIR)/$(VENV)/bin:$$PATH $(CARGO) zigbuild --release --lib --target x86_64-unknown-linux-gnu.2.17
+
+# The aarch64-linux binary (glibc >= 2.17), cross-built the same way with the target's Rust std
+# (rustup); then `demfem package SCENE --platforms x86_64-linux,aarch64-linux`. Built and
+# checked here (75 fmi3 exports, GLIBC_2.17 at most); not run (no aarch64 machine).
+aarch64-linux: venv
+	rustup target add aarch64-unknown-linux-gnu
+	$(PY) -m pip install -q ziglang==0.17.0 cargo-zigbuild==0.24.0
+	PATH=$(CURDIR)/$(VENV)/bin:$$PATH $(CARGO) zigbuild --release --lib --target aarch64-unknown-linux-gnu.2.17
 
 # fmi-sim (the rust-fmi project's simulator), a second FMI 3.0 importer for tests/python/
 # test_importers.py, installed into .tools/ (not on PATH). It is a test tool: its fmi-sys
