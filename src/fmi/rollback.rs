@@ -169,6 +169,11 @@ fn copy_dem(d: &mut Dem, s: &Dem) {
 /// replays fewer than 16 subcycles plus the last step's.
 pub const CHECKPOINT_SUBCYCLES: u64 = 16;
 
+/// A checkpoint is also taken after this many journalled steps, so that steps without a
+/// subcycle (an early return at the first callback, a step below the time resolution) cannot
+/// grow the journal without bound.
+pub const CHECKPOINT_STEPS: usize = 64;
+
 /// One journalled step: what the importer gave it.
 #[derive(Default)]
 struct Journalled {
@@ -210,11 +215,12 @@ impl Rollback {
     }
 
     /// At the start of a step, before its inputs are applied: takes a checkpoint of `world`
-    /// when none is valid or [`CHECKPOINT_SUBCYCLES`] have passed, then opens the step's
+    /// when none is valid, [`CHECKPOINT_SUBCYCLES`] have passed or [`CHECKPOINT_STEPS`] steps
+    /// are journalled, then opens the step's
     /// journal entry (step `h`, the `inputs` it applies, `callback` if the importer gave an
     /// intermediate update callback).
     pub fn begin(&mut self, world: &World, h: f64, inputs: &[f64], callback: bool) {
-        if !self.valid || self.subcycles >= CHECKPOINT_SUBCYCLES {
+        if !self.valid || self.subcycles >= CHECKPOINT_SUBCYCLES || self.len >= CHECKPOINT_STEPS {
             match &mut self.checkpoint {
                 Some(c) => copy(c, world),
                 None => self.checkpoint = Some(world.clone()),
