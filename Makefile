@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 CARGO ?= cargo
 SCENE ?= examples/scenes/wall.toml
 
-.PHONY: readme-numbers demo test lint rust-test python-test importers fmi-sim fmusim linux-2.17 aarch64-linux validate oracles bench bench-lammps lammps venv study showcase sweep figures cases-fmu fuzz leak soak
+.PHONY: readme-numbers demo test lint rust-test python-test importers fmi-sim fmusim linux-2.17 aarch64-linux x86_64-windows validate oracles bench bench-lammps lammps venv study showcase sweep figures cases-fmu fuzz leak soak
 
 # Main job: package the default scene as an FMU, drive it with FMPy through a blast pressure
 # history, print the damage and fragment metrics and save a plot (out/fmpy_blast/).
@@ -57,6 +57,13 @@ aarch64-linux: venv
 	rustup target add aarch64-unknown-linux-gnu
 	$(PY) -m pip install -q ziglang==0.17.0 cargo-zigbuild==0.24.0
 	PATH=$(CURDIR)/$(VENV)/bin:$$PATH $(CARGO) zigbuild --release --lib --target aarch64-unknown-linux-gnu.2.17
+
+# The x86_64-windows binary (demfem.dll, MinGW ABI through zig), cross-built the same way; built
+# and checked here (75 fmi3 exports, system DLLs and the UCRT only); not run (no Windows).
+x86_64-windows: venv
+	rustup target add x86_64-pc-windows-gnu
+	$(PY) -m pip install -q ziglang==0.17.0 cargo-zigbuild==0.24.0
+	PATH=$(CURDIR)/$(VENV)/bin:$$PATH $(CARGO) zigbuild --release --lib --target x86_64-pc-windows-gnu
 
 # fmi-sim (the rust-fmi project's simulator), a second FMI 3.0 importer for tests/python/
 # test_importers.py, installed into .tools/ (not on PATH). It is a test tool: its fmi-sys
