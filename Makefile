@@ -30,8 +30,11 @@ python-test: venv linux-2.17
 	$(PY) -m pytest tests/python -q
 
 # The FMUs through fmi-sim and fmusim as well (tests/python/test_importers.py, markers fmi_sim
-# and fmusim): not in `make test`, because building fmi-sim (arrow, bindgen) does not fit CI's
-# time on 2 cores.
+# and fmusim): not in `make test`, because both need system packages a bare machine lacks
+# (libclang for fmi-sim's bindgen; libxml2, minizip and SUNDIALS for fmusim) and
+# installing them needs root. A fresh fmi-sim build (201 crates) took 610 s user + 36 s system
+# CPU, 18 min wall on the shared 2-core machine (`cargo install fmi-sim --version 0.7.0
+# --locked`); fmusim a few seconds of CPU.
 importers: venv fmi-sim fmusim
 	$(CARGO) build --release
 	FMI_SIM=$(FMI_SIM) FMUSIM=$(FMUSIM) $(PY) -m pytest tests/python/test_importers.py -q -m "fmi_sim or fmusim"
