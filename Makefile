@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 CARGO ?= cargo
 SCENE ?= examples/scenes/wall.toml
 
-.PHONY: readme-numbers demo test lint rust-test python-test importers fmi-sim linux-2.17 validate oracles bench bench-lammps lammps venv study showcase sweep figures cases-fmu fuzz leak soak
+.PHONY: readme-numbers demo test lint rust-test python-test importers fmi-sim fmusim linux-2.17 aarch64-linux x86_64-windows validate oracles bench bench-lammps lammps venv study showcase sweep figures cases-fmu fuzz leak soak
 
 # Main job: package the default scene as an FMU, drive it with FMPy through a blast pressure
 # history, print the damage and fragment metrics and save a plot (out/fmpy_blast/).
@@ -29,11 +29,22 @@ python-test: venv linux-2.17
 	$(CARGO) build --release
 	$(PY) -m pytest tests/python -q
 
-# The FMUs through fmi-sim as well (tests/python/test_importers.py, marker fmi_sim): not in
-# `make test`, because building fmi-sim (arrow, bindgen) does not fit CI's time on 2 cores.
-importers: venv fmi-sim
+# The FMUs through fmi-sim and fmusim as well (tests/python/test_importers.py, markers fmi_sim
+# and fmusim): not in `make test`, because both need system packages a bare machine lacks
+# (libclang for fmi-sim's bindgen; libxml2, minizip and SUNDIALS for fmusim) and
+# installing them needs root. A fresh fmi-sim build (201 crates) took 610 s user + 36 s system
+# CPU, 18 min wall on the shared 2-core machine (`cargo install fmi-sim --version 0.7.0
+# --locked`); fmusim a few seconds of CPU.
+importers: venv fmi-sim fmusim
 	$(CARGO) build --release
-	FMI_SIM=$(FMI_SIM) $(PY) -m pytest tests/python/test_importers.py -q -m fmi_sim
+	FMI_SIM=$(FMI_SIM) FMUSIM=$(FMUSIM) $(PY) -m pytest tests/python/test_importers.py -q -m "fmi_sim or fmusim"
+
+# fmusim, the Reference-FMUs' importer, compiled from that repository's last version of it
+# against the distribution's libxml2, minizip and SUNDIALS (tools/build_fmusim.sh).
+FMUSIM := $(CURDIR)/.tools/bin/fmusim
+fmusim: $(FMUSIM)
+$(FMUSIM):
+	tools/build_fmusim.sh $(REFERENCE_FMUS_GIT)
 
 # The x86_64-linux FMU binary for glibc >= 2.17 (`demfem package --platforms x86_64-linux`
 # ships it): cargo-zigbuild with zig, both from PyPI into the venv; only the host's Rust std
@@ -41,6 +52,21 @@ importers: venv fmi-sim
 linux-2.17: venv
 	$(PY) -m pip install -q ziglang==0.17.0 cargo-zigbuild==0.24.0
 	PATH=$(CURDIR)/$(VENV)/bin:$$PATH $(CARGO) zigbuild --release --lib --target x86_64-unknown-linux-gnu.2.17
+
+# The aarch64-linux binary (glibc >= 2.17), cross-built the same way with the target's Rust std
+# (rustup); then `demfem package SCENE --platforms x86_64-linux,aarch64-linux`. Built and
+# checked here (75 fmi3 exports, GLIBC_2.17 at most); not run (no aarch64 machine).
+aarch64-linux: venv
+	rustup target add aarch64-unknown-linux-gnu
+	$(PY) -m pip install -q ziglang==0.17.0 cargo-zigbuild==0.24.0
+	PATH=$(CURDIR)/$(VENV)/bin:$$PATH $(CARGO) zigbuild --release --lib --target aarch64-unknown-linux-gnu.2.17
+
+# The x86_64-windows binary (demfem.dll, MinGW ABI through zig), cross-built the same way; built
+# and checked here (75 fmi3 exports, system DLLs and the UCRT only); not run (no Windows).
+x86_64-windows: venv
+	rustup target add x86_64-pc-windows-gnu
+	$(PY) -m pip install -q ziglang==0.17.0 cargo-zigbuild==0.24.0
+	PATH=$(CURDIR)/$(VENV)/bin:$$PATH $(CARGO) zigbuild --release --lib --target x86_64-pc-windows-gnu
 
 # fmi-sim (the rust-fmi project's simulator), a second FMI 3.0 importer for tests/python/
 # test_importers.py, installed into .tools/ (not on PATH). It is a test tool: its fmi-sys

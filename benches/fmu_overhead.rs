@@ -10,7 +10,8 @@
 //! CPU time of the whole process (getrusage: user + system, all threads), not wall time: on a
 //! shared machine wall time varies by 2× from run to run; run it with RAYON_NUM_THREADS=1 so
 //! that the two sides do the same work on one thread. The last column is the cost of one
-//! rollback copy of the world (taken once per fmi3DoStep), in subcycles.
+//! rollback copy of the world, in subcycles (a checkpoint is taken at the first fmi3DoStep
+//! after every `demfem::fmi::rollback::CHECKPOINT_SUBCYCLES` subcycles).
 //!
 //! `cargo bench --bench fmu_overhead [-- SCENE.toml ...]` (default: box_pulse, lattice_wave,
 //! wall). Instruction counts, which do not depend on the machine's load:
@@ -82,7 +83,13 @@ fn timed(text: &str, end: f64, h: f64) -> String {
     doc["scene"]["end_time"] = toml_edit::value(end);
     doc["scene"]["output_interval"] = toml_edit::value(h);
     doc["scene"]["vtk_interval"] = toml_edit::value(0.0);
-    if std::env::var_os("DEMFEM_BENCH_SERIAL").is_some() {
+    // A constant load switched on at t = 0 puts box_pulse's energy balance 6 % off within its
+    // first subcycles, past the default guard (5 %), on both sides alike: this bench measures
+    // the cost of the steps, not the guard, so the guard is moved out of the way.
+    doc["solver"]["energy_guard"] = toml_edit::value(1e9);
+    if std::env::var_os("DEMFEM_BENCH_SERIAL").is_some() || rayon::current_num_threads() == 1 {
+        // (On one thread the FMU takes the serial loops by itself, as `demfem run --threads 1`
+        // does: the CLI side gets them too.)
         // Serial force loops: under callgrind the work then stays on the calling thread.
         doc["solver"]["parallel"] = toml_edit::value(false);
     }
