@@ -120,7 +120,12 @@ def shock(scene: Path):
 
 
 def run(structure_fmu: Path, scene: Path, stop: float, step: float, charge: float, vent: float,
-        two_way: bool = True, max_dv: float = 0.02, min_step: float | None = None) -> Run:
+        two_way: bool = True, max_dv: float = 0.02, min_step: float | None = None,
+        schedule: list[float] | None = None) -> Run:
+    """Couples the gas cavity with the structure FMU from 0 to `stop` on the communication grid
+    `step`, rejecting (and halving) steps whose volume change exceeds `max_dv`. With `schedule`
+    the steps are taken as given, in order, and never rejected (to replay a run's accepted
+    steps)."""
     v0, area, zone = cavity(scene)
     p_shock = shock(scene)
     gas = Gas(v0=v0, p_ref=(1.4 - 1.0) * Q_TNT * charge / v0, vent=vent)
@@ -155,6 +160,8 @@ def run(structure_fmu: Path, scene: Path, stop: float, step: float, charge: floa
         while t < stop - 1e-12 * stop:
             grid = min((k + 1) * step, stop)
             h = grid - t if grid - t <= h_try * (1 + 1e-9) else h_try
+            if schedule is not None:
+                h = schedule[len(res.rows) - 1]
             saved = (s.fmu.getFMUState(), gas.m, dict(state), last["t"])
             rejected = False
             try:
@@ -163,7 +170,7 @@ def run(structure_fmu: Path, scene: Path, stop: float, step: float, charge: floa
                     raise cm.CosimError(f"gas model failed inside the step: {state['error']}")
                 u, v = s.get([un, vn])
                 v_new = v0 - area * u
-                if two_way and abs(v_new - state["v0"]) > max_dv * state["v0"]:
+                if schedule is None and two_way and abs(v_new - state["v0"]) > max_dv * state["v0"]:
                     rejected = True
             except FMICallException as e:
                 if e.status != cm.DISCARD:
@@ -183,7 +190,7 @@ def run(structure_fmu: Path, scene: Path, stop: float, step: float, charge: floa
             s.fmu.freeFMUState(saved[0])
             gas.advance(volume(t + h), t + h - last["t"])
             last["t"] = t = t + h
-            if abs(t - grid) <= 1e-12 * stop:
+            if abs(t - grid) <= 1e-12 * stop or (schedule is not None and t >= grid - 1e-12 * stop):
                 t, k = grid, k + 1
             state.update(t0=t, v0=v_new, dvdt=-area * v)
             res.rows.append([t, volume(t), gas.pressure(volume(t)) - P_ATM, gauge(t)] + s.get(s.outputs))

@@ -53,6 +53,15 @@ def test_two_way_gas_feels_the_walls_and_step_control_holds(tmp_path):
     vt = tight.column("volume")
     assert abs(tight.rows[-1][0] - STOP) < 1e-12
     assert np.all(np.abs(np.diff(vt)) <= 2e-3 * vt[:-1] * (1 + 1e-12))
-    # Retried steps land on the same trajectory: the end state agrees with the coarse run to
-    # the coupling's first-order error (the pressure is explicit in V): within 2 %.
-    assert abs(vt[-1] - v[-1]) <= 0.02 * np.abs(v - v0).max()
+    # Retried steps leave no trace: replaying the accepted steps of the tight run, without any
+    # rejection, gives the same bits (the rejected attempts were undone by fmi3SetFMUState and
+    # the gas model's own saved state). (The end state against the coarse run is no oracle:
+    # the box's bonds break at thresholds, and halving the step twice moves the end volume by
+    # 16 % of its largest change.)
+    times = tight.column("time")
+    replay = gc.run(fmu, gc.WALL, STOP, STEP, charge=0.1, vent=0.005, two_way=True, schedule=list(np.diff(times)))
+    assert replay.failure is None, replay.failure
+    assert replay.rejections == 0
+    assert np.array_equal(replay.column("time"), times)
+    assert np.array_equal(replay.column("volume"), vt)
+    assert np.array_equal(replay.column("gas_pressure"), tight.column("gas_pressure"))
