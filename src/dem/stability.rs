@@ -195,22 +195,37 @@ impl Dem {
             if b.broken || !(self.active[i] && self.active[j]) {
                 continue;
             }
-            let (kn, ks) = (b.kn * b.weight, b.ks * b.weight);
-            let d = self.branch(i, j);
-            let len = d.norm();
-            let nn = d / len;
-            let (ri, rj) = (self.radius[i], self.radius[j]);
-            let ai = len * ri / (ri + rj);
-            let aj = len - ai;
-            let rel = (du[j] + dth[j].cross(&(-aj * nn))) - (du[i] + dth[i].cross(&(ai * nn)));
-            let rn = rel.dot(&nn);
-            let rt = rel - rn * nn;
-            let fi = kn * rn * nn + ks * rt;
+            let (fi, ti, tj) = self.pair_stiffness(i, j, b.kn * b.weight, b.ks * b.weight, du, dth);
             f[i] -= fi;
             f[j] += fi;
-            t[i] -= (ai * nn).cross(&(ks * rt));
-            t[j] -= (aj * nn).cross(&(ks * rt));
+            t[i] -= ti;
+            t[j] -= tj;
         }
+    }
+
+    /// The spring of pair (i, j) (normal `kn`, tangential `ks`) under the increments `du`,
+    /// `dth`: the force k·(relative displacement at the contact point) it puts on i, and the
+    /// torque arms' products on i and j, (a_i n) × f_t and (a_j n) × f_t.
+    fn pair_stiffness(
+        &self,
+        i: usize,
+        j: usize,
+        kn: f64,
+        ks: f64,
+        du: &[Vector3<f64>],
+        dth: &[Vector3<f64>],
+    ) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+        let d = self.branch(i, j);
+        let len = d.norm();
+        let nn = d / len;
+        let (ri, rj) = (self.radius[i], self.radius[j]);
+        let ai = len * ri / (ri + rj);
+        let aj = len - ai;
+        let rel = (du[j] + dth[j].cross(&(-aj * nn))) - (du[i] + dth[i].cross(&(ai * nn)));
+        let rn = rel.dot(&nn);
+        let rt = rel - rn * nn;
+        let fi = kn * rn * nn + ks * rt;
+        (fi, (ai * nn).cross(&(ks * rt)), (aj * nn).cross(&(ks * rt)))
     }
 
     fn stiffness_product(
@@ -223,20 +238,11 @@ impl Dem {
         let mut f = vec![Vector3::zeros(); n];
         let mut t = vec![Vector3::zeros(); n];
         let mut act = |i: usize, j: usize, kn: f64, ks: f64| {
-            let d = self.branch(i, j);
-            let len = d.norm();
-            let nn = d / len;
-            let (ri, rj) = (self.radius[i], self.radius[j]);
-            let ai = len * ri / (ri + rj);
-            let aj = len - ai;
-            let rel = (du[j] + dth[j].cross(&(-aj * nn))) - (du[i] + dth[i].cross(&(ai * nn)));
-            let rn = rel.dot(&nn);
-            let rt = rel - rn * nn;
-            let fi = kn * rn * nn + ks * rt;
+            let (fi, ti, tj) = self.pair_stiffness(i, j, kn, ks, du, dth);
             f[i] += fi;
             f[j] -= fi;
-            t[i] += (ai * nn).cross(&(ks * rt));
-            t[j] += (aj * nn).cross(&(ks * rt));
+            t[i] += ti;
+            t[j] += tj;
         };
         for b in &self.bonds {
             let (i, j) = (b.i as usize, b.j as usize);
