@@ -999,6 +999,23 @@ region = { box = { min = [-0.001, -0.001], max = [0.081, 0.001] } }
     assert!(moved_free > 0.0);
 }
 
+/// The 16 × 16 adaptive plate of particle radius `r`, unbreakable, moving with a uniform
+/// plus a linear velocity field (so momentum corrections have work to do), primed.
+fn moving_plate(r: f64) -> World {
+    let s = scene(0.16, 0.16, 16, 16, r, 0.2, 1e15, "", "");
+    let mut w = world_of(&s);
+    w.settings.energy_guard = f64::INFINITY;
+    let g = Matrix3::new(50.0, 20.0, 0.0, -40.0, -30.0, 0.0, 0.0, 0.0, 0.0);
+    {
+        let f = w.fem.as_mut().unwrap();
+        for i in 0..f.x0.len() {
+            f.v[i] = Vector3::new(3.0, -2.0, 0.0) + g * f.x0[i];
+        }
+    }
+    prime(&mut w);
+    w
+}
+
 /// Issue 14: the conversion's caches grow with the lazy lattice. A batch that creates particles
 /// (and bonds to the existing ones) extends the per-particle bond and carrier lists and stays
 /// local; it must give what a full pass over the whole world gives from the same state: the
@@ -1009,17 +1026,7 @@ region = { box = { min = [-0.001, -0.001], max = [0.081, 0.001] } }
 #[test]
 fn grown_caches_batch_equals_a_full_pass() {
     for r in [0.0025, 0.006] {
-        let s = scene(0.16, 0.16, 16, 16, r, 0.2, 1e15, "", "");
-        let mut w = world_of(&s);
-        w.settings.energy_guard = f64::INFINITY;
-        let g = Matrix3::new(50.0, 20.0, 0.0, -40.0, -30.0, 0.0, 0.0, 0.0, 0.0);
-        {
-            let f = w.fem.as_mut().unwrap();
-            for i in 0..f.x0.len() {
-                f.v[i] = Vector3::new(3.0, -2.0, 0.0) + g * f.x0[i];
-            }
-        }
-        prime(&mut w);
+        let mut w = moving_plate(r);
         // A front crossing the plate (elements in mesh order, row by row), with a few
         // scattered ones: most batches need particles ahead of the front.
         let ne = w.fem.as_ref().unwrap().elems.len() as u32;
@@ -1120,17 +1127,7 @@ fn grown_caches_batch_equals_a_full_pass() {
 #[test]
 fn batches_after_a_restore_equal_the_uninterrupted_run() {
     for r in [0.0025, 0.006] {
-        let s = scene(0.16, 0.16, 16, 16, r, 0.2, 1e15, "", "");
-        let mut w = world_of(&s);
-        w.settings.energy_guard = f64::INFINITY;
-        let g = Matrix3::new(50.0, 20.0, 0.0, -40.0, -30.0, 0.0, 0.0, 0.0, 0.0);
-        {
-            let f = w.fem.as_mut().unwrap();
-            for i in 0..f.x0.len() {
-                f.v[i] = Vector3::new(3.0, -2.0, 0.0) + g * f.x0[i];
-            }
-        }
-        prime(&mut w);
+        let mut w = moving_plate(r);
         let mut restored = w.clone();
         let ne = w.fem.as_ref().unwrap().elems.len() as u32;
         let scattered = shuffled(ne as usize, 0x9E37_79B9_7F4A_7C15);

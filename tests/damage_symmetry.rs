@@ -102,9 +102,45 @@ fn sectors(p: Vector3<f64>) -> [(usize, f64); 2] {
     }
 }
 
-/// Runs the ring blast (impulse v0 = 0.03 on the inner layer, three lining transits) and
-/// returns (broken fraction per 30° sector, D_b, (left, right, top, bottom) D_b, the world).
-fn blast(dem: Dem, inner: &[usize]) -> ([f64; 12], f64, [f64; 4], World, Vec<Vector3<f64>>) {
+/// What a ring blast left: broken and total bond weight per 30° sector (bond midpoints in the
+/// reference configuration), D_b, the world and the reference positions.
+struct Blast {
+    broken: [f64; 12],
+    total: [f64; 12],
+    db: f64,
+    world: World,
+    x0: Vec<Vector3<f64>>,
+    dt: f64,
+}
+
+impl Blast {
+    /// D_b per 30° sector.
+    fn per_sector(&self) -> [f64; 12] {
+        std::array::from_fn(|k| self.broken[k] / self.total[k])
+    }
+
+    /// D_b of the sectors `ks` (mod 12) together.
+    fn half(&self, ks: std::ops::Range<usize>) -> f64 {
+        let (b, t): (f64, f64) = ks.fold((0.0, 0.0), |a, k| {
+            (a.0 + self.broken[k % 12], a.1 + self.total[k % 12])
+        });
+        b / t
+    }
+
+    /// (left, right, top, bottom) D_b: sectors 3..9 (x < 0) against 9..15, 0..6 against 6..12.
+    fn halves(&self) -> [f64; 4] {
+        [
+            self.half(3..9),
+            self.half(9..15),
+            self.half(0..6),
+            self.half(6..12),
+        ]
+    }
+}
+
+/// Runs the ring blast (impulse v0 = 0.03 on the inner layer) to `t_end` at half the
+/// Gershgorin step.
+fn blast(dem: Dem, inner: &[usize], t_end: impl Fn(&[Vector3<f64>]) -> f64) -> Blast {
     let mut dem = dem;
     for &i in inner {
         let x = dem.x[i];
@@ -123,10 +159,7 @@ fn blast(dem: Dem, inner: &[usize]) -> ([f64; 12], f64, [f64; 4], World, Vec<Vec
     }
     let n_bonds = dem.bonds.len();
     let x0 = dem.x.clone();
-    let r_span = {
-        let r: Vec<f64> = x0.iter().map(|p| p.norm()).collect();
-        r.iter().cloned().fold(0.0, f64::max) - r.iter().cloned().fold(f64::INFINITY, f64::min)
-    };
+    let t_end = t_end(&x0);
     let mut world = World::empty(2, 1.0);
     world.settings.parallel = false;
     let dt = 0.5 * dem.gershgorin_dt();
@@ -134,7 +167,6 @@ fn blast(dem: Dem, inner: &[usize]) -> ([f64; 12], f64, [f64; 4], World, Vec<Vec
     world.settings.dt_fixed = Some(dt);
     prime(&mut world);
     let mut stepper = Stepper::new();
-    let t_end = 3.0 * r_span / 1.1;
     while world.time < t_end {
         stepper.subcycle(&mut world, dt).expect("ring blast run");
     }
@@ -150,15 +182,14 @@ fn blast(dem: Dem, inner: &[usize]) -> ([f64; 12], f64, [f64; 4], World, Vec<Vec
         }
     }
     let db = broken.iter().sum::<f64>() / n_bonds as f64;
-    let half = |ks: std::ops::Range<usize>| -> f64 {
-        let (b, t) = ks.fold((0.0, 0.0), |a, k| {
-            (a.0 + broken[k % 12], a.1 + total[k % 12])
-        });
-        b / t
-    };
-    let halves = [half(3..9), half(9..15), half(0..6), half(6..12)];
-    let per: [f64; 12] = std::array::from_fn(|k| broken[k] / total[k]);
-    (per, db, halves, world, x0)
+    Blast {
+        broken,
+        total,
+        db,
+        world,
+        x0,
+        dt,
+    }
 }
 
 #[test]
@@ -169,7 +200,14 @@ fn ring_blast_off_centre_packing() {
     // 0.4 m, particles of 12.5 mm radius: 60 d and 16 d); at 12 d × 12 d a sector holds only
     // 6 d of the inner surface and the impulse each sector receives varies by the packing.
     let (dem, inner) = ring_shifted(60.0, 76.0, 2e-3, Vector3::new(0.31, 0.17, 0.0));
-    let (per, db, h, _, _) = blast(dem, &inner);
+    // Three lining transits (c_L ≈ 1.1 d per unit time) over the packing's radial span.
+    let res = blast(dem, &inner, |x0| {
+        let r: Vec<f64> = x0.iter().map(|p| p.norm()).collect();
+        let span =
+            r.iter().cloned().fold(0.0, f64::max) - r.iter().cloned().fold(f64::INFINITY, f64::min);
+        3.0 * span / 1.1
+    });
+    let (per, db, h) = (res.per_sector(), res.db, res.halves());
     let worst = per.iter().map(|x| (x / db - 1.0).abs()).fold(0.0, f64::max);
     let lr = (h[0] - h[1]).abs() / db;
     let tb = (h[2] - h[3]).abs() / db;
@@ -204,48 +242,11 @@ fn ring_blast_breaks_bonds_symmetrically() {
     // the rounding of its distance (with R_in = 12, sites at distance 13 fell on either side
     // of the inner-layer bound depending on their direction, and the sectors differed by 8 %).
     let (dem, inner) = ring(r_in, r_out, 2e-3);
-    let mut dem = dem;
-    for &i in &inner {
-        let x = dem.x[i];
-        dem.v[i] = x / x.norm() * 0.03;
-    }
-    // Bond midpoints (reference) per sector.
-    let mut total = [0.0f64; 12];
-    let mids: Vec<Vector3<f64>> = dem
-        .bonds
-        .iter()
-        .map(|b| 0.5 * (dem.x[b.i as usize] + dem.x[b.j as usize]))
-        .collect();
-    for m in &mids {
-        for (k, w) in sectors(*m) {
-            total[k] += w;
-        }
-    }
-    let n_bonds = dem.bonds.len();
-    let x0 = dem.x.clone();
-    let mut world = World::empty(2, 1.0);
-    world.settings.parallel = false;
-    let dt = 0.5 * dem.gershgorin_dt();
-    world.dem = Some(dem);
-    world.settings.dt_fixed = Some(dt);
-    prime(&mut world);
-    let mut stepper = Stepper::new();
     // The wave crosses the lining (12 d at c_L ≈ 1.1 d per unit time) about 3 times.
-    let t_end = 3.0 * (r_out - r_in) / 1.1;
-    while world.time < t_end {
-        stepper.subcycle(&mut world, dt).expect("ring blast run");
-    }
+    let res = blast(dem, &inner, |_| 3.0 * (r_out - r_in) / 1.1);
+    let (broken, x0, world, dt) = (res.broken, &res.x0, &res.world, res.dt);
     let d = world.dem.as_ref().unwrap();
-    assert_eq!(d.bonds.len(), n_bonds);
-    assert!(d.non_finite().is_none());
-    let mut broken = [0.0f64; 12];
-    for (b, m) in d.bonds.iter().zip(&mids) {
-        if b.broken {
-            for (k, w) in sectors(*m) {
-                broken[k] += w;
-            }
-        }
-    }
+    let n_bonds = d.bonds.len();
     // Rotation by 60° about the centre maps the ring onto itself: site i onto site j(i), and
     // the displacement of j must be the rotated displacement of i.
     let (c, s) = ((PI / 3.0).cos(), (PI / 3.0).sin());
@@ -267,21 +268,13 @@ fn ring_blast_breaks_bonds_symmetrically() {
     }
     let rot_err = rot_err / umax;
     let n_broken: f64 = broken.iter().sum();
-    let db = n_broken / n_bonds as f64;
-    let db_sector: Vec<f64> = (0..12).map(|k| broken[k] / total[k]).collect();
+    let db = res.db;
+    let db_sector = res.per_sector();
     let worst = db_sector
         .iter()
         .map(|x| (x / db - 1.0).abs())
         .fold(0.0, f64::max);
-    // Halves: left (sectors 3..9, x < 0) against right, top (0..6) against bottom.
-    let half = |ks: std::ops::Range<usize>| -> f64 {
-        let (b, t): (f64, f64) = ks.fold((0.0, 0.0), |a, k| {
-            (a.0 + broken[k % 12], a.1 + total[k % 12])
-        });
-        b / t
-    };
-    let (left, right) = (half(3..9), half(9..15));
-    let (top, bottom) = (half(0..6), half(6..12));
+    let [left, right, top, bottom] = res.halves();
     let lr = (left - right).abs() / db;
     let tb = (top - bottom).abs() / db;
     println!(

@@ -1437,8 +1437,9 @@ fn count(fmu: &Fmu, vr: u32) -> u64 {
     v[0]
 }
 
-fn set_min_particles(fmu: &Fmu, n: u64) {
-    let (vr, v) = ([VR_MIN_PARTICLES], [n]);
+/// Sets the UInt64 variable `vr` to `n`, asserting fmi3OK.
+fn set_u64(fmu: &Fmu, vr: u32, n: u64) {
+    let (vr, v) = ([vr], [n]);
     // SAFETY: arrays of length 1.
     assert_eq!(
         unsafe { fmi3SetUInt64(fmu.inst, vr.as_ptr(), 1, v.as_ptr(), 1) },
@@ -1446,6 +1447,24 @@ fn set_min_particles(fmu: &Fmu, n: u64) {
         "{}",
         fmu.log_text()
     );
+}
+
+fn set_min_particles(fmu: &Fmu, n: u64) {
+    set_u64(fmu, VR_MIN_PARTICLES, n);
+}
+
+/// `tests/scenes/good/adaptive_impact_small.toml` without its slug body: the small adaptive
+/// plate and its blast zone.
+fn plate_without_slug() -> String {
+    let text = std::fs::read_to_string(root().join("tests/scenes/good/adaptive_impact_small.toml"))
+        .unwrap();
+    let cut = text.find("[[body]]\nname = \"slug\"").unwrap();
+    let rest = &text[cut..];
+    format!(
+        "{}{}",
+        &text[..cut],
+        &rest[rest.find("[[zone]]").unwrap()..]
+    )
 }
 
 /// `material.<m>.trescaStrength` and `solver.switchRatio` (FEM-TR, docs/verification.md §1.7).
@@ -1458,15 +1477,7 @@ fn set_min_particles(fmu: &Fmu, n: u64) {
 ///   identical) unconverted run's ratio reaches 0.5: not before, not after.
 #[test]
 fn tresca_strength_and_switch_ratio_parameters_take_effect() {
-    let text = std::fs::read_to_string(root().join("tests/scenes/good/adaptive_impact_small.toml"))
-        .unwrap();
-    let cut = text.find("[[body]]\nname = \"slug\"").unwrap();
-    let rest = &text[cut..];
-    let text = format!(
-        "{}{}",
-        &text[..cut],
-        &rest[rest.find("[[zone]]").unwrap()..]
-    );
+    let text = plate_without_slug();
     let table = table_of(&text);
     let (res, tok) = resources_with("tresca", &text);
     let (vr_t, vr_ratio, vr_conv) = (
@@ -1529,14 +1540,7 @@ fn tresca_strength_and_switch_ratio_parameters_take_effect() {
 }
 
 fn set_trigger(fmu: &Fmu, n: u64) {
-    let (vr, v) = ([VR_TRIGGER], [n]);
-    // SAFETY: arrays of length 1.
-    assert_eq!(
-        unsafe { fmi3SetUInt64(fmu.inst, vr.as_ptr(), 1, v.as_ptr(), 1) },
-        OK,
-        "{}",
-        fmu.log_text()
-    );
+    set_u64(fmu, VR_TRIGGER, n);
 }
 
 /// `solver.trigger` (UInt64, 0 tresca, 1 rankine, 2 mohr_coulomb) reaches the trigger: the
@@ -1547,15 +1551,7 @@ fn set_trigger(fmu: &Fmu, n: u64) {
 /// without the scene's friction_angle at exit-initialization, naming the parameter and the key.
 #[test]
 fn trigger_parameter_takes_effect_and_bad_codes_are_refused() {
-    let text = std::fs::read_to_string(root().join("tests/scenes/good/adaptive_impact_small.toml"))
-        .unwrap();
-    let cut = text.find("[[body]]\nname = \"slug\"").unwrap();
-    let rest = &text[cut..];
-    let text = format!(
-        "{}{}",
-        &text[..cut],
-        &rest[rest.find("[[zone]]").unwrap()..]
-    );
+    let text = plate_without_slug();
     let table = table_of(&text);
     let v = table
         .by_name("solver.trigger")
